@@ -1,0 +1,43 @@
+cmake_minimum_required(VERSION 3.25)
+project(semfuse VERSION 0.1.0 LANGUAGES CXX)
+
+# C++20 everywhere; the build type is left to the presets / the user.
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+# Executables (the `semfuse` command, tests, benchmarks) land directly in build/<preset>/.
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+
+option(SEMFUSE_WERROR "Treat warnings as errors (CI sets this)" OFF)
+option(SEMFUSE_BUILD_TESTS "Build the unit tests" ON)
+option(SEMFUSE_BUILD_BENCHMARKS "Build the Google Benchmarks" ON)
+
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+include(SemfuseModule)
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(fmt REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(yaml-cpp REQUIRED)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs dnn)
+find_package(CLI11 REQUIRED)
+find_package(TBB REQUIRED)
+find_package(embree 3 REQUIRED)
+find_package(absl REQUIRED)
+find_package(Threads REQUIRED)
+
+add_subdirectory(src/semfuse)
+add_subdirectory(apps/semfuse)
+
+if(SEMFUSE_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  include(GoogleTest)
+  add_subdirectory(tests)
+endif()
+
+if(SEMFUSE_BUILD_BENCHMARKS)
+  find_package(benchmark REQUIRED)
+  add_subdirectory(benchmarks)
+endif()

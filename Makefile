@@ -1,0 +1,40 @@
+# The two set-up commands of the README:
+#   make demo   installs what is missing, builds (release), runs the main job on the built-in scene
+#   make test   installs what is missing, builds (release), checks formatting, runs every test
+PRESET ?= release
+JOBS ?= $(shell nproc)
+OUT ?= out/demo
+BUILD := build/$(PRESET)
+
+.PHONY: demo test deps build format format-check test-asan test-tsan bench clean
+
+deps:
+	@bash scripts/install-deps.sh
+
+build: deps
+	cmake --preset $(PRESET)
+	cmake --build --preset $(PRESET) -j $(JOBS)
+
+demo: build
+	$(BUILD)/semfuse demo --out $(OUT)
+
+test: build format-check
+	ctest --preset $(PRESET) -j $(JOBS)
+
+format:
+	@git ls-files '*.cpp' '*.hpp' | xargs clang-format -i
+
+format-check:
+	@bash scripts/check-format.sh
+
+test-asan:
+	$(MAKE) test PRESET=asan-ubsan
+
+test-tsan:
+	$(MAKE) test PRESET=tsan
+
+bench: build
+	$(BUILD)/semfuse bench --out out/bench
+
+clean:
+	rm -rf build

@@ -1,0 +1,20 @@
+#pragma once
+/// Subcommands of the `semfuse` command. Each add_*_command registers one subcommand on `app`;
+/// its callback runs the command and throws on failure (main maps exceptions to exit codes).
+
+#include <CLI/CLI.hpp>
+
+#include "semfuse/core/error.hpp"
+
+namespace semfuse::app {
+
+/// Thrown by a command for a usage problem detected after parsing (exit code 2).
+class UsageError : public Error {
+ public:
+  explicit UsageError(const std::string& message) : Error(message) {}
+};
+
+void add_taxonomy_command(CLI::App& app);
+// @@ more commands @@
+
+}  // namespace semfuse::app

@@ -1,0 +1,1 @@
+semfuse_module(core DEPS Eigen3::Eigen fmt::fmt)

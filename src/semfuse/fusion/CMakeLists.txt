@@ -1,0 +1,1 @@
+semfuse_module(fusion DEPS semfuse::core TBB::tbb)

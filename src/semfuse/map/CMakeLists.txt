@@ -1,0 +1,1 @@
+semfuse_module(map DEPS semfuse::core absl::flat_hash_map absl::hash TBB::tbb)

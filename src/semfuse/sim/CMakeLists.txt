@@ -1,0 +1,1 @@
+semfuse_module(sim DEPS semfuse::core embree TBB::tbb)

@@ -1,0 +1,3 @@
+semfuse_test(test_io
+  SOURCES test_taxonomy_yaml.cpp test_ply.cpp test_atomic_file.cpp
+  DEPS semfuse::io)
