@@ -1,0 +1,599 @@
+#include "semfuse/fusion/image_fusion.hpp"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "semfuse/core/error.hpp"
+#include "semfuse/fusion/detection_weight.hpp"
+#include "semfuse/fusion/image_kernels.hpp"
+
+namespace semfuse {
+
+const char* to_string(TemporalReset reset) {
+  switch (reset) {
+    case TemporalReset::kNone:
+      return "none";
+    case TemporalReset::kFirstFrame:
+      return "first frame";
+    case TemporalReset::kTimeJump:
+      return "time jump";
+    case TemporalReset::kNonMonotonic:
+      return "non-monotonic stamp";
+    case TemporalReset::kResolutionChange:
+      return "resolution change";
+    case TemporalReset::kNoPose:
+      return "no pose";
+  }
+  return "unknown";
+}
+
+namespace {
+
+using image_detail::CameraF;
+using image_detail::RigidF;
+
+/// Scratch of one row block (one per thread, reused across frames).
+struct RowScratch {
+  std::vector<float, image_detail::AlignedAllocator<float>> row;  ///< W × stride fused values
+  std::vector<std::int32_t> src;    ///< previous-frame pixel index per pixel (−1: none)
+  std::vector<float> z_pred;        ///< depth predicted in the previous frame (0: at infinity)
+  std::vector<float> tu, tv;        ///< thermal pixel per pixel (NaN: none)
+  std::vector<std::uint8_t> flags;  ///< bit 0: RGB box applied, bit 1: thermal box applied
+  ImageFusionCounters counters;
+};
+
+/// An RGB box prepared for the separable Gaussian of eq. 5 at the fused image's resolution.
+struct PreparedBox {
+  Detection det;
+  int u0 = 0, u1 = 0;  ///< columns whose centre lies in the box, [u0, u1)
+  std::size_t wu = 0;  ///< offset of exp(−½ du²) for columns u0..u1 in the shared table
+};
+
+bool same_camera(const PinholeCamera& a, const PinholeCamera& b) {
+  const Distortion& da = a.distortion();
+  const Distortion& db = b.distortion();
+  return a.width() == b.width() && a.height() == b.height() && a.fx() == b.fx() &&
+         a.fy() == b.fy() && a.cx() == b.cx() && a.cy() == b.cy() && da.k1 == db.k1 &&
+         da.k2 == db.k2 && da.p1 == db.p1 && da.p2 == db.p2 && da.k3 == db.k3;
+}
+
+void check_detections(const std::vector<Detection>& dets, std::size_t classes, const char* what) {
+  for (std::size_t i = 0; i < dets.size(); ++i) {
+    const Detection& d = dets[i];
+    ensure<InputError>(d.label < classes,
+                       "image fusion: {}[{}] has label {} but the taxonomy has {} classes", what, i,
+                       d.label, classes);
+    ensure<InputError>(std::isfinite(d.score) && d.score >= 0.f && d.score <= 1.f,
+                       "image fusion: {}[{}] has score {}, expected a value in [0, 1]", what, i,
+                       d.score);
+    ensure<InputError>(std::isfinite(d.box.x0) && std::isfinite(d.box.y0) &&
+                           std::isfinite(d.box.x1) && std::isfinite(d.box.y1),
+                       "image fusion: {}[{}] has a non-finite box", what, i);
+  }
+}
+
+}  // namespace
+
+struct ImageFusion::Impl {
+  ImageFusionConfig config;
+  std::size_t classes = 0;
+  std::size_t stride = 0;  ///< classes rounded up to 8 (one AVX register per 8 classes)
+  std::vector<float, image_detail::AlignedAllocator<float>> alpha, beta;
+  std::unique_ptr<tbb::task_arena> arena;
+
+  // Temporal state: the previous fused image (compact), its depth and its camera.
+  std::vector<std::uint8_t> state8[2];
+  std::vector<std::uint16_t> state16[2];
+  std::vector<float> state32[2];
+  std::vector<float> depth[2];  ///< depth at the fused resolution, 0 = invalid
+  int cur = 0;                  ///< index of the buffers written by the next frame
+  bool has_state = false;
+  bool prev_has_depth = false;
+  Stamp prev_stamp = 0;
+  int width = 0, height = 0;
+  PinholeCamera prev_camera;
+  Pose prev_T_B_C;
+
+  // Per-camera caches.
+  PinholeCamera ray_camera;
+  std::vector<float> ray_x, ray_y;  ///< undistorted ray (x/z, y/z) per pixel
+  std::vector<int> depth_cols, depth_rows;
+
+  // Per-frame preparation.
+  std::vector<PreparedBox> rgb_boxes;
+  std::vector<float> wu_table;
+  std::vector<Detection> thermal_boxes;
+  std::vector<RowScratch> scratch;
+  std::vector<std::string> issued_warnings;
+
+  void warn_once(ImageFusionResult* result, std::string message) {
+    if (std::find(issued_warnings.begin(), issued_warnings.end(), message) !=
+        issued_warnings.end()) {
+      return;
+    }
+    issued_warnings.push_back(message);
+    result->warnings.push_back(std::move(message));
+  }
+
+  void ensure_rays(const PinholeCamera& cam) {
+    if (!ray_x.empty() && same_camera(cam, ray_camera)) return;
+    ray_camera = cam;
+    const std::size_t n = static_cast<std::size_t>(cam.width()) * cam.height();
+    ray_x.resize(n);
+    ray_y.resize(n);
+    for (int v = 0; v < cam.height(); ++v) {
+      for (int u = 0; u < cam.width(); ++u) {
+        const Eigen::Vector3d r = cam.unproject(Eigen::Vector2d(u, v));
+        ray_x[static_cast<std::size_t>(v) * cam.width() + u] = static_cast<float>(r.x());
+        ray_y[static_cast<std::size_t>(v) * cam.width() + u] = static_cast<float>(r.y());
+      }
+    }
+  }
+
+  [[nodiscard]] std::size_t state_bytes() const {
+    switch (config.storage) {
+      case ImageStateStorage::kUint8:
+        return 1;
+      case ImageStateStorage::kUint16:
+        return 2;
+      case ImageStateStorage::kFloat32:
+        return 4;
+    }
+    return 4;
+  }
+  [[nodiscard]] float state_scale() const {
+    switch (config.storage) {
+      case ImageStateStorage::kUint8:
+        return 255.f;
+      case ImageStateStorage::kUint16:
+        return 65535.f;
+      case ImageStateStorage::kFloat32:
+        return 1.f;
+    }
+    return 1.f;
+  }
+  void resize_state(std::size_t n) {
+    for (int i = 0; i < 2; ++i) {
+      switch (config.storage) {
+        case ImageStateStorage::kUint8:
+          state8[i].resize(n * stride);
+          break;
+        case ImageStateStorage::kUint16:
+          state16[i].resize(n * stride);
+          break;
+        case ImageStateStorage::kFloat32:
+          state32[i].resize(n * stride);
+          break;
+      }
+      depth[i].resize(n);
+    }
+  }
+};
+
+ImageFusion::ImageFusion(ImageFusionConfig config, std::size_t num_classes)
+    : impl_(std::make_unique<Impl>()) {
+  ensure<InputError>(num_classes >= 1 && num_classes <= 255,
+                     "image fusion: num_classes must be in [1, 255], got {}", num_classes);
+  if (config.smoothing_alpha.empty()) config.smoothing_alpha.assign(num_classes, 0.5f);
+  ensure<InputError>(config.smoothing_alpha.size() == num_classes,
+                     "image fusion: smoothing_alpha has {} values but the taxonomy has {} classes",
+                     config.smoothing_alpha.size(), num_classes);
+  for (std::size_t k = 0; k < num_classes; ++k) {
+    const float a = config.smoothing_alpha[k];
+    ensure<InputError>(a >= 0.f && a <= 1.f,
+                       "image fusion: smoothing_alpha[{}] = {}, expected a value in [0, 1]", k, a);
+  }
+  ensure<InputError>(config.min_depth_m > 0.f && config.max_depth_m > config.min_depth_m,
+                     "image fusion: depth range [{}, {}] m must satisfy 0 < min < max",
+                     config.min_depth_m, config.max_depth_m);
+  ensure<InputError>(config.depth_consistency_rel > 0.f,
+                     "image fusion: depth_consistency_rel must be > 0, got {}",
+                     config.depth_consistency_rel);
+  ensure<InputError>(config.max_time_gap_ns > 0, "image fusion: max_time_gap_ns must be > 0");
+  ensure<InputError>(config.threads >= 1, "image fusion: threads must be >= 1, got {}",
+                     config.threads);
+  Impl& m = *impl_;
+  m.config = std::move(config);
+  m.classes = num_classes;
+  m.stride = (num_classes + 7) / 8 * 8;
+  m.alpha.assign(m.stride, 0.f);
+  m.beta.assign(m.stride, 0.f);
+  const float inv_scale = 1.f / m.state_scale();
+  for (std::size_t k = 0; k < num_classes; ++k) {
+    m.alpha[k] = m.config.smoothing_alpha[k];
+    m.beta[k] = (1.f - m.config.smoothing_alpha[k]) * inv_scale;
+  }
+  if (m.config.threads > 1) m.arena = std::make_unique<tbb::task_arena>(m.config.threads);
+  m.scratch.resize(static_cast<std::size_t>(m.config.threads));
+}
+
+ImageFusion::~ImageFusion() = default;
+ImageFusion::ImageFusion(ImageFusion&&) noexcept = default;
+ImageFusion& ImageFusion::operator=(ImageFusion&&) noexcept = default;
+
+const ImageFusionConfig& ImageFusion::config() const { return impl_->config; }
+std::size_t ImageFusion::num_classes() const { return impl_->classes; }
+
+void ImageFusion::reset() {
+  impl_->has_state = false;
+  impl_->issued_warnings.clear();
+}
+
+ImageFusionResult ImageFusion::fuse(const ImageFusionInput& input) {
+  ImageFusionResult result;
+  fuse(input, &result);
+  return result;
+}
+
+ProbabilityImage ImageFusion::fused_probabilities() const {
+  const Impl& m = *impl_;
+  if (!m.has_state) return {};
+  ProbabilityImage out(m.width, m.height, m.classes);
+  const int prev = 1 - m.cur;
+  const float inv = 1.f / m.state_scale();
+  for (std::size_t i = 0; i < out.pixels(); ++i) {
+    float* p = out.data() + i * m.classes;
+    for (std::size_t k = 0; k < m.classes; ++k) {
+      const std::size_t j = i * m.stride + k;
+      switch (m.config.storage) {
+        case ImageStateStorage::kUint8:
+          p[k] = static_cast<float>(m.state8[prev][j]) * inv;
+          break;
+        case ImageStateStorage::kUint16:
+          p[k] = static_cast<float>(m.state16[prev][j]) * inv;
+          break;
+        case ImageStateStorage::kFloat32:
+          p[k] = m.state32[prev][j];
+          break;
+      }
+    }
+    normalize(p, m.classes);
+  }
+  return out;
+}
+
+void ImageFusion::fuse(const ImageFusionInput& in, ImageFusionResult* result) {
+  Impl& m = *impl_;
+  const ImageFusionConfig& cfg = m.config;
+  result->warnings.clear();
+  result->counters = {};
+  result->warp_applied = false;
+  result->thermal_applied = false;
+  result->reset = TemporalReset::kNone;
+  result->stamp = in.stamp;
+
+  // --- Validate the inputs ---
+  ensure<InputError>(in.rgb_probabilities != nullptr,
+                     "image fusion: rgb_probabilities is required (frame at t = {} ns)", in.stamp);
+  const ProbabilityImage& probs = *in.rgb_probabilities;
+  ensure<InputError>(!probs.empty(), "image fusion: rgb_probabilities is empty");
+  ensure<InputError>(probs.classes() == m.classes,
+                     "image fusion: rgb_probabilities has {} classes, the taxonomy has {}",
+                     probs.classes(), m.classes);
+  ensure<InputError>(in.rgb_camera.width() > 0,
+                     "image fusion: rgb_camera is not calibrated (image size 0x0)");
+  const int W = probs.width(), H = probs.height();
+  const std::size_t n = probs.pixels();
+  const PinholeCamera cam = (W == in.rgb_camera.width() && H == in.rgb_camera.height())
+                                ? in.rgb_camera
+                                : in.rgb_camera.scaled(W, H);
+  const cv::Mat* depth = in.depth_m;
+  if (depth != nullptr && depth->empty()) depth = nullptr;
+  if (depth != nullptr) {
+    ensure<InputError>(depth->type() == CV_32FC1 || depth->type() == CV_16UC1,
+                       "image fusion: depth must be CV_32FC1 (m) or CV_16UC1 (mm), got type {}",
+                       depth->type());
+    const bool at_camera =
+        depth->cols == in.rgb_camera.width() && depth->rows == in.rgb_camera.height();
+    const bool at_probs = depth->cols == W && depth->rows == H;
+    ensure<InputError>(at_camera || at_probs,
+                       "image fusion: depth is {}x{}, expected the RGB camera's {}x{} or the "
+                       "probability image's {}x{}",
+                       depth->cols, depth->rows, in.rgb_camera.width(), in.rgb_camera.height(), W,
+                       H);
+  }
+  const bool use_detections = cfg.detection_fusion;
+  if (in.rgb_detections != nullptr)
+    check_detections(*in.rgb_detections, m.classes, "rgb_detections");
+  if (in.thermal) {
+    ensure<InputError>(in.thermal->camera.width() > 0,
+                       "image fusion: thermal camera is not calibrated (image size 0x0)");
+    if (in.thermal->detections != nullptr) {
+      check_detections(*in.thermal->detections, m.classes, "thermal detections");
+    }
+  }
+  const bool has_depth = depth != nullptr;
+  if (!has_depth && (cfg.warp == WarpMode::kDepth || in.thermal)) {
+    m.warn_once(result, "no depth: warp and thermal transfer off");
+  }
+
+  // --- Decide whether the history is usable (resets on time jumps, reordering, size) ---
+  bool history = false;
+  Pose T_Bp_Bc;  // base at t−1 ← base at t
+  if (cfg.temporal_smoothing) {
+    TemporalReset reason = TemporalReset::kNone;
+    if (!m.has_state) {
+      reason = TemporalReset::kFirstFrame;
+    } else if (m.width != W || m.height != H) {
+      reason = TemporalReset::kResolutionChange;
+    } else if (in.stamp <= m.prev_stamp) {
+      reason = TemporalReset::kNonMonotonic;
+    } else if (in.stamp - m.prev_stamp > cfg.max_time_gap_ns) {
+      reason = TemporalReset::kTimeJump;
+    } else if (cfg.warp == WarpMode::kDepth && has_depth) {
+      if (in.trajectory != nullptr) {
+        const auto p_prev = in.trajectory->try_at(m.prev_stamp);
+        const auto p_cur = in.trajectory->try_at(in.stamp);
+        if (p_prev && p_cur) {
+          T_Bp_Bc = p_prev->inverse() * *p_cur;
+        } else {
+          reason = TemporalReset::kNoPose;
+        }
+      } else {
+        m.warn_once(result, "no trajectory: the camera is assumed static for the warp");
+      }
+    }
+    result->reset = reason;
+    history = reason == TemporalReset::kNone;
+  }
+  const bool depth_warp = history && cfg.warp == WarpMode::kDepth && has_depth;
+  result->warp_applied = depth_warp;
+
+  // --- Prepare buffers, camera caches, transforms ---
+  if (m.width != W || m.height != H || m.depth[0].size() != n) m.resize_state(n);
+  const int cur = m.cur, prev = 1 - m.cur;
+  result->width = W;
+  result->height = H;
+  result->labels.resize(n);
+  if (cfg.output_probabilities) {
+    result->probabilities.resize(W, H, m.classes);
+  } else {
+    result->probabilities.resize(0, 0, m.classes);
+  }
+  const bool need_rays = has_depth && (depth_warp || (use_detections && in.thermal));
+  if (need_rays) m.ensure_rays(cam);
+  const bool infinity = cfg.warp_invalid_depth_at_infinity;
+  RigidF T_prev_cur;
+  CameraF prev_cam;
+  if (depth_warp) {
+    const Pose T = m.prev_T_B_C.inverse() * T_Bp_Bc * in.T_B_Crgb;
+    T_prev_cur = RigidF(T);
+    prev_cam = CameraF(m.prev_camera);
+  }
+  const bool depth_at_probs = has_depth && depth->cols == W && depth->rows == H;
+  if (has_depth) {
+    const bool at_probs = depth_at_probs;
+    m.depth_cols.resize(static_cast<std::size_t>(W));
+    m.depth_rows.resize(static_cast<std::size_t>(H));
+    const float sx = static_cast<float>(depth->cols) / W, sy = static_cast<float>(depth->rows) / H;
+    for (int u = 0; u < W; ++u) {
+      m.depth_cols[u] =
+          at_probs ? u
+                   : std::clamp(static_cast<int>(std::floor((u + 0.5f) * sx)), 0, depth->cols - 1);
+    }
+    for (int v = 0; v < H; ++v) {
+      m.depth_rows[v] =
+          at_probs ? v
+                   : std::clamp(static_cast<int>(std::floor((v + 0.5f) * sy)), 0, depth->rows - 1);
+    }
+  }
+
+  // RGB boxes: eq. 5's Gaussian is separable, so exp() runs per row and per column, not per pixel.
+  const float box_sx = static_cast<float>(in.rgb_camera.width()) / W;
+  const float box_sy = static_cast<float>(in.rgb_camera.height()) / H;
+  m.rgb_boxes.clear();
+  m.wu_table.clear();
+  if (use_detections && in.rgb_detections != nullptr) {
+    for (const Detection& d : *in.rgb_detections) {
+      const float su = 0.5f * d.box.width(), sv = 0.5f * d.box.height();
+      if (!(su > 0.f) || !(sv > 0.f) || !(d.score > 0.f)) continue;
+      PreparedBox b;
+      b.det = d;
+      b.u0 = W;
+      b.u1 = 0;
+      for (int u = 0; u < W; ++u) {
+        const float uc = (u + 0.5f) * box_sx - 0.5f;
+        if (uc >= d.box.x0 && uc < d.box.x1) {
+          b.u0 = std::min(b.u0, u);
+          b.u1 = u + 1;
+        }
+      }
+      if (b.u0 >= b.u1) continue;
+      b.wu = m.wu_table.size();
+      for (int u = b.u0; u < b.u1; ++u) {
+        const float du = ((u + 0.5f) * box_sx - 0.5f - d.box.cx()) / su;
+        m.wu_table.push_back(std::exp(-0.5f * du * du));
+      }
+      m.rgb_boxes.push_back(b);
+    }
+  }
+  // Thermal boxes: RGB pixel + depth → thermal camera (with the motion between the two stamps).
+  m.thermal_boxes.clear();
+  RigidF T_t_rgb;
+  CameraF thermal_cam;
+  Box2f thermal_union{std::numeric_limits<float>::max(), std::numeric_limits<float>::max(),
+                      std::numeric_limits<float>::lowest(), std::numeric_limits<float>::lowest()};
+  if (use_detections && in.thermal && in.thermal->detections != nullptr && has_depth) {
+    for (const Detection& d : *in.thermal->detections) {
+      if (!(d.box.width() > 0.f) || !(d.box.height() > 0.f) || !(d.score > 0.f)) continue;
+      m.thermal_boxes.push_back(d);
+      thermal_union.x0 = std::min(thermal_union.x0, d.box.x0);
+      thermal_union.y0 = std::min(thermal_union.y0, d.box.y0);
+      thermal_union.x1 = std::max(thermal_union.x1, d.box.x1);
+      thermal_union.y1 = std::max(thermal_union.y1, d.box.y1);
+    }
+    Pose T_Bt_Bc;  // base at the thermal stamp ← base at the RGB stamp
+    if (in.trajectory != nullptr && in.thermal->stamp != in.stamp) {
+      const auto p_t = in.trajectory->try_at(in.thermal->stamp);
+      const auto p_c = in.trajectory->try_at(in.stamp);
+      if (p_t && p_c) {
+        T_Bt_Bc = p_t->inverse() * *p_c;
+      } else {
+        m.warn_once(result,
+                    "trajectory does not cover the thermal or RGB stamp: thermal boxes are "
+                    "transferred without motion compensation");
+      }
+    }
+    T_t_rgb = RigidF(in.thermal->T_B_Ct.inverse() * T_Bt_Bc * in.T_B_Crgb);
+    thermal_cam = CameraF(in.thermal->camera);
+  }
+  const bool thermal_active = !m.thermal_boxes.empty();
+  result->thermal_applied = thermal_active;
+
+  // --- Per-row fusion: warp (eq. 4 history) → blend (eq. 4) → boxes (eq. 5) → labels/state ---
+  const float* prev_depth = (depth_warp && m.prev_has_depth) ? m.depth[prev].data() : nullptr;
+  image_detail::BlendParams bp;
+  bp.classes = m.classes;
+  bp.stride = m.stride;
+  bp.alpha = m.alpha.data();
+  bp.beta = m.beta.data();
+  bp.scale = m.state_scale();
+  bp.depth_tol = cfg.depth_consistency_rel;
+  const void* prev_state = nullptr;
+  void* cur_state = nullptr;
+  switch (cfg.storage) {
+    case ImageStateStorage::kUint8:
+      prev_state = m.state8[prev].data();
+      cur_state = m.state8[cur].data();
+      break;
+    case ImageStateStorage::kUint16:
+      prev_state = m.state16[prev].data();
+      cur_state = m.state16[cur].data();
+      break;
+    case ImageStateStorage::kFloat32:
+      prev_state = m.state32[prev].data();
+      cur_state = m.state32[cur].data();
+      break;
+  }
+  float* depth_cur = m.depth[cur].data();
+  const float zmin = cfg.min_depth_m, zmax = cfg.max_depth_m;
+
+  const auto process_rows = [&](int block, int v_begin, int v_end) {
+    RowScratch& s = m.scratch[static_cast<std::size_t>(block)];
+    s.counters = {};
+    s.row.resize(static_cast<std::size_t>(W) * m.stride);
+    s.src.resize(static_cast<std::size_t>(W));
+    s.z_pred.resize(static_cast<std::size_t>(W));
+    s.flags.resize(static_cast<std::size_t>(W));
+    if (thermal_active) {
+      s.tu.resize(static_cast<std::size_t>(W));
+      s.tv.resize(static_cast<std::size_t>(W));
+    }
+    for (int v = v_begin; v < v_end; ++v) {
+      const std::size_t row0 = static_cast<std::size_t>(v) * W;
+      float* z = depth_cur + row0;
+      // Depth at the fused resolution (0 = invalid).
+      if (has_depth) {
+        const int dv = m.depth_rows[v];
+        if (depth->type() == CV_32FC1) {
+          s.counters.pixels_with_depth += image_detail::gather_depth_row(
+              depth->ptr<float>(dv), m.depth_cols.data(), W, 1.f, zmin, zmax, z, depth_at_probs);
+        } else {
+          s.counters.pixels_with_depth +=
+              image_detail::gather_depth_row(depth->ptr<std::uint16_t>(dv), m.depth_cols.data(), W,
+                                             1e-3f, zmin, zmax, z, depth_at_probs);
+        }
+      }
+      // Where each pixel was in the previous frame.
+      if (history) {
+        if (depth_warp) {
+          image_detail::warp_row(m.ray_x.data() + row0, m.ray_y.data() + row0, z, W, T_prev_cur,
+                                 prev_cam, infinity, s.src.data(), s.z_pred.data());
+        } else {
+          for (int u = 0; u < W; ++u) s.src[u] = static_cast<std::int32_t>(row0 + u);
+        }
+      }
+      // Eq. 4 into the row buffer.
+      const std::size_t with_history = image_detail::blend_row(
+          cfg.storage, bp, probs.data() + row0 * m.classes, W, history ? prev_state : nullptr,
+          s.src.data(), s.z_pred.data(), prev_depth, s.row.data());
+      s.counters.pixels_with_history += with_history;
+      if (depth_warp) s.counters.pixels_warped += with_history;
+      // Eq. 5: RGB boxes, then thermal boxes.
+      std::fill(s.flags.begin(), s.flags.end(), std::uint8_t{0});
+      const float vc = (v + 0.5f) * box_sy - 0.5f;
+      for (const PreparedBox& b : m.rgb_boxes) {
+        if (!(vc >= b.det.box.y0 && vc < b.det.box.y1)) continue;
+        const float dv = (vc - b.det.box.cy()) / (0.5f * b.det.box.height());
+        const float wv = b.det.score * std::exp(-0.5f * dv * dv);
+        const float* wu = m.wu_table.data() + b.wu - b.u0;
+        for (int u = b.u0; u < b.u1; ++u) {
+          const float w = wv * wu[u];
+          if (!(w > 0.f)) continue;
+          fuse_detection(s.row.data() + static_cast<std::size_t>(u) * m.stride, m.classes,
+                         b.det.label, w);
+          s.flags[u] |= 1;
+        }
+      }
+      if (thermal_active) {
+        image_detail::project_row(m.ray_x.data() + row0, m.ray_y.data() + row0, z, W, T_t_rgb,
+                                  thermal_cam, s.tu.data(), s.tv.data());
+        for (int u = 0; u < W; ++u) {
+          const float tu = s.tu[u], tv = s.tv[u];
+          if (!thermal_union.contains(tu, tv)) continue;  // also rejects NaN (no projection)
+          for (const Detection& d : m.thermal_boxes) {
+            const float w = detection_weight(d, tu, tv);
+            if (!(w > 0.f)) continue;
+            fuse_detection(s.row.data() + static_cast<std::size_t>(u) * m.stride, m.classes,
+                           d.label, w);
+            s.flags[u] |= 2;
+          }
+        }
+      }
+      for (int u = 0; u < W; ++u) {
+        s.counters.rgb_detection_pixels += s.flags[u] & 1;
+        s.counters.thermal_pixels_transferred += (s.flags[u] >> 1) & 1;
+      }
+      // Labels, compact state, float output.
+      image_detail::finish_row(
+          cfg.storage, bp, s.row.data(), W,
+          static_cast<char*>(cur_state) + row0 * m.stride * m.state_bytes(),
+          result->labels.data() + row0,
+          cfg.output_probabilities ? result->probabilities.data() + row0 * m.classes : nullptr);
+    }
+  };
+
+  const int blocks = std::min(cfg.threads, H);
+  if (blocks <= 1) {
+    process_rows(0, 0, H);
+  } else {
+    m.arena->execute([&] {
+      tbb::parallel_for(
+          tbb::blocked_range<int>(0, blocks, 1),
+          [&](const tbb::blocked_range<int>& r) {
+            for (int b = r.begin(); b < r.end(); ++b) {
+              process_rows(b, static_cast<int>(static_cast<long>(H) * b / blocks),
+                           static_cast<int>(static_cast<long>(H) * (b + 1) / blocks));
+            }
+          },
+          tbb::simple_partitioner());
+    });
+  }
+  ImageFusionCounters& c = result->counters;
+  c.pixels = n;
+  for (int b = 0; b < blocks; ++b) {
+    const ImageFusionCounters& s = m.scratch[static_cast<std::size_t>(b)].counters;
+    c.pixels_with_depth += s.pixels_with_depth;
+    c.pixels_with_history += s.pixels_with_history;
+    c.pixels_warped += s.pixels_warped;
+    c.rgb_detection_pixels += s.rgb_detection_pixels;
+    c.thermal_pixels_transferred += s.thermal_pixels_transferred;
+  }
+
+  // --- The fused frame becomes the history of the next one ---
+  m.has_state = true;
+  m.prev_has_depth = has_depth;
+  m.prev_stamp = in.stamp;
+  m.width = W;
+  m.height = H;
+  m.prev_camera = cam;
+  m.prev_T_B_C = in.T_B_Crgb;
+  m.cur = prev;
+}
+
+}  // namespace semfuse
