@@ -1,1 +1,1 @@
-semfuse_module(fusion DEPS semfuse::core TBB::tbb)
+semfuse_module(fusion DEPS semfuse::core TBB::tbb opencv_core)
