@@ -1,0 +1,221 @@
+#pragma once
+/// Cloud fusion (paper §III-C, eq. 1–3): LiDAR points are projected, motion-compensated, into
+/// any number of cameras; image class probabilities and detection boxes are fused into each
+/// point's probabilities. Extensions over the paper: occlusion test, multi-camera rule, skip
+/// counters for bad input. The exact rules are in docs/cloud-fusion.md.
+
+#include <Eigen/Geometry>
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "semfuse/core/camera.hpp"
+#include "semfuse/core/detection.hpp"
+#include "semfuse/core/point_cloud.hpp"
+#include "semfuse/core/pose.hpp"
+#include "semfuse/core/probabilities.hpp"
+#include "semfuse/core/semantic_cloud.hpp"
+#include "semfuse/core/stamp.hpp"
+#include "semfuse/core/trajectory.hpp"
+
+namespace semfuse {
+
+/// How the image probabilities of several cameras that see one point are combined (eq. 2).
+enum class CameraCombination {
+  kMean,        ///< c_img = mean over the cameras; then eq. 2 once (order-independent)
+  kSequential,  ///< eq. 2 applied camera after camera, in the order given (later ones weigh more)
+};
+
+/// Parameters of CloudFusion.
+struct CloudFusionConfig {
+  /// Eq. 2 image weight. 0.5 trusts LiDAR and image segmentation alike, as the paper's linear
+  /// combination does without a learnt weight.
+  float w_img = 0.5f;
+  CameraCombination camera_combination = CameraCombination::kMean;
+
+  /// Eq. 3: fuse detection boxes into the points that project into them.
+  bool fuse_detections = true;
+  /// Only the foreground depth cluster of a box receives the detection (Fig. 7); off = plain
+  /// box projection (every in-box point).
+  bool foreground_clustering = true;
+  /// Depth quantile whose cluster is the foreground (the paper's 25 %).
+  float foreground_quantile = 0.25f;
+  /// Clusters split where consecutive camera-frame depths differ by more than this. 0.5 m kept
+  /// ≈ all true in-box points on KITTI cars and cut more false ones than 1.0 m.
+  float depth_gap_m = 0.5f;
+  /// Optional ground test before clustering: drop in-box points lower than the lowest in-box
+  /// point + ground_margin_m (world-frame z). Cuts ground that is continuous in depth with the
+  /// object, at the cost of the object's lowest part.
+  bool ground_test = false;
+  float ground_margin_m = 0.2f;
+
+  /// Occlusion test (not in the paper): a point behind closer scan points in a camera's view
+  /// takes nothing from that camera. Z-buffer of the scan's own points on a grid of cells.
+  bool occlusion = true;
+  /// Z-buffer cell size in camera pixels; must exceed the LiDAR's beam spacing in the image
+  /// (OS0-128 in a D455: ≈ 7 px vertically) so that a foreground surface leaves no holes.
+  int occlusion_cell_px = 8;
+  /// A point is occluded when its depth exceeds the cell's nearest depth by more than
+  /// occlusion_tolerance_m + occlusion_tolerance_fraction · nearest depth.
+  float occlusion_tolerance_m = 0.3f;
+  float occlusion_tolerance_fraction = 0.02f;
+
+  /// Points closer / farther than this to the LiDAR are not projected (0.3 m drops the
+  /// zero-range "no return" points of organised clouds).
+  float min_range_m = 0.3f;
+  float max_range_m = 200.f;
+  /// Smallest camera-frame depth a point must have to project.
+  float min_depth_m = 0.1f;
+
+  /// Eq. 1 motion compensation between each point's capture time and the image time.
+  bool motion_compensation = true;
+  /// Time bins per scan: points are grouped by capture time and each bin gets one pose (at the
+  /// mean time of its points). 1024 = one per column of a 1024-column LiDAR.
+  int time_bins_per_scan = 1024;
+
+  /// Worker threads (1 = run on the calling thread).
+  int threads = 1;
+  /// Label of points no source informed (no LiDAR probabilities, no camera); −1 = arg-max of
+  /// the uniform row they get (class 0).
+  int unobserved_label = -1;
+  /// Check every LiDAR row (throws) and image pixel (camera skipped) for valid probabilities.
+  /// Off by default: it reads every probability image completely, which costs more than fusion.
+  bool validate_probabilities = false;
+};
+
+/// One camera's input for one scan.
+struct CameraObservation {
+  std::string name;
+  PinholeCamera camera;  ///< at the resolution of the detection boxes
+  Pose T_B_C;            ///< camera pose in the base frame
+  Stamp stamp = 0;       ///< image capture time
+  /// H×W×C class probabilities; may be at a lower resolution than `camera` (sampled with
+  /// camera.scaled()). nullptr = none.
+  const ProbabilityImage* probabilities = nullptr;
+  /// Detection boxes in `camera` pixels; nullptr = none.
+  const std::vector<Detection>* detections = nullptr;
+};
+
+/// Why a camera contributed nothing.
+enum class CameraSkip : std::uint8_t {
+  kNone,                    ///< used
+  kNoInput,                 ///< neither probabilities nor (usable) detections
+  kBadCamera,               ///< camera model without a valid image size
+  kWrongClassCount,         ///< probability image class count != fusion class count
+  kBadProbabilityImage,     ///< empty / inconsistent image, or invalid values when validated
+  kStampOutsideTrajectory,  ///< image stamp not covered by the trajectory
+};
+
+/// Readable name of a CameraSkip value.
+[[nodiscard]] const char* to_string(CameraSkip reason);
+
+/// Counters of one camera for one scan.
+struct CameraFusionStats {
+  std::string name;
+  CameraSkip skipped = CameraSkip::kNone;
+  std::size_t in_view = 0;              ///< points projecting into the image (in range, in front)
+  std::size_t occluded = 0;             ///< of those, hidden behind closer points
+  std::size_t sampled = 0;              ///< points that took image probabilities
+  std::size_t detections_used = 0;      ///< boxes fused
+  std::size_t detections_rejected = 0;  ///< boxes with bad geometry, label or score
+  std::size_t detection_points = 0;     ///< points that took a detection (eq. 3)
+};
+
+/// Counters of one fuse() call.
+struct CloudFusionStats {
+  std::size_t points = 0;
+  std::size_t skipped_non_finite = 0;         ///< NaN / Inf coordinates: no camera fusion
+  std::size_t skipped_out_of_range = 0;       ///< outside [min_range_m, max_range_m]
+  std::size_t skipped_out_of_trajectory = 0;  ///< capture time not covered by the trajectory
+  std::size_t seen_by_camera = 0;             ///< points at least one camera contributed to
+  std::vector<CameraFusionStats> cameras;     ///< one per camera, in input order
+};
+
+/// The fused scan and what happened.
+struct CloudFusionResult {
+  /// Points as given (frame L), fused probabilities, labels; sources: kSourceLidar when LiDAR
+  /// probabilities were given, camera_source_bit(k) when camera k contributed.
+  SemanticCloud cloud;
+  CloudFusionStats stats;
+};
+
+/// Eq. 1: T_C_L = T_C_B · T_B(t_camera)_B(t_point) · T_B_L, with T_B(tc)_B(ts) =
+/// T_W_B(tc)⁻¹ · T_W_B(ts). Throws RangeError when the trajectory does not cover a time.
+[[nodiscard]] Pose motion_compensated_T_C_L(const Trajectory& T_W_B, const Pose& T_B_C,
+                                            const Pose& T_B_L, Stamp t_camera, Stamp t_point);
+
+/// Fuses LiDAR probabilities with camera probabilities and detections (paper §III-C).
+class CloudFusion {
+ public:
+  /// Throws InputError for an invalid config or num_classes outside [1, 255].
+  explicit CloudFusion(CloudFusionConfig config, std::size_t num_classes);
+  ~CloudFusion();
+  CloudFusion(CloudFusion&&) noexcept;
+  CloudFusion& operator=(CloudFusion&&) noexcept;
+  CloudFusion(const CloudFusion&) = delete;
+  CloudFusion& operator=(const CloudFusion&) = delete;
+
+  /// Fuses one scan. lidar_probabilities may be null (images alone then). A camera with bad
+  /// input is skipped with its reason in the stats; invalid arguments throw InputError.
+  [[nodiscard]] CloudFusionResult fuse(const PointCloud& points_L,
+                                       const ClassProbabilities* lidar_probabilities,
+                                       const Trajectory& T_W_B, const Pose& T_B_L,
+                                       std::span<const CameraObservation> cameras);
+  /// As fuse(), writing into `result` and reusing its storage (no allocation in steady state).
+  void fuse_into(const PointCloud& points_L, const ClassProbabilities* lidar_probabilities,
+                 const Trajectory& T_W_B, const Pose& T_B_L,
+                 std::span<const CameraObservation> cameras, CloudFusionResult* result);
+
+  [[nodiscard]] const CloudFusionConfig& config() const { return config_; }
+  [[nodiscard]] std::size_t num_classes() const { return classes_; }
+
+ private:
+  struct Arena;
+  struct Hit;
+  struct CameraWork;
+  struct DetectionRecord;
+
+  void prepare_points(const PointCloud& points_L, const Trajectory& T_W_B, const Pose& T_B_L,
+                      CloudFusionStats* stats);
+  void process_camera(std::size_t k, const CameraObservation& cam, const PointCloud& points_L,
+                      const Trajectory& T_W_B, const Pose& T_B_L);
+  void project_camera(CameraWork& w, const CameraObservation& cam, bool boxes_only);
+  void apply_occlusion(CameraWork& w, const CameraObservation& cam);
+  void sample_camera(CameraWork& w, const ProbabilityImage& image, const PinholeCamera& camera);
+  void select_detections(CameraWork& w, std::size_t k, const CameraObservation& cam,
+                         const PointCloud& points_L);
+  void combine(const ClassProbabilities* lidar, std::span<const CameraObservation> cameras,
+               CloudFusionResult* result);
+  template <typename F>
+  void parallel_for(std::size_t n, std::size_t grain, F&& f);
+
+  CloudFusionConfig config_;
+  std::size_t classes_ = 0;
+  std::unique_ptr<Arena> arena_;  ///< worker threads (null: run on the caller)
+
+  // Scan preparation (reused): valid points sorted by time bin, SoA.
+  std::vector<std::uint16_t> point_bin_;    ///< bin of each input point (kInvalidBin: skipped)
+  std::vector<std::uint32_t> bin_start_;    ///< bins + 1 offsets into the sorted arrays
+  std::vector<std::int64_t> bin_time_sum_;  ///< sum of time offsets per bin
+  std::vector<Stamp> bin_stamp_;            ///< mean capture time per bin
+  std::vector<std::uint8_t> bin_valid_;     ///< trajectory covers the bin
+  std::vector<Eigen::Isometry3d> bin_T_W_L_;
+  std::vector<float> sx_, sy_, sz_;  ///< sorted coordinates
+  std::vector<std::uint32_t> sidx_;  ///< sorted → input index
+  int bins_ = 0;
+
+  std::vector<std::unique_ptr<CameraWork>> work_;
+
+  // Combination (reused).
+  std::vector<std::int32_t> slot_;  ///< point → row of acc_ (−1: none)
+  std::vector<float> acc_;          ///< per-slot probability rows
+  std::vector<std::uint16_t> acc_count_;
+  std::vector<std::uint16_t> acc_bits_;
+  std::vector<std::uint32_t> acc_point_;
+  std::vector<DetectionRecord> records_;
+};
+
+}  // namespace semfuse
