@@ -1,0 +1,730 @@
+#include "semfuse/map/semantic_map.hpp"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "semfuse/core/error.hpp"
+#include "semfuse/map/detail/map_store.hpp"
+
+namespace semfuse::map {
+
+namespace detail {
+
+namespace {
+
+constexpr float kMaxIndex = static_cast<float>(kKeyOffset - 1);
+
+void validate_config(const MapConfig& c, std::size_t num_classes) {
+  ensure<InputError>(num_classes >= 1 && num_classes <= 255,
+                     "map: num_classes {} out of range (expected 1..255)", num_classes);
+  ensure<InputError>(
+      std::isfinite(c.voxel_size_m) && c.voxel_size_m >= 1e-3f && c.voxel_size_m <= 1e3f,
+      "map config: voxel_size_m = {} (expected a finite value in [0.001, 1000])", c.voxel_size_m);
+  if (c.mode != HorizonMode::infinite) {
+    ensure<InputError>(c.window_scans >= 1 && c.window_scans <= 255,
+                       "map config: window_scans = {} (expected 1..255)", c.window_scans);
+  }
+  ensure<InputError>(std::isfinite(c.window_seconds) && c.window_seconds >= 0.0,
+                     "map config: window_seconds = {} (expected >= 0, 0 = off)", c.window_seconds);
+  if (c.clamp) {
+    ensure<InputError>(c.clamp_min_probability > 0.f &&
+                           c.clamp_min_probability < 1.f / static_cast<float>(num_classes),
+                       "map config: clamp_min_probability = {} (expected in (0, 1/{}))",
+                       c.clamp_min_probability, num_classes);
+  }
+  ensure<InputError>(c.probability_sum_tolerance >= 0.f && c.probability_sum_tolerance < 1.f,
+                     "map config: probability_sum_tolerance = {} (expected in [0, 1))",
+                     c.probability_sum_tolerance);
+  ensure<InputError>(c.num_threads >= 1, "map config: num_threads = {} (expected >= 1)",
+                     c.num_threads);
+}
+
+inline std::uint16_t encode_mean(float rel, float inv_voxel) {
+  const float q = rel * inv_voxel * 65536.f;
+  return static_cast<std::uint16_t>(std::clamp(q, 0.f, 65535.f));
+}
+inline float decode_mean(std::uint16_t q, float voxel) {
+  return (static_cast<float>(q) + 0.5f) * (voxel / 65536.f);
+}
+
+/// Eq. 9–12 in fixed point: u ← u + w, then subtract the minimum (eq. 10, M) and add
+/// N = log Σ exp(−(c − min)) (eq. 11) so that exp(−u/128) sums to 1 again.
+inline void bayes_update(std::uint16_t* u, const std::int32_t* w, std::uint32_t classes,
+                         std::int32_t cap) {
+  std::int32_t c[256];
+  std::int32_t m = std::numeric_limits<std::int32_t>::max();
+  for (std::uint32_t i = 0; i < classes; ++i) {
+    c[i] = static_cast<std::int32_t>(u[i]) + w[i];
+    m = std::min(m, c[i]);
+  }
+  float sum = 0.f;
+  for (std::uint32_t i = 0; i < classes; ++i) {
+    sum += fast_exp_neg(static_cast<float>(m - c[i]) * (1.f / kBaseUnitsPerNat));
+  }
+  const auto n_units = static_cast<std::int32_t>(fast_log(sum) * kBaseUnitsPerNat + 0.5f);
+  for (std::uint32_t i = 0; i < classes; ++i) {
+    u[i] = static_cast<std::uint16_t>(std::min(c[i] - m + n_units, cap));
+  }
+}
+
+/// Normalised probabilities from non-negative neg-log values s (units per nat).
+inline void normalise_neglog(const std::int32_t* s, std::uint32_t classes, float units_per_nat,
+                             float* out) {
+  const std::int32_t m = *std::min_element(s, s + classes);
+  double sum = 0.0;
+  for (std::uint32_t i = 0; i < classes; ++i) {
+    out[i] = std::exp(-static_cast<float>(s[i] - m) / units_per_nat);
+    sum += out[i];
+  }
+  const auto inv = static_cast<float>(1.0 / sum);
+  for (std::uint32_t i = 0; i < classes; ++i) out[i] *= inv;
+}
+
+}  // namespace
+
+MapStore::MapStore(MapConfig c, std::size_t num_classes) : config(c) {
+  validate_config(config, num_classes);
+  classes = static_cast<std::uint32_t>(num_classes);
+  layout = Layout::make(config.mode, classes, config.window_scans);
+  inv_voxel = 1.f / config.voxel_size_m;
+  for (std::size_t k = 0; k < pools.size(); ++k) {
+    pools[k].init(static_cast<std::size_t>(kClassCapacity[k]) * layout.stride);
+  }
+  if (config.num_threads > 1) arena = std::make_unique<tbb::task_arena>(config.num_threads);
+  padded_classes = (classes + 7u) & ~7u;
+}
+
+std::size_t MapStore::voxel_count() const {
+  std::size_t n = 0;
+  for (const Shard& s : shards) n += s.voxels;
+  return n;
+}
+
+const std::byte* MapStore::find(const VoxelIndex& v) const {
+  for (int a = 0; a < 3; ++a) {
+    if (v[a] < -kKeyOffset || v[a] >= kKeyOffset) return nullptr;
+  }
+  const std::uint64_t bk =
+      pack_key(v.x() >> kBlockShift, v.y() >> kBlockShift, v.z() >> kBlockShift);
+  const Shard& sh = shards[shard_of(bk)];
+  const auto it = sh.blocks.find(bk);
+  if (it == sh.blocks.end()) return nullptr;
+  const int l = (v.x() & 3) | ((v.y() & 3) << 2) | ((v.z() & 3) << 4);
+  const Block& b = it->second;
+  if (((b.mask >> l) & 1u) == 0) return nullptr;
+  const int rank = std::popcount(b.mask & ((std::uint64_t{1} << l) - 1));
+  return b.data + static_cast<std::size_t>(rank) * layout.stride;
+}
+
+void MapStore::init_record(Record r) const {
+  std::memset(r.p, 0, layout.stride);
+  if (layout.has_base) {
+    // Uniform prior P(l_i | X_0) = 1/C.
+    const auto u0 = static_cast<std::uint16_t>(
+        std::lround(std::log(static_cast<double>(classes)) * kBaseUnitsPerNat));
+    for (std::uint32_t i = 0; i < classes; ++i) r.base()[i] = u0;
+  }
+}
+
+void MapStore::reshape_block(Block& b, std::uint64_t new_mask) {
+  const std::uint64_t old_mask = b.mask;
+  if (new_mask == old_mask) return;
+  const int old_n = std::popcount(old_mask);
+  const int new_n = std::popcount(new_mask);
+  const std::size_t stride = layout.stride;
+  if (new_n == 0) {
+    pools[class_for(old_n)].release(b.data);
+    b = Block{};
+    return;
+  }
+  const int new_class = class_for(new_n);
+  const bool same_class = old_n > 0 && class_for(old_n) == new_class;
+  const bool grow_only = (old_mask & ~new_mask) == 0;
+  const bool shrink_only = (new_mask & ~old_mask) == 0;
+  std::byte* const src = b.data;
+  std::byte* const dst =
+      same_class && (grow_only || shrink_only) ? src : pools[new_class].allocate();
+  if (dst == src && grow_only) {
+    // In place, from the top rank down (destination rank >= source rank).
+    int r_new = new_n - 1;
+    int r_old = old_n - 1;
+    for (int l = kBlockVoxels - 1; l >= 0; --l) {
+      if (((new_mask >> l) & 1u) == 0) continue;
+      std::byte* d = dst + static_cast<std::size_t>(r_new) * stride;
+      if ((old_mask >> l) & 1u) {
+        if (r_new != r_old) std::memmove(d, src + static_cast<std::size_t>(r_old) * stride, stride);
+        --r_old;
+      } else {
+        init_record({d, &layout});
+      }
+      --r_new;
+    }
+  } else {
+    // Ascending: in place for a pure shrink (destination rank <= source rank), or a copy.
+    int r_new = 0;
+    int r_old = 0;
+    for (int l = 0; l < kBlockVoxels; ++l) {
+      const bool in_old = (old_mask >> l) & 1u;
+      const bool in_new = (new_mask >> l) & 1u;
+      if (in_new) {
+        std::byte* d = dst + static_cast<std::size_t>(r_new) * stride;
+        if (in_old) {
+          if (d != src + static_cast<std::size_t>(r_old) * stride) {
+            std::memmove(d, src + static_cast<std::size_t>(r_old) * stride, stride);
+          }
+        } else {
+          init_record({d, &layout});
+        }
+        ++r_new;
+      }
+      if (in_old) ++r_old;
+    }
+    if (dst != src && old_n > 0) pools[class_for(old_n)].release(src);
+  }
+  b.data = dst;
+  b.mask = new_mask;
+}
+
+void MapStore::fold_entry(Record r, std::uint32_t slot) const {
+  std::int32_t w[256];
+  const std::uint8_t* e = r.entry(slot);
+  for (std::uint32_t i = 0; i < classes; ++i) w[i] = kEntryToBase * e[i];
+  const std::int32_t cap =
+      config.clamp ? static_cast<std::int32_t>(
+                         std::lround(-std::log(config.clamp_min_probability) * kBaseUnitsPerNat))
+                   : kBaseMax;
+  bayes_update(r.base(), w, classes, cap);
+}
+
+bool MapStore::entry_in_time(std::uint32_t seq) const {
+  if (config.window_seconds <= 0.0) return true;
+  return scans[seq].stamp >= latest_stamp - from_seconds(config.window_seconds);
+}
+
+bool MapStore::inside_horizon(std::uint32_t newest_seq) const {
+  if (config.window_seconds > 0.0) return entry_in_time(newest_seq);
+  return static_cast<std::uint64_t>(newest_seq) + config.window_scans >= scans.size();
+}
+
+bool MapStore::probabilities(Record r, Horizon h, float* out) const {
+  std::int32_t s[256];
+  if (h == Horizon::infinite) {
+    for (std::uint32_t i = 0; i < classes; ++i) s[i] = r.base()[i];
+    if (layout.has_window) {
+      for (std::uint32_t k = 0; k < r.size(); ++k) {
+        const std::uint8_t* e = r.entry(r.slot(k));
+        for (std::uint32_t i = 0; i < classes; ++i) s[i] += kEntryToBase * e[i];
+      }
+    }
+    normalise_neglog(s, classes, kBaseUnitsPerNat, out);
+    return true;
+  }
+  if (r.size() == 0) return false;
+  if (!inside_horizon(r.newest_seq())) return false;
+  std::fill(s, s + classes, 0);
+  std::uint32_t used = 0;
+  for (std::uint32_t k = 0; k < r.size(); ++k) {
+    const std::uint32_t slot = r.slot(k);
+    if (!entry_in_time(r.seq(slot))) continue;
+    const std::uint8_t* e = r.entry(slot);
+    for (std::uint32_t i = 0; i < classes; ++i) s[i] += e[i];
+    ++used;
+  }
+  if (used == 0) return false;
+  normalise_neglog(s, classes, kEntryUnitsPerNat, out);
+  return true;
+}
+
+void MapStore::update_shard(int shard, std::uint32_t seq, ShardStats& stats) {
+  Shard& sh = shards[shard];
+  const std::uint32_t C = classes;
+  const std::uint32_t Cp = padded_classes;
+  const float floor_p = std::exp(kObservationFloorLog);
+  const float vs = config.voxel_size_m;
+  const std::int32_t cap =
+      config.clamp ? static_cast<std::int32_t>(
+                         std::lround(-std::log(config.clamp_min_probability) * kBaseUnitsPerNat))
+                   : kBaseMax;
+  float lg[256];
+  std::int32_t w[256];
+  for (std::uint32_t o = shard_begin[shard]; o < shard_begin[shard + 1]; ++o) {
+    const ScanBlock& sb = scan_blocks[shard_order[o]];
+    Block& b = sh.blocks[sb.key];
+    const std::uint64_t new_mask = b.mask | sb.touched;
+    const std::uint64_t created = new_mask & ~b.mask;
+    if (created != 0) {
+      reshape_block(b, new_mask);
+      const int nc = std::popcount(created);
+      stats.created += static_cast<std::size_t>(nc);
+      sh.voxels += static_cast<std::size_t>(nc);
+    }
+    for (std::uint64_t bits = sb.touched; bits != 0; bits &= bits - 1) {
+      const int l = std::countr_zero(bits);
+      const int rank = std::popcount(new_mask & ((std::uint64_t{1} << l) - 1));
+      const Record r = record(b, rank);
+      const auto a = static_cast<std::size_t>(local_slots[sb.slot_base + static_cast<unsigned>(l)]);
+      const std::uint32_t k = acc_count[a];
+      ++stats.touched;
+
+      // Running mean position and count.
+      const std::uint32_t n0 = r.count();
+      const double wsum = static_cast<double>(n0) + k;
+      for (int axis = 0; axis < 3; ++axis) {
+        const double old = n0 > 0 ? decode_mean(r.mean(axis), vs) : 0.0;
+        const double m = (old * n0 + acc_pos[4 * a + static_cast<unsigned>(axis)]) / wsum;
+        r.set_mean(axis, encode_mean(static_cast<float>(m), inv_voxel));
+      }
+      r.set_count(n0 > std::numeric_limits<std::uint32_t>::max() - k
+                      ? std::numeric_limits<std::uint32_t>::max()
+                      : n0 + k);
+
+      // Eq. 8: L_k = log of the scan's merged observation (mean of its points' rows), floored.
+      const float* ps = &acc_prob[a * Cp];
+      const float inv_k = 1.f / static_cast<float>(k);
+      for (std::uint32_t i = 0; i < Cp; ++i) lg[i] = fast_log(std::max(ps[i] * inv_k, floor_p));
+
+      if (!layout.has_window) {
+        for (std::uint32_t i = 0; i < Cp; ++i) {
+          w[i] = static_cast<std::int32_t>(-lg[i] * kBaseUnitsPerNat + 0.5f);
+        }
+        bayes_update(r.base(), w, C, cap);
+        continue;
+      }
+      // Window: drop or fold entries that left the time window, and the oldest when full.
+      std::uint32_t head = r.head();
+      std::uint32_t size = r.size();
+      const auto pop_front = [&] {
+        if (layout.has_base) fold_entry(r, head);
+        head = head + 1 == layout.window ? 0 : head + 1;
+        --size;
+        ++stats.evicted;
+        r.set_head(head);
+        r.set_size(size);
+      };
+      if (config.window_seconds > 0.0) {
+        while (size > 0 && !entry_in_time(r.seq(head))) pop_front();
+      }
+      if (size == layout.window) pop_front();
+      std::uint32_t slot = head + size;
+      if (slot >= layout.window) slot -= layout.window;
+      r.set_seq(slot, seq);
+      std::uint8_t* e = r.entry(slot);
+      for (std::uint32_t i = 0; i < C; ++i) {
+        e[i] = static_cast<std::uint8_t>(
+            std::min(static_cast<std::int32_t>(-lg[i] * kEntryUnitsPerNat + 0.5f), kEntryMax));
+      }
+      r.set_size(size + 1);
+    }
+  }
+}
+
+void MapStore::expire_scans(ShardStats& stats) {
+  const std::uint32_t current = static_cast<std::uint32_t>(scans.size() - 1);
+  while (!expiry.empty()) {
+    ExpiryList& front = expiry.front();
+    const bool outside =
+        config.window_seconds > 0.0
+            ? front.stamp < latest_stamp - from_seconds(config.window_seconds)
+            : static_cast<std::uint64_t>(front.seq) + config.window_scans <= current;
+    if (!outside) break;
+    for (const std::uint64_t bk : front.blocks) {
+      Shard& sh = shards[shard_of(bk)];
+      const auto it = sh.blocks.find(bk);
+      if (it == sh.blocks.end()) continue;
+      Block& b = it->second;
+      std::uint64_t remove = 0;
+      int rank = 0;
+      for (std::uint64_t bits = b.mask; bits != 0; bits &= bits - 1, ++rank) {
+        const Record r = record(b, rank);
+        if (r.size() == 0 || inside_horizon(r.newest_seq())) continue;
+        ++stats.expired;
+        if (layout.has_base) {
+          for (std::uint32_t k = 0; k < r.size(); ++k) fold_entry(r, r.slot(k));
+          stats.evicted += r.size();
+          r.set_size(0);
+          r.set_head(0);
+        } else {
+          remove |= bits & (~bits + 1);
+        }
+      }
+      if (remove != 0) {
+        reshape_block(b, b.mask & ~remove);
+        sh.voxels -= static_cast<std::size_t>(std::popcount(remove));
+        if (b.mask == 0) sh.blocks.erase(it);
+      }
+    }
+    front.blocks.clear();
+    spare_lists.push_back(std::move(front.blocks));
+    expiry.pop_front();
+  }
+}
+
+void MapStore::pregrow() {
+  // Grow the fullest shard early (at most one per scan) so that absl's own growth at 7/8 load
+  // never hits many shards in the same scan: a rehash costs 1/64 of the index at a time.
+  int best = -1;
+  double best_load = 0.75;
+  for (int s = 0; s < kShards; ++s) {
+    const auto& t = shards[s].blocks;
+    if (t.capacity() < 64) continue;
+    const double load = static_cast<double>(t.size()) / static_cast<double>(t.capacity());
+    if (load > best_load) {
+      best_load = load;
+      best = s;
+    }
+  }
+  if (best >= 0) shards[best].blocks.reserve(shards[best].blocks.capacity());
+}
+
+std::size_t MapStore::scratch_bytes() const {
+  return scan_block_index.capacity() * (sizeof(std::pair<std::uint64_t, std::uint32_t>) + 1) +
+         scan_blocks.capacity() * sizeof(ScanBlock) + local_slots.capacity() * 4 +
+         acc_prob.capacity() * 4 + acc_pos.capacity() * 4 + acc_count.capacity() * 4 +
+         shard_order.capacity() * 4;
+}
+
+}  // namespace detail
+
+using detail::MapStore;
+
+SemanticMap::SemanticMap(MapConfig config, std::size_t num_classes)
+    : store_(std::make_unique<MapStore>(config, num_classes)) {}
+SemanticMap::~SemanticMap() = default;
+SemanticMap::SemanticMap(SemanticMap&&) noexcept = default;
+SemanticMap& SemanticMap::operator=(SemanticMap&&) noexcept = default;
+
+const MapConfig& SemanticMap::config() const { return store_->config; }
+std::size_t SemanticMap::num_classes() const { return store_->classes; }
+std::size_t SemanticMap::size() const { return store_->voxel_count(); }
+std::size_t SemanticMap::scans_integrated() const { return store_->scans.size(); }
+
+bool SemanticMap::has_horizon(Horizon h) const {
+  return h == Horizon::infinite ? store_->layout.has_base : store_->layout.has_window;
+}
+
+MapMemory SemanticMap::memory() const {
+  const MapStore& s = *store_;
+  MapMemory m;
+  for (const auto& p : s.pools) m.voxel_bytes += p.bytes();
+  for (const auto& sh : s.shards) {
+    m.index_bytes +=
+        sh.blocks.capacity() * (sizeof(std::pair<const std::uint64_t, detail::Block>) + 1);
+  }
+  m.horizon_bytes = s.scans.capacity() * sizeof(detail::ScanInfo);
+  for (const auto& e : s.expiry) m.horizon_bytes += e.blocks.capacity() * 8 + sizeof(e);
+  for (const auto& e : s.spare_lists) m.horizon_bytes += e.capacity() * 8;
+  m.scratch_bytes = s.scratch_bytes();
+  return m;
+}
+
+VoxelIndex SemanticMap::voxel_index(const Eigen::Vector3f& p_W) const {
+  const float inv = store_->inv_voxel;
+  return {static_cast<int>(std::floor(p_W.x() * inv)), static_cast<int>(std::floor(p_W.y() * inv)),
+          static_cast<int>(std::floor(p_W.z() * inv))};
+}
+
+Eigen::Vector3f SemanticMap::voxel_center(const VoxelIndex& index) const {
+  return (index.cast<float>() + Eigen::Vector3f::Constant(0.5f)) * store_->config.voxel_size_m;
+}
+
+IntegrateResult SemanticMap::integrate(const PointCloud& points_W,
+                                       const ClassProbabilities& probabilities,
+                                       std::uint64_t scan_id, Stamp stamp) {
+  MapStore& s = *store_;
+  const std::size_t n = points_W.size();
+  const std::uint32_t C = s.classes;
+  const std::uint32_t Cp = s.padded_classes;
+  ensure<InputError>(points_W.y.size() == n && points_W.z.size() == n,
+                     "map integrate (scan {}): point arrays differ in length (x {}, y {}, z {})",
+                     scan_id, n, points_W.y.size(), points_W.z.size());
+  ensure<InputError>(probabilities.rows() == n,
+                     "map integrate (scan {}): {} probability rows for {} points", scan_id,
+                     probabilities.rows(), n);
+  ensure<InputError>(n == 0 || probabilities.classes() == C,
+                     "map integrate (scan {}): probabilities have {} classes, the map has {}",
+                     scan_id, probabilities.classes(), C);
+  ensure<InputError>(s.scans.size() < std::numeric_limits<std::uint32_t>::max() - 1,
+                     "map integrate: too many scans");
+
+  const float inv = s.inv_voxel;
+  const float vs = s.config.voxel_size_m;
+  const float tol = s.config.probability_sum_tolerance;
+  const float* const P = probabilities.data();
+  const float* const X = points_W.x.data();
+  const float* const Y = points_W.y.data();
+  const float* const Z = points_W.z.data();
+
+  // Point status: 0 ok, 1 non-finite coordinate, 2 bad probabilities, 3 out of range.
+  const auto status = [&](std::size_t i) -> int {
+    const float x = X[i], y = Y[i], z = Z[i];
+    if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(z)) return 1;
+    const float* row = P + i * C;
+    bool ok = true;
+    float sum = 0.f;
+    for (std::uint32_t c = 0; c < C; ++c) {
+      ok &= (row[c] >= 0.f) & (row[c] <= 1.f + tol);
+      sum += row[c];
+    }
+    if (!ok || !(std::fabs(sum - 1.f) <= tol)) return 2;
+    if (!(std::fabs(x * inv) < detail::kMaxIndex && std::fabs(y * inv) < detail::kMaxIndex &&
+          std::fabs(z * inv) < detail::kMaxIndex)) {
+      return 3;
+    }
+    return 0;
+  };
+  if (s.config.bad_input == BadInput::error) {
+    for (std::size_t i = 0; i < n; ++i) {
+      const int st = status(i);
+      if (st == 0) continue;
+      const char* what = st == 1   ? "has a non-finite coordinate"
+                         : st == 2 ? "has a probability row that is negative, non-finite or "
+                                     "does not sum to 1"
+                                   : "lies beyond ±2^20 voxels from the origin";
+      fail<InputError>("map integrate (scan {}): point {} {}", scan_id, i, what);
+    }
+  }
+
+  IntegrateResult res;
+  res.points_in = n;
+
+  // 1. Group the scan's points by block and voxel, summing probabilities and positions
+  //    (points of one scan in one voxel become one observation: the mean of their rows).
+  s.scan_block_index.clear();
+  s.scan_block_index.reserve(
+      std::max<std::size_t>(1024, s.scan_blocks.size() + s.scan_blocks.size() / 4));
+  s.scan_blocks.clear();
+  s.local_slots.clear();
+  s.acc_count.clear();
+  s.acc_prob.clear();
+  s.acc_pos.clear();
+  std::uint64_t last_bk = ~std::uint64_t{0};
+  std::uint32_t last_sb = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const int st = status(i);
+    if (st != 0) {
+      if (st == 1) ++res.skipped_non_finite_point;
+      if (st == 2) ++res.skipped_bad_probabilities;
+      if (st == 3) ++res.skipped_out_of_range;
+      continue;
+    }
+    const auto ix = static_cast<std::int64_t>(std::floor(X[i] * inv));
+    const auto iy = static_cast<std::int64_t>(std::floor(Y[i] * inv));
+    const auto iz = static_cast<std::int64_t>(std::floor(Z[i] * inv));
+    const std::uint64_t bk = detail::pack_key(ix >> detail::kBlockShift, iy >> detail::kBlockShift,
+                                              iz >> detail::kBlockShift);
+    if (bk != last_bk) {
+      const auto [it, inserted] =
+          s.scan_block_index.try_emplace(bk, static_cast<std::uint32_t>(s.scan_blocks.size()));
+      if (inserted) {
+        s.scan_blocks.push_back({bk, 0, static_cast<std::uint32_t>(s.local_slots.size())});
+        s.local_slots.resize(s.local_slots.size() + detail::kBlockVoxels, -1);
+      }
+      last_sb = it->second;
+      last_bk = bk;
+    }
+    MapStore::ScanBlock& sb = s.scan_blocks[last_sb];
+    const int l = static_cast<int>((ix & 3) | ((iy & 3) << 2) | ((iz & 3) << 4));
+    std::int32_t& slot = s.local_slots[sb.slot_base + static_cast<unsigned>(l)];
+    if (slot < 0) {
+      slot = static_cast<std::int32_t>(s.acc_count.size());
+      s.acc_count.push_back(0);
+      s.acc_prob.resize(s.acc_prob.size() + Cp, 0.f);
+      s.acc_pos.resize(s.acc_pos.size() + 4, 0.f);
+      sb.touched |= std::uint64_t{1} << l;
+    }
+    const auto a = static_cast<std::size_t>(slot);
+    ++s.acc_count[a];
+    float* acc = &s.acc_prob[a * Cp];
+    const float* row = P + i * C;
+    for (std::uint32_t c = 0; c < C; ++c) acc[c] += row[c];
+    s.acc_pos[4 * a + 0] += X[i] - static_cast<float>(ix) * vs;
+    s.acc_pos[4 * a + 1] += Y[i] - static_cast<float>(iy) * vs;
+    s.acc_pos[4 * a + 2] += Z[i] - static_cast<float>(iz) * vs;
+    ++res.points_integrated;
+  }
+
+  // 2. Register the scan (its sequence number is what window entries store).
+  const auto seq = static_cast<std::uint32_t>(s.scans.size());
+  s.scans.push_back({scan_id, stamp});
+  s.latest_stamp = seq == 0 ? stamp : std::max(s.latest_stamp, stamp);
+
+  // 3. Sort the scan's blocks by shard, then update each shard (eq. 7–13 per voxel).
+  s.shard_begin.fill(0);
+  for (const auto& sb : s.scan_blocks) ++s.shard_begin[detail::shard_of(sb.key) + 1];
+  for (int k = 0; k < detail::kShards; ++k) s.shard_begin[k + 1] += s.shard_begin[k];
+  s.shard_order.resize(s.scan_blocks.size());
+  {
+    std::array<std::uint32_t, detail::kShards> fill{};
+    for (std::uint32_t b = 0; b < s.scan_blocks.size(); ++b) {
+      const int sh = detail::shard_of(s.scan_blocks[b].key);
+      s.shard_order[s.shard_begin[sh] + fill[sh]++] = b;
+    }
+  }
+  std::array<detail::ShardStats, detail::kShards> stats{};
+  if (s.arena) {
+    s.arena->execute([&] {
+      tbb::parallel_for(tbb::blocked_range<int>(0, detail::kShards, 1),
+                        [&](const tbb::blocked_range<int>& r) {
+                          for (int sh = r.begin(); sh < r.end(); ++sh) {
+                            s.update_shard(sh, seq, stats[sh]);
+                          }
+                        });
+    });
+  } else {
+    for (int sh = 0; sh < detail::kShards; ++sh) s.update_shard(sh, seq, stats[sh]);
+  }
+
+  // 4. Voxels that left the horizon: free them (window) or fold their window (both).
+  detail::ShardStats expiry_stats;
+  if (s.layout.has_window && s.config.outside_horizon == OutsideHorizon::free) {
+    detail::ExpiryList list;
+    list.seq = seq;
+    list.stamp = stamp;
+    if (!s.spare_lists.empty()) {
+      list.blocks = std::move(s.spare_lists.back());
+      s.spare_lists.pop_back();
+    }
+    list.blocks.reserve(s.scan_blocks.size());
+    for (const auto& sb : s.scan_blocks) list.blocks.push_back(sb.key);
+    s.expiry.push_back(std::move(list));
+    s.expire_scans(expiry_stats);
+  }
+
+  // 5. Keep hash-table growth incremental.
+  s.pregrow();
+
+  for (const auto& st : stats) {
+    res.voxels_touched += st.touched;
+    res.voxels_created += st.created;
+    res.window_scans_evicted += st.evicted;
+  }
+  res.voxels_expired = expiry_stats.expired;
+  res.window_scans_evicted += expiry_stats.evicted;
+  return res;
+}
+
+std::optional<VoxelInfo> SemanticMap::voxel_at(const Eigen::Vector3f& p_W, Horizon h) const {
+  ensure(has_horizon(h), "map query: this map (mode {}) keeps no {} horizon",
+         static_cast<int>(store_->config.mode), h == Horizon::infinite ? "infinite" : "window");
+  const VoxelIndex v = voxel_index(p_W);
+  const std::byte* p = store_->find(v);
+  if (p == nullptr) return std::nullopt;
+  const detail::Record r{const_cast<std::byte*>(p), &store_->layout};
+  VoxelInfo info;
+  info.probabilities.resize(store_->classes);
+  if (!store_->probabilities(r, h, info.probabilities.data())) return std::nullopt;
+  info.index = v;
+  const float vs = store_->config.voxel_size_m;
+  for (int a = 0; a < 3; ++a) {
+    info.mean_W[a] = static_cast<float>(v[a]) * vs + detail::decode_mean(r.mean(a), vs);
+  }
+  info.count = r.count();
+  info.window_size = store_->layout.has_window ? r.size() : 0;
+  info.label = argmax(info.probabilities.data(), store_->classes);
+  info.entropy = entropy(info.probabilities.data(), store_->classes);
+  return info;
+}
+
+bool SemanticMap::probabilities_at(const Eigen::Vector3f& p_W, Horizon h,
+                                   std::span<float> out) const {
+  ensure(has_horizon(h), "map query: this map keeps no {} horizon",
+         h == Horizon::infinite ? "infinite" : "window");
+  ensure(out.size() >= store_->classes, "map query: output span has {} values, need {}", out.size(),
+         store_->classes);
+  const std::byte* p = store_->find(voxel_index(p_W));
+  if (p == nullptr) return false;
+  std::vector<float> tmp(store_->classes);
+  if (!store_->probabilities({const_cast<std::byte*>(p), &store_->layout}, h, tmp.data())) {
+    return false;
+  }
+  std::copy(tmp.begin(), tmp.end(), out.begin());
+  return true;
+}
+
+std::optional<Label> SemanticMap::label_at(const Eigen::Vector3f& p_W, Horizon h) const {
+  const auto v = voxel_at(p_W, h);
+  if (!v) return std::nullopt;
+  return v->label;
+}
+
+std::optional<float> SemanticMap::entropy_at(const Eigen::Vector3f& p_W, Horizon h) const {
+  const auto v = voxel_at(p_W, h);
+  if (!v) return std::nullopt;
+  return v->entropy;
+}
+
+std::uint32_t SemanticMap::count_at(const Eigen::Vector3f& p_W) const {
+  const std::byte* p = store_->find(voxel_index(p_W));
+  if (p == nullptr) return 0;
+  return detail::Record{const_cast<std::byte*>(p), &store_->layout}.count();
+}
+
+namespace {
+
+/// Visits blocks (optionally sorted by key) and their voxels with probabilities for h.
+template <typename F>
+void visit(const MapStore& s, Horizon h, bool sorted, F&& f) {
+  std::vector<std::pair<std::uint64_t, const detail::Block*>> blocks;
+  for (const auto& sh : s.shards) {
+    for (const auto& [k, b] : sh.blocks) blocks.emplace_back(k, &b);
+  }
+  if (sorted) std::sort(blocks.begin(), blocks.end());
+  std::vector<float> probs(s.classes);
+  const float vs = s.config.voxel_size_m;
+  VoxelView view;
+  for (const auto& [key, b] : blocks) {
+    const VoxelIndex bi = detail::unpack_key(key);
+    int rank = 0;
+    for (std::uint64_t bits = b->mask; bits != 0; bits &= bits - 1, ++rank) {
+      const detail::Record r = s.record(*b, rank);
+      if (!s.probabilities(r, h, probs.data())) continue;
+      view.index = detail::voxel_of(bi, std::countr_zero(bits));
+      for (int a = 0; a < 3; ++a) {
+        view.mean_W[a] =
+            static_cast<float>(view.index[a]) * vs + detail::decode_mean(r.mean(a), vs);
+      }
+      view.count = r.count();
+      view.window_size = s.layout.has_window ? r.size() : 0;
+      view.probabilities = probs;
+      view.label = argmax(probs.data(), s.classes);
+      f(view);
+    }
+  }
+}
+
+}  // namespace
+
+void SemanticMap::for_each(Horizon h, const std::function<void(const VoxelView&)>& f) const {
+  ensure(has_horizon(h), "map iteration: this map keeps no {} horizon",
+         h == Horizon::infinite ? "infinite" : "window");
+  visit(*store_, h, false, f);
+}
+
+SemanticCloud SemanticMap::extract(Horizon h) const {
+  ensure(has_horizon(h), "map extract: this map keeps no {} horizon",
+         h == Horizon::infinite ? "infinite" : "window");
+  SemanticCloud cloud;
+  cloud.points.frame_id = "world";
+  const std::size_t cap = size();
+  cloud.points.x.reserve(cap);
+  cloud.points.y.reserve(cap);
+  cloud.points.z.reserve(cap);
+  std::vector<float> probs;
+  probs.reserve(cap * store_->classes);
+  visit(*store_, h, true, [&](const VoxelView& v) {
+    cloud.points.x.push_back(v.mean_W.x());
+    cloud.points.y.push_back(v.mean_W.y());
+    cloud.points.z.push_back(v.mean_W.z());
+    probs.insert(probs.end(), v.probabilities.begin(), v.probabilities.end());
+    cloud.labels.push_back(v.label);
+  });
+  cloud.probabilities.resize(cloud.points.x.size(), store_->classes);
+  std::copy(probs.begin(), probs.end(), cloud.probabilities.data());
+  return cloud;
+}
+
+}  // namespace semfuse::map
