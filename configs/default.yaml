@@ -1,0 +1,98 @@
+# semfuse pipeline configuration: every field with its default. `semfuse run --config FILE` reads
+# a file like this one; any field may be left out (the default below applies). Unknown keys, wrong
+# types and out-of-range values are errors that name the file, line and key.
+# Paths are relative to this file's folder (model manifests also to the repository root).
+
+taxonomy: ""            # taxonomy YAML; "" = built-in configs/taxonomy/uav15.yaml
+format: ""              # dataset format: semfuse | kitti-object | kitti-odometry | semantic-kitti;
+                        # "" = detected from the folder layout (or --format)
+perception: simulated   # simulated: the simulator's error models on the data's ground truth
+                        #   (sequences written by `semfuse sim` only); models: the real networks
+sim_perception: ""      # YAML with the simulated perception's parameters; "" = simulator defaults
+
+models:                 # real networks (perception: models); "" = that model is not used
+  models_root: ""       # where model files live; "" = --models-root, $SEMFUSE_MODELS_ROOT,
+                        #   else ../shared/data next to the repository
+  lidar_segmenter: ""   # manifest of a range-image LiDAR network (models/*.yaml)
+  image_segmenter: models/enet-cityscapes.yaml
+  rgb_detector: models/yolo-fastest-1.1.yaml
+  thermal_detector: ""  # "" = the RGB detector also runs on thermal images
+  threads: 1            # inference threads per network (OpenCV DNN), 1..64
+
+modules:                # which stages run (the paper's Table II combinations); --modules overrides
+  lidar_segmentation: true
+  image_segmentation: true
+  rgb_detection: true
+  thermal_detection: true
+  cloud_fusion: true    # eq. 1-3 per LiDAR scan
+  image_fusion: true    # eq. 4-5 per RGB frame
+  map: true             # semantic voxel map (eq. 6-13)
+
+runtime:
+  realtime: false       # false: offline, every message processed, deterministic results;
+                        # true: paced by the data's timestamps, a stage that falls behind drops
+                        #   its oldest input (counted as drops)
+  realtime_speed: 1.0   # replay speed in real-time mode (0.01..100)
+  queue_capacity: 4     # offline queue length in front of each perception stage (1..1024)
+  realtime_queue_capacity: 1  # real-time queue length (1 = always the freshest input)
+  threads: 2            # 1: all stages in turn on one thread; >= 2: one thread per stage (pipelining)
+  stage_threads: 1      # threads inside cloud fusion, image fusion and the map (1..64)
+  image_tolerance_s: 0.1   # largest |image stamp - scan mid-time| to fuse an image with a scan
+                           # (also thermal boxes with an RGB frame); 0.1 s = one LiDAR sweep
+  sensor_timeout_s: 1.0    # a camera silent this long is reported once (fusion goes on without it)
+  cameras: []           # camera names to use; [] = all cameras of the data
+  max_scans: 0          # stop after this many LiDAR scans (0 = all)
+
+cloud_fusion:           # paper eq. 1-3 (see docs/cloud-fusion.md)
+  w_img: 0.5            # eq. 2 image weight (0..1)
+  camera_combination: mean   # mean | sequential: several cameras seeing one point
+  fuse_detections: true      # eq. 3
+  foreground_clustering: true  # only the foreground depth cluster of a box takes the detection
+  foreground_quantile: 0.25    # depth quantile whose cluster is the foreground
+  depth_gap_m: 0.5             # depth gap that splits clusters
+  ground_test: false           # drop low in-box points (ground) before clustering
+  ground_margin_m: 0.2
+  occlusion: true              # z-buffer test: hidden points take nothing from that camera
+  occlusion_cell_px: 8
+  occlusion_tolerance_m: 0.3
+  occlusion_tolerance_fraction: 0.02
+  min_range_m: 0.3
+  max_range_m: 200.0
+  min_depth_m: 0.1
+  motion_compensation: true    # eq. 1 per time bin
+  time_bins_per_scan: 1024
+  validate_probabilities: false
+
+image_fusion:           # paper eq. 4-5 (see docs/image-fusion.md)
+  temporal_smoothing: true     # eq. 4 with the taxonomy's per-class alpha
+  warp: depth                  # none | depth: backward warp of the previous fused image
+  max_time_gap_s: 0.5          # a larger gap between frames resets the temporal state
+  min_depth_m: 0.3
+  max_depth_m: 40.0
+  depth_consistency_rel: 0.1
+  warp_invalid_depth_at_infinity: true
+  detection_fusion: true       # eq. 5 (RGB and thermal boxes)
+  storage: uint8               # uint8 | uint16 | float32: temporal state precision
+
+map:                    # paper eq. 6-13 (see docs/map.md)
+  voxel_size_m: 0.25
+  mode: both            # infinite | window | both (window, and scans leaving it fold into infinite)
+  window_scans: 10      # per-voxel window of the last n scans (1..255)
+  window_seconds: 0.0   # > 0: scans older than this also leave the window
+  outside_horizon: free # free | report_empty
+  clamp: false          # clamp log-probabilities so the map can follow change
+  clamp_min_probability: 0.001
+
+output:                 # what `semfuse run` writes into --out
+  clouds: true          # clouds/<frame>.ply (binary LE: x y z, label, red green blue, confidence)
+  clouds_every: 1       # every n-th scan
+  cloud_probabilities: false  # add prob_<class> float properties
+  images: true          # images/<camera>/<frame>_overlay.png and _labels.png
+  images_every: 1
+  map: true             # map.ply, map.semfuse-map, map_topdown.png
+  report: true          # report.md, metrics.json, timing.png
+
+eval:                   # against the data's ground truth (simulated sequences, SemanticKITTI)
+  enabled: true
+  flip_pixel_stride: 2  # label-flip rate on every n-th pixel (1..64)
+  image_every: 1        # evaluate every n-th image

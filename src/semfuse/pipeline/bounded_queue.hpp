@@ -1,0 +1,85 @@
+#pragma once
+/// A bounded multi-producer / multi-consumer queue for pipeline stages: blocking push for offline
+/// mode (back-pressure, nothing lost), drop-oldest push for real-time mode (a stage that falls
+/// behind works on the newest data and counts what it skipped).
+
+#include <condition_variable>
+#include <cstddef>
+#include <deque>
+#include <mutex>
+#include <optional>
+
+namespace semfuse::pipeline {
+
+/// Bounded FIFO queue; close() wakes every waiter and makes pop() drain then return nullopt.
+template <typename T>
+class BoundedQueue {
+ public:
+  explicit BoundedQueue(std::size_t capacity) : capacity_(capacity < 1 ? 1 : capacity) {}
+
+  /// Waits while the queue is full, then appends. Returns false when the queue was closed.
+  bool push_blocking(T item) {
+    std::unique_lock lock(mutex_);
+    not_full_.wait(lock, [&] { return closed_ || items_.size() < capacity_; });
+    if (closed_) return false;
+    items_.push_back(std::move(item));
+    not_empty_.notify_one();
+    return true;
+  }
+
+  /// Appends without waiting; when full, the oldest item is removed first and handed to
+  /// `on_drop` (called under no lock). Returns the number of items dropped (0 or 1).
+  template <typename OnDrop>
+  std::size_t push_drop_oldest(T item, OnDrop&& on_drop) {
+    std::optional<T> dropped;
+    {
+      std::lock_guard lock(mutex_);
+      if (closed_) return 0;
+      if (items_.size() >= capacity_) {
+        dropped.emplace(std::move(items_.front()));
+        items_.pop_front();
+      }
+      items_.push_back(std::move(item));
+    }
+    not_empty_.notify_one();
+    if (dropped) {
+      on_drop(std::move(*dropped));
+      return 1;
+    }
+    return 0;
+  }
+
+  /// Waits for an item; std::nullopt once the queue is closed and empty.
+  std::optional<T> pop() {
+    std::unique_lock lock(mutex_);
+    not_empty_.wait(lock, [&] { return closed_ || !items_.empty(); });
+    if (items_.empty()) return std::nullopt;
+    T item = std::move(items_.front());
+    items_.pop_front();
+    not_full_.notify_one();
+    return item;
+  }
+
+  /// No more pushes; consumers drain what is left.
+  void close() {
+    std::lock_guard lock(mutex_);
+    closed_ = true;
+    not_empty_.notify_all();
+    not_full_.notify_all();
+  }
+
+  [[nodiscard]] std::size_t size() const {
+    std::lock_guard lock(mutex_);
+    return items_.size();
+  }
+  [[nodiscard]] std::size_t capacity() const { return capacity_; }
+
+ private:
+  const std::size_t capacity_;
+  mutable std::mutex mutex_;
+  std::condition_variable not_empty_, not_full_;
+  std::deque<T> items_;
+  bool closed_ = false;
+};
+
+}  // namespace semfuse::pipeline

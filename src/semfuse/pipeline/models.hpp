@@ -1,0 +1,60 @@
+#pragma once
+/// The perception stages as the runtime sees them: one object per model, called on one message.
+/// Implementations wrap the simulator's error models (sim::Simulated*) or the real networks
+/// (perception::*); the runtime does not know which.
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "semfuse/core/detection.hpp"
+#include "semfuse/core/probabilities.hpp"
+#include "semfuse/core/taxonomy.hpp"
+#include "semfuse/io/pipeline_config.hpp"
+#include "semfuse/sim/sequence_types.hpp"
+
+namespace semfuse::pipeline {
+
+/// LiDAR segmentation: per-point class probabilities of a scan (N×C, taxonomy order).
+class LidarSegmentationModel {
+ public:
+  virtual ~LidarSegmentationModel() = default;
+  [[nodiscard]] virtual ClassProbabilities segment(const SequenceScan& scan,
+                                                   const SequenceCalibration& calibration) = 0;
+  [[nodiscard]] virtual std::string name() const = 0;
+};
+
+/// RGB segmentation: a probability image (camera resolution or a declared lower one).
+class ImageSegmentationModel {
+ public:
+  virtual ~ImageSegmentationModel() = default;
+  [[nodiscard]] virtual ProbabilityImage segment(const SequenceImage& image,
+                                                 const CameraCalibration& camera) = 0;
+  [[nodiscard]] virtual std::string name() const = 0;
+};
+
+/// Object detection on RGB or thermal images: boxes in the camera's pixels.
+class DetectionModel {
+ public:
+  virtual ~DetectionModel() = default;
+  [[nodiscard]] virtual std::vector<Detection> detect(const SequenceImage& image,
+                                                      const CameraCalibration& camera) = 0;
+  [[nodiscard]] virtual std::string name() const = 0;
+};
+
+/// The models of one pipeline (null = that module is off or has no model).
+struct PerceptionModels {
+  std::unique_ptr<LidarSegmentationModel> lidar;
+  std::unique_ptr<ImageSegmentationModel> image;
+  std::unique_ptr<DetectionModel> rgb_detector;
+  std::unique_ptr<DetectionModel> thermal_detector;
+  /// "simulated (sim::Simulated*, from ground truth)" or the model names.
+  std::string description;
+};
+
+/// Builds the models the config asks for. Simulated perception needs the ground truth of the
+/// data (InputError otherwise); real models load their manifests (InputError naming the file).
+[[nodiscard]] PerceptionModels make_perception_models(const io::PipelineConfig& config,
+                                                      const Taxonomy& taxonomy, std::uint64_t seed);
+
+}  // namespace semfuse::pipeline

@@ -1,0 +1,61 @@
+#pragma once
+/// Sources of timestamped sensor messages for the runtime: sequence folders (the simulator's
+/// format), KITTI object / odometry / SemanticKITTI folders. A source delivers messages in stamp
+/// order; a damaged frame is reported, counted and skipped, never the end of the run.
+
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include "semfuse/core/trajectory.hpp"
+#include "semfuse/io/kitti.hpp"
+#include "semfuse/sim/sequence_types.hpp"
+
+namespace semfuse::pipeline {
+
+/// One message: a scan or a camera image, with the calibration valid for it.
+struct SourceMessage {
+  Stamp stamp = 0;
+  std::string frame_id;  ///< file stem used for output names (e.g. "000042")
+  std::shared_ptr<SequenceScan> scan;
+  std::shared_ptr<SequenceImage> image;
+  /// Calibration for this message (KITTI object frames each have their own).
+  std::shared_ptr<const SequenceCalibration> calibration;
+};
+
+/// A stream of messages in stamp order.
+class Source {
+ public:
+  virtual ~Source() = default;
+  /// Next message, or nullopt at the end.
+  [[nodiscard]] virtual std::optional<SourceMessage> next() = 0;
+  /// The calibration shared by all messages (the first frame's for per-frame calibrations).
+  [[nodiscard]] virtual std::shared_ptr<const SequenceCalibration> calibration() const = 0;
+  /// T_W_B(t) over the whole sequence.
+  [[nodiscard]] virtual const Trajectory& trajectory() const = 0;
+  /// Ground-truth voxel map, if the data has one.
+  [[nodiscard]] virtual const GtVoxelMap* gt_map() const { return nullptr; }
+  /// Total messages (for progress), 0 when unknown.
+  [[nodiscard]] virtual std::size_t size_hint() const { return 0; }
+  /// Damaged frames skipped so far.
+  [[nodiscard]] virtual std::size_t skipped() const { return skipped_; }
+  /// True when the data carries per-point / per-pixel ground truth.
+  [[nodiscard]] virtual bool has_ground_truth() const { return false; }
+  /// One-line description ("KITTI object folder X, 3 frames").
+  [[nodiscard]] virtual std::string description() const = 0;
+
+ protected:
+  std::size_t skipped_ = 0;
+};
+
+/// KITTI object layout: frame i = one scan + camera image_2 at stamp i × 1 s, identity trajectory,
+/// base frame = velodyne frame; each frame carries its own calibration.
+[[nodiscard]] std::unique_ptr<Source> make_kitti_object_source(const std::filesystem::path& dir);
+/// KITTI odometry / SemanticKITTI sequence (labels → GT point labels with the learning map in
+/// `semantic_kitti_yaml`, if given).
+[[nodiscard]] std::unique_ptr<Source> make_kitti_sequence_source(
+    const std::filesystem::path& dir, const Taxonomy& taxonomy,
+    const std::filesystem::path& semantic_kitti_yaml = {});
+
+}  // namespace semfuse::pipeline

@@ -1,0 +1,56 @@
+#pragma once
+/// Measurements of one pipeline stage: wall latency per input, thread CPU time, drops, failures.
+
+#include <chrono>
+#include <cstdint>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include "semfuse/eval/timing.hpp"
+
+namespace semfuse::pipeline {
+
+/// CPU time consumed by the calling thread so far (CLOCK_THREAD_CPUTIME_ID), in seconds.
+[[nodiscard]] double thread_cpu_seconds();
+/// CPU time of the whole process (all threads), in seconds.
+[[nodiscard]] double process_cpu_seconds();
+
+/// Thread-safe accumulator of one stage's measurements.
+class StageStats {
+ public:
+  explicit StageStats(std::string name) : name_(std::move(name)) {}
+  /// One processed input: wall latency and CPU time of the processing thread(s).
+  void record(double latency_ms, double cpu_seconds);
+  void add_drop(std::uint64_t n = 1);
+  void add_failure();
+  [[nodiscard]] const std::string& name() const { return name_; }
+  [[nodiscard]] std::uint64_t drops() const;
+  [[nodiscard]] std::uint64_t processed() const;
+  /// Summary over a run of `wall_seconds`.
+  [[nodiscard]] eval::StageTiming summary(double wall_seconds) const;
+
+ private:
+  std::string name_;
+  mutable std::mutex mutex_;
+  std::vector<double> latencies_ms_;
+  double cpu_seconds_ = 0.0;
+  std::uint64_t drops_ = 0, failures_ = 0;
+};
+
+/// Measures wall and thread CPU time of a scope and records it into a StageStats on finish().
+class StageTimer {
+ public:
+  explicit StageTimer(StageStats& stats)
+      : stats_(stats), wall0_(std::chrono::steady_clock::now()), cpu0_(thread_cpu_seconds()) {}
+  /// Records the measurement (once).
+  void finish();
+
+ private:
+  StageStats& stats_;
+  std::chrono::steady_clock::time_point wall0_;
+  double cpu0_;
+  bool done_ = false;
+};
+
+}  // namespace semfuse::pipeline
