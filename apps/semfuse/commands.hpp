@@ -15,6 +15,9 @@ class UsageError : public Error {
 };
 
 void add_taxonomy_command(CLI::App& app);
+void add_detect_command(CLI::App& app);
+void add_segment_command(CLI::App& app);
+void add_segment_scan_command(CLI::App& app);
 // @@ more commands @@
 
 }  // namespace semfuse::app

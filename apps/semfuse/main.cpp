@@ -39,6 +39,9 @@ int main(int argc, char** argv) {
 
   // Subcommands (one cmd_<name>.cpp each). Keep one line per command.
   semfuse::app::add_taxonomy_command(app);
+  semfuse::app::add_detect_command(app);
+  semfuse::app::add_segment_command(app);
+  semfuse::app::add_segment_scan_command(app);
   // @@ more commands @@
 
   auto logger = spdlog::stderr_color_mt("semfuse");

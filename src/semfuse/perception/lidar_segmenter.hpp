@@ -1,0 +1,54 @@
+#pragma once
+/// LiDAR semantic segmentation with a range-image network (SalsaNext / RangeNet++ contract):
+/// spherical projection to H×W, 5 channels (range, x, y, z, intensity) normalised with the
+/// manifest's mean / std, network, per-pixel softmax, back-projection to every point of the scan,
+/// mapping into the taxonomy.
+
+#include <memory>
+#include <vector>
+
+#include "semfuse/core/point_cloud.hpp"
+#include "semfuse/core/probabilities.hpp"
+#include "semfuse/perception/inference_backend.hpp"
+#include "semfuse/perception/model_config.hpp"
+#include "semfuse/perception/range_projection.hpp"
+
+namespace semfuse::perception {
+
+/// Runs one range-image segmentation network. Not thread-safe (one instance per thread).
+class LidarSegmenter {
+ public:
+  /// Loads and checks the model: input 1×5×H×W, output 1×C×H×W with C native classes.
+  explicit LidarSegmenter(LidarSegmenterConfig config);
+
+  /// Taxonomy probabilities for every point of `points_L` (rows in point order). Points outside
+  /// the projection window or range limits get uniform probabilities over the taxonomy.
+  [[nodiscard]] ClassProbabilities segment(const PointCloud& points_L);
+
+  /// The range image of the last call (for visualisation and tests).
+  [[nodiscard]] const RangeImage& last_range_image() const { return image_; }
+  [[nodiscard]] const LidarSegmenterConfig& config() const { return config_; }
+
+ private:
+  LidarSegmenterConfig config_;
+  RangeProjection projection_;
+  std::unique_ptr<InferenceBackend> backend_;
+  RangeImage image_;
+  cv::Mat blob_;
+  std::vector<float> pixel_probs_;  // H·W × C native, interleaved
+};
+
+/// Builds the normalised 1×5×H×W network input of a range image (empty pixels are 0).
+void make_range_blob(const RangeImage& image, const LidarSegmenterConfig& config, cv::Mat* blob);
+
+/// Sends per-pixel native probabilities (H·W × C interleaved) back to every point (N × C):
+/// kNearestPixel copies the point's own pixel; kKnnVote averages the k pixels of the
+/// knn_window × knn_window neighbourhood whose range is closest to the point's own range (within
+/// knn_cutoff_m), as RangeNet++'s post-processing does with label votes — a soft vote here, so the
+/// result stays a probability vector. A point whose pixel went to a closer point thus takes the
+/// probabilities of the neighbours at its own depth, not those of the occluder.
+void back_project(const RangeImage& image, const std::vector<float>& pixel_probs,
+                  std::size_t classes, const LidarSegmenterConfig& config,
+                  ClassProbabilities* point_probs);
+
+}  // namespace semfuse::perception

@@ -1,0 +1,178 @@
+#include "semfuse/perception/range_projection.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+#include "semfuse/core/error.hpp"
+
+namespace semfuse::perception {
+
+namespace {
+constexpr double kTwoPi = 2.0 * std::numbers::pi;
+
+/// Nearest beam of a strictly decreasing elevation table.
+int nearest_beam(const std::vector<double>& table, double elevation) {
+  // First beam at or below the elevation (table decreasing).
+  const auto it = std::lower_bound(table.begin(), table.end(), elevation,
+                                   [](double beam, double e) { return beam > e; });
+  if (it == table.begin()) return 0;
+  if (it == table.end()) return static_cast<int>(table.size()) - 1;
+  const int hi = static_cast<int>(it - table.begin());  // beam ≤ elevation
+  return (*(it - 1) - elevation) < (elevation - *it) ? hi - 1 : hi;
+}
+}  // namespace
+
+std::size_t RangeImage::filled() const {
+  return static_cast<std::size_t>(
+      std::count_if(point_index.begin(), point_index.end(), [](std::int32_t i) { return i >= 0; }));
+}
+
+RangeProjection::RangeProjection(RangeProjectionConfig config) : config_(std::move(config)) {
+  const auto& c = config_;
+  ensure<InputError>(c.height > 0 && c.width > 0 && c.height <= 4096 && c.width <= 16384,
+                     "range projection: size {}x{} must be within 1..4096 x 1..16384", c.height,
+                     c.width);
+  ensure<InputError>(c.row_mode != RangeRowMode::kUniformElevation || c.fov_up_rad > c.fov_down_rad,
+                     "range projection: fov_up ({} rad) must be above fov_down ({} rad)",
+                     c.fov_up_rad, c.fov_down_rad);
+  ensure<InputError>(c.row_mode != RangeRowMode::kBeamTable || c.beam_elevation_rad.size() >= 1,
+                     "range projection: row mode beam_table needs a beam elevation table");
+  for (std::size_t i = 1; i < c.beam_elevation_rad.size(); ++i) {
+    ensure<InputError>(c.beam_elevation_rad[i] < c.beam_elevation_rad[i - 1],
+                       "range projection: beam elevations must strictly decrease (beam {})", i);
+  }
+  ensure<InputError>(c.ring_stride >= 1, "range projection: ring_stride must be ≥ 1");
+  window_rad_ = c.azimuth_left_rad - c.azimuth_right_rad;
+  ensure<InputError>(window_rad_ > 0 && window_rad_ <= kTwoPi + 1e-9,
+                     "range projection: azimuth window left {} rad → right {} rad must span "
+                     "(0, 2π]",
+                     c.azimuth_left_rad, c.azimuth_right_rad);
+  ensure<InputError>(c.min_range_m >= 0 && c.max_range_m > c.min_range_m,
+                     "range projection: range limits [{}, {}] m are invalid", c.min_range_m,
+                     c.max_range_m);
+}
+
+bool RangeProjection::pixel_of(float x, float y, float z, int ring, int* row, int* col) const {
+  const auto& c = config_;
+  const double r = std::sqrt(static_cast<double>(x) * x + static_cast<double>(y) * y +
+                             static_cast<double>(z) * z);
+  if (!(r >= c.min_range_m && r <= c.max_range_m)) return false;  // also rejects NaN
+  // Column: clockwise from the left edge of the window.
+  double d = c.azimuth_left_rad - std::atan2(static_cast<double>(y), static_cast<double>(x));
+  d = std::fmod(d, kTwoPi);
+  if (d < 0) d += kTwoPi;
+  if (d > window_rad_) return false;
+  *col = std::min(c.width - 1, static_cast<int>(d / window_rad_ * c.width));
+  // Row
+  int rr = 0;
+  switch (c.row_mode) {
+    case RangeRowMode::kUniformElevation: {
+      const double elevation = std::asin(std::clamp(static_cast<double>(z) / r, -1.0, 1.0));
+      const double t = (c.fov_up_rad - elevation) / (c.fov_up_rad - c.fov_down_rad);
+      rr = static_cast<int>(std::floor(t * c.height));
+      break;
+    }
+    case RangeRowMode::kBeamTable: {
+      const double elevation = std::asin(std::clamp(static_cast<double>(z) / r, -1.0, 1.0));
+      rr = nearest_beam(c.beam_elevation_rad, elevation) / c.ring_stride;
+      break;
+    }
+    case RangeRowMode::kRingField:
+      rr = ring / c.ring_stride;
+      break;
+  }
+  *row = std::clamp(rr, 0, c.height - 1);
+  return true;
+}
+
+void RangeProjection::project(const PointCloud& points_L, RangeImage* out) const {
+  const auto& c = config_;
+  ensure<InputError>(
+      c.row_mode != RangeRowMode::kRingField || points_L.has_ring() || points_L.empty(),
+      "range projection: row mode 'ring' needs per-point rings, the scan has none");
+  const std::size_t n = points_L.size();
+  const std::size_t P = static_cast<std::size_t>(c.height) * static_cast<std::size_t>(c.width);
+  out->height = c.height;
+  out->width = c.width;
+  for (auto* v : {&out->range, &out->x, &out->y, &out->z, &out->intensity}) v->assign(P, 0.f);
+  out->point_index.assign(P, -1);
+  out->point_row.assign(n, -1);
+  out->point_col.assign(n, -1);
+  out->point_range.assign(n, 0.f);
+  const bool has_i = points_L.has_intensity();
+  const bool has_ring = points_L.has_ring();
+  for (std::size_t i = 0; i < n; ++i) {
+    const float x = points_L.x[i], y = points_L.y[i], z = points_L.z[i];
+    const float r = std::sqrt(x * x + y * y + z * z);
+    out->point_range[i] = r;
+    int row = 0, col = 0;
+    if (!pixel_of(x, y, z, has_ring ? points_L.ring[i] : 0, &row, &col)) continue;
+    out->point_row[i] = row;
+    out->point_col[i] = col;
+    const std::size_t p = static_cast<std::size_t>(row) * c.width + col;
+    // The closest point keeps the pixel (what the sensor would see first).
+    if (out->point_index[p] >= 0 && out->range[p] <= r) continue;
+    out->point_index[p] = static_cast<std::int32_t>(i);
+    out->range[p] = r;
+    out->x[p] = x;
+    out->y[p] = y;
+    out->z[p] = z;
+    out->intensity[p] = has_i ? points_L.intensity[i] : 0.f;
+  }
+}
+
+RangeImage RangeProjection::project(const PointCloud& points_L) const {
+  RangeImage out;
+  project(points_L, &out);
+  return out;
+}
+
+RangeProjectionConfig projection_for_lidar(const LidarModel& lidar, int height, int width) {
+  lidar.validate();
+  RangeProjectionConfig c;
+  c.height = height;
+  c.width = width;
+  c.min_range_m = lidar.min_range_m;
+  c.max_range_m = lidar.max_range_m;
+  if (lidar.rings() >= height && lidar.rings() % height == 0) {
+    c.row_mode = RangeRowMode::kBeamTable;
+    c.beam_elevation_rad = lidar.beam_elevation_rad;
+    c.ring_stride = lidar.rings() / height;
+  } else {
+    c.row_mode = RangeRowMode::kUniformElevation;
+    const double half_step =
+        (lidar.fov_up_rad() - lidar.fov_down_rad()) / std::max(1, lidar.rings() - 1) / 2;
+    c.fov_up_rad = lidar.fov_up_rad() + half_step;
+    c.fov_down_rad = lidar.fov_down_rad() - half_step;
+  }
+  return c;
+}
+
+void RangeStatisticsAccumulator::add(const RangeImage& image, float intensity_scale) {
+  for (std::size_t p = 0; p < image.pixels(); ++p) {
+    if (image.point_index[p] < 0) continue;
+    const double v[5] = {image.range[p], image.x[p], image.y[p], image.z[p],
+                         image.intensity[p] * intensity_scale};
+    for (int k = 0; k < 5; ++k) {
+      sum_[k] += v[k];
+      sum2_[k] += v[k] * v[k];
+    }
+    ++n_;
+  }
+  ++scans_;
+}
+
+RangeChannelStatistics RangeStatisticsAccumulator::result() const {
+  RangeChannelStatistics s;
+  s.pixels = n_;
+  s.scans = scans_;
+  if (n_ == 0) return s;
+  for (int k = 0; k < 5; ++k) {
+    s.mean[k] = sum_[k] / static_cast<double>(n_);
+    s.std[k] = std::sqrt(std::max(0.0, sum2_[k] / static_cast<double>(n_) - s.mean[k] * s.mean[k]));
+  }
+  return s;
+}
+
+}  // namespace semfuse::perception

@@ -1,0 +1,126 @@
+#pragma once
+// Readers for the KITTI object samples in ../shared/data (tests only): label_2 boxes, calib and
+// velodyne scans, plus the 3D-box test "is this LiDAR point inside a labelled car?".
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <cmath>
+#include <cstdint>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "semfuse/core/detection.hpp"
+#include "semfuse/core/point_cloud.hpp"
+
+namespace semfuse::testing {
+
+/// One line of a KITTI label_2 file.
+struct KittiObject {
+  std::string type;
+  float truncation = 0;
+  int occlusion = 0;
+  Box2f box;
+  float h = 0, w = 0, l = 0;        // metres
+  Eigen::Vector3d bottom_center_C;  // rectified camera frame
+  double ry = 0;
+  /// KITTI "moderate" difficulty: box height ≥ 25 px, occlusion ≤ 1, truncation ≤ 0.3.
+  [[nodiscard]] bool moderate() const {
+    return box.height() >= 25.f && occlusion <= 1 && truncation <= 0.3f;
+  }
+};
+
+inline std::vector<KittiObject> read_kitti_labels(const std::filesystem::path& p) {
+  std::vector<KittiObject> out;
+  std::ifstream in(p);
+  std::string line;
+  while (std::getline(in, line)) {
+    std::istringstream ss(line);
+    KittiObject o;
+    float alpha = 0, x = 0, y = 0, z = 0;
+    ss >> o.type >> o.truncation >> o.occlusion >> alpha >> o.box.x0 >> o.box.y0 >> o.box.x1 >>
+        o.box.y1 >> o.h >> o.w >> o.l >> x >> y >> z >> o.ry;
+    o.bottom_center_C = {x, y, z};
+    if (!ss.fail()) out.push_back(o);
+  }
+  return out;
+}
+
+/// KITTI object calibration: P2 and the velodyne → rectified-camera transform.
+struct KittiCalib {
+  Eigen::Matrix<double, 3, 4> P2;
+  Eigen::Matrix4d T_rect_velo = Eigen::Matrix4d::Identity();  // R0_rect · Tr_velo_to_cam
+  /// Pixel of a velodyne point; false when behind the camera.
+  [[nodiscard]] bool project(const Eigen::Vector3d& p_L, Eigen::Vector2d* uv,
+                             Eigen::Vector3d* p_C = nullptr) const {
+    const Eigen::Vector4d pc = T_rect_velo * p_L.homogeneous();
+    if (p_C) *p_C = pc.head<3>();
+    if (pc.z() < 0.5) return false;
+    const Eigen::Vector3d q = P2 * pc;
+    *uv = q.head<2>() / q.z();
+    return true;
+  }
+};
+
+inline KittiCalib read_kitti_calib(const std::filesystem::path& p) {
+  std::map<std::string, std::vector<double>> rows;
+  std::ifstream in(p);
+  std::string line;
+  while (std::getline(in, line)) {
+    const auto colon = line.find(':');
+    if (colon == std::string::npos) continue;
+    std::istringstream ss(line.substr(colon + 1));
+    std::vector<double> v;
+    double d = 0;
+    while (ss >> d) v.push_back(d);
+    rows[line.substr(0, colon)] = v;
+  }
+  KittiCalib c;
+  for (int i = 0; i < 12; ++i) c.P2(i / 4, i % 4) = rows.at("P2")[static_cast<std::size_t>(i)];
+  Eigen::Matrix4d R0 = Eigen::Matrix4d::Identity(), Tr = Eigen::Matrix4d::Identity();
+  for (int i = 0; i < 9; ++i) R0(i / 3, i % 3) = rows.at("R0_rect")[static_cast<std::size_t>(i)];
+  for (int i = 0; i < 12; ++i) {
+    Tr(i / 4, i % 4) = rows.at("Tr_velo_to_cam")[static_cast<std::size_t>(i)];
+  }
+  c.T_rect_velo = R0 * Tr;
+  return c;
+}
+
+/// A KITTI velodyne .bin (float32 x, y, z, reflectance).
+inline PointCloud read_kitti_scan(const std::filesystem::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  PointCloud cloud;
+  in.seekg(0, std::ios::end);
+  const auto bytes = static_cast<std::size_t>(in.tellg());
+  in.seekg(0);
+  std::vector<float> buf(bytes / sizeof(float));
+  in.read(reinterpret_cast<char*>(buf.data()), static_cast<std::streamsize>(buf.size() * 4));
+  const std::size_t n = buf.size() / 4;
+  cloud.x.resize(n);
+  cloud.y.resize(n);
+  cloud.z.resize(n);
+  cloud.intensity.resize(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    cloud.x[i] = buf[4 * i];
+    cloud.y[i] = buf[4 * i + 1];
+    cloud.z[i] = buf[4 * i + 2];
+    cloud.intensity[i] = buf[4 * i + 3];
+  }
+  return cloud;
+}
+
+/// True when a rectified-camera point lies inside the object's 3D box (shrunk by `margin_m`).
+inline bool inside_box(const KittiObject& o, const Eigen::Vector3d& p_C, double margin_m = 0.1) {
+  // KITTI: box bottom centre (x, y, z), y down; ry rotates about the camera y axis.
+  const Eigen::Vector3d d = p_C - o.bottom_center_C;
+  const double c = std::cos(o.ry), s = std::sin(o.ry);
+  const double x_obj = c * d.x() - s * d.z();  // along the length
+  const double z_obj = s * d.x() + c * d.z();  // along the width
+  return std::abs(x_obj) <= o.l / 2 - margin_m && std::abs(z_obj) <= o.w / 2 - margin_m &&
+         d.y() <= -margin_m && d.y() >= -o.h + margin_m;
+}
+
+}  // namespace semfuse::testing

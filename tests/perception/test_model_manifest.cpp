@@ -1,0 +1,148 @@
+// Model manifests: the shipped ones load against ../shared/data, and broken ones fail at start-up
+// naming the manifest, the field and the path tried.
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "semfuse/core/error.hpp"
+#include "semfuse/io/model_manifest.hpp"
+#include "semfuse/io/taxonomy_yaml.hpp"
+#include "semfuse/perception/detector.hpp"
+#include "semfuse/perception/image_segmenter.hpp"
+#include "test_support.hpp"
+
+namespace semfuse::io {
+namespace {
+
+std::filesystem::path models_dir() { return std::filesystem::path(SEMFUSE_SOURCE_DIR) / "models"; }
+
+std::string error_of(const std::filesystem::path& manifest, const std::filesystem::path& root) {
+  try {
+    (void)load_model_manifest(manifest, root, default_taxonomy());
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(ModelManifest, MissingModelFileNamesManifestFieldAndPathTried) {
+  const auto path = testing::write_temp("missing.yaml", R"(
+name: missing
+task: detection
+format: onnx
+files: {model: nowhere/model.onnx}
+input: {width: 320, height: 320}
+classes: {mapping: {native_classes: [person], mapping: {person: person}}}
+detector: {head: yolo_darknet}
+)");
+  const std::string msg = error_of(path, "/tmp/models-root");
+  EXPECT_NE(msg.find(path.string()), std::string::npos) << msg;
+  EXPECT_NE(msg.find("files.model"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("/tmp/models-root/nowhere/model.onnx"), std::string::npos) << msg;
+}
+
+TEST(ModelManifest, UnknownFieldsAndBadValuesAreErrorsWithTheLine) {
+  const auto path = testing::write_temp("typo.yaml", R"(
+name: typo
+task: detection
+format: onnx
+files: {model: image_red_blue.onnx}
+input: {width: 64, height: 32, chanel_order: rgb}
+classes: {mapping: {native_classes: [person], mapping: {person: person}}}
+detector: {head: yolo_darknet}
+)");
+  const std::string msg = error_of(path, testing::fixture_dir());
+  EXPECT_NE(msg.find("chanel_order"), std::string::npos) << msg;
+  EXPECT_NE(msg.find(path.string() + ":6"), std::string::npos) << msg;
+
+  const auto head = testing::write_temp("head.yaml", R"(
+name: head
+task: detection
+format: onnx
+files: {model: image_red_blue.onnx}
+input: {width: 64, height: 32}
+classes: {mapping: {native_classes: [person], mapping: {person: person}}}
+detector: {head: yolo9000}
+)");
+  EXPECT_NE(error_of(head, testing::fixture_dir()).find("detector.head"), std::string::npos);
+}
+
+TEST(ModelManifest, NamesFileMustAgreeWithTheMapping) {
+  const auto names = testing::write_temp("two.names", "person\ncar\n");
+  const auto path = testing::write_temp("names.yaml", R"(
+name: names
+task: detection
+format: onnx
+files: {model: )" + (testing::fixture_dir() / "image_red_blue.onnx").string() +
+                                                          R"(}
+input: {width: 64, height: 32}
+classes:
+  names_file: )" + names.string() + R"(
+  mapping: {native_classes: [person, bicycle], mapping: {person: person, bicycle: bicycle}}
+detector: {head: yolo_darknet}
+)");
+  const std::string msg = error_of(path, "/");
+  EXPECT_NE(msg.find("'car'"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("'bicycle'"), std::string::npos) << msg;
+}
+
+TEST(ModelManifest, DetectorWithWrongClassCountFailsAtStartUp) {
+  // The red/blue segmentation network is not a YOLO head: the start-up check must say so.
+  const auto path = testing::write_temp("wrong.yaml", R"(
+name: wrong
+task: detection
+format: onnx
+files: {model: image_red_blue.onnx}
+input: {width: 64, height: 32}
+classes: {mapping: {native_classes: [person], mapping: {person: person}}}
+detector: {head: nanodet}
+)");
+  const ModelManifest m = load_model_manifest(path, testing::fixture_dir(), default_taxonomy());
+  try {
+    perception::Detector d(m.detector);
+    FAIL() << "expected an InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("nanodet"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find(path.string()), std::string::npos) << e.what();
+  }
+}
+
+TEST(ModelManifest, ShippedManifestsLoadAndTheirModelsStart) {
+  const auto data = testing::shared_data();
+  if (data.empty()) GTEST_SKIP() << "shared data not found at " << SEMFUSE_TEST_DATA_DIR;
+  const Taxonomy tax = default_taxonomy();
+  int detectors = 0, segmenters = 0;
+  for (const auto& e : std::filesystem::directory_iterator(models_dir())) {
+    if (e.path().extension() != ".yaml") continue;
+    SCOPED_TRACE(e.path().string());
+    // Manifests for generated timing-only models need the script's output: skip those here.
+    if (e.path().filename().string().find("timing") != std::string::npos) continue;
+    const ModelManifest m = load_model_manifest(e.path(), data, tax);
+    if (m.task == ModelTask::kDetection) {
+      perception::Detector d(m.detector);  // runs the start-up shape check
+      EXPECT_GE(d.config().native_names.size(), 1u);
+      ++detectors;
+    } else if (m.task == ModelTask::kImageSegmentation) {
+      perception::ImageSegmenter s(m.image_segmenter);
+      ++segmenters;
+    }
+  }
+  EXPECT_GE(detectors, 4);  // 1.1, 1.1-xl, v2, nanodet (+ variants)
+  EXPECT_GE(segmenters, 1);
+  for (const char* needle : {"yolo-fastest-1.1.yaml", "yolo-fastest-1.1-xl.yaml",
+                             "yolo-fastestv2.yaml", "nanodet-m-416.yaml"}) {
+    EXPECT_TRUE(std::filesystem::exists(models_dir() / needle)) << needle;
+  }
+}
+
+TEST(ModelManifest, ModelsRootFallsBackToTheEnvironment) {
+  EXPECT_EQ(resolve_models_root("/x/y"), std::filesystem::path("/x/y"));
+  ::setenv("SEMFUSE_MODELS_ROOT", "/from/env", 1);
+  EXPECT_EQ(resolve_models_root(""), std::filesystem::path("/from/env"));
+  ::unsetenv("SEMFUSE_MODELS_ROOT");
+  EXPECT_EQ(resolve_models_root("").filename(), "data");
+}
+
+}  // namespace
+}  // namespace semfuse::io
