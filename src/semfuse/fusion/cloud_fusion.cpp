@@ -4,7 +4,13 @@
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
+#if defined(__AVX2__)
+#include <immintrin.h>
+#endif
+
 #include <algorithm>
+#include <bit>
+#include <chrono>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -21,9 +27,71 @@ namespace {
 constexpr std::uint16_t kInvalidBin = 0xFFFF;
 constexpr std::size_t kMaxCameras = 14;  // sources bits 1..14 (semantic_cloud.hpp)
 
-using Matrix34f = Eigen::Matrix<float, 3, 4>;
+// The top 3×4 of T, row-major, in float.
+void store_rows(const Eigen::Isometry3d& T, float* out) {
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 4; ++c) out[4 * r + c] = static_cast<float>(T.matrix()(r, c));
+  }
+}
 
-Matrix34f to_matrix34f(const Eigen::Isometry3d& T) { return T.matrix().topRows<3>().cast<float>(); }
+/// Arg-max of a row (first maximum, as semfuse::argmax), 8 lanes at a time for C ≤ 16.
+class RowArgmax {
+ public:
+  explicit RowArgmax(std::size_t classes) : classes_(classes) {
+#if defined(__AVX2__)
+    const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+    const auto c = static_cast<int>(classes);
+    lo_ = _mm256_cmpgt_epi32(_mm256_set1_epi32(c), lane);
+    hi_ = _mm256_cmpgt_epi32(_mm256_set1_epi32(c - 8), lane);
+#endif
+  }
+
+  [[nodiscard]] Label operator()(const float* p) const {
+#if defined(__AVX2__)
+    if (classes_ <= 16) {
+      const __m256 neg_inf = _mm256_set1_ps(-std::numeric_limits<float>::infinity());
+      const __m256 a =
+          _mm256_blendv_ps(neg_inf, _mm256_maskload_ps(p, lo_), _mm256_castsi256_ps(lo_));
+      const __m256 b =
+          _mm256_blendv_ps(neg_inf, _mm256_maskload_ps(p + 8, hi_), _mm256_castsi256_ps(hi_));
+      __m256 m = _mm256_max_ps(a, b);
+      m = _mm256_max_ps(m, _mm256_permute2f128_ps(m, m, 1));
+      m = _mm256_max_ps(m, _mm256_permute_ps(m, 0b01001110));
+      m = _mm256_max_ps(m, _mm256_permute_ps(m, 0b10110001));
+      const auto bits =
+          static_cast<unsigned>(_mm256_movemask_ps(_mm256_cmp_ps(a, m, _CMP_EQ_OQ)) |
+                                (_mm256_movemask_ps(_mm256_cmp_ps(b, m, _CMP_EQ_OQ)) << 8));
+      if (bits != 0) return static_cast<Label>(std::countr_zero(bits));
+    }
+#endif
+    return argmax(p, classes_);  // C > 16, or NaN in the row
+  }
+
+ private:
+  std::size_t classes_;
+#if defined(__AVX2__)
+  __m256i lo_, hi_;
+#endif
+};
+
+constexpr std::size_t kStreamBufferFloats = 4096;
+
+/// dst[0, count) = src[...]; the 32-byte-aligned part with non-temporal stores.
+void stream_floats(float* dst, const float* src, std::size_t count) {
+  std::size_t k = 0;
+#if defined(__AVX2__)
+  for (; k < count && (reinterpret_cast<std::uintptr_t>(dst + k) & 31) != 0; ++k) dst[k] = src[k];
+  for (; k + 8 <= count; k += 8) _mm256_stream_ps(dst + k, _mm256_loadu_ps(src + k));
+#endif
+  for (; k < count; ++k) dst[k] = src[k];
+}
+
+/// Orders the non-temporal stores before anything that follows.
+void stream_fence() {
+#if defined(__AVX2__)
+  _mm_sfence();
+#endif
+}
 
 bool detection_usable(const Detection& d, std::size_t classes) {
   const Box2f& b = d.box;
@@ -83,12 +151,12 @@ struct CloudFusion::DetectionRecord {
 /// Per-camera buffers, reused across scans.
 struct CloudFusion::CameraWork {
   CameraFusionStats stats;
-  std::vector<Matrix34f> T_C_L;  ///< per time bin (one when motion compensation is off)
-  std::vector<Hit> hits;
+  float T_C_R[12] = {};   ///< camera from the scan's reference frame, 3×4 row-major
+  std::vector<Hit> hits;  ///< sorted by camera row after the occlusion test
+  std::vector<Hit> sorted;
   std::vector<float> zbuf;
-  std::vector<std::uint32_t> row_start;
-  std::vector<std::uint32_t> order;  ///< sampled hits sorted by probability-image row
-  std::vector<float> uvp;            ///< probability-image pixel of each hit
+  std::vector<std::uint32_t> row_start;  ///< first hit of each camera row (height + 1)
+  std::vector<std::uint32_t> cursor;
   std::vector<std::uint32_t> sample_point;
   std::vector<float> samples;                             ///< sample_point.size() × C
   std::vector<std::uint32_t> boxes;                       ///< usable detection indices
@@ -188,8 +256,16 @@ void CloudFusion::fuse_into(const PointCloud& points_L,
   stats.skipped_non_finite = stats.skipped_out_of_range = stats.skipped_out_of_trajectory = 0;
   stats.seen_by_camera = 0;
 
+  using Clock = std::chrono::steady_clock;
+  const auto ms_since = [](Clock::time_point t) {
+    return std::chrono::duration<double, std::milli>(Clock::now() - t).count();
+  };
+  auto t = Clock::now();
+
   // 1. Valid points grouped by capture-time bin; one pose T_W_L per bin (eq. 1, right half).
   prepare_points(points_L, T_W_B, T_B_L, &stats);
+  stats.timings.prepare_ms = ms_since(t);
+  t = Clock::now();
 
   // 2. Per camera: project (eq. 1), occlusion test, bilinear sampling, foreground selection.
   while (work_.size() < cameras.size()) work_.push_back(std::make_unique<CameraWork>());
@@ -199,9 +275,15 @@ void CloudFusion::fuse_into(const PointCloud& points_L,
     }
   });
 
+  stats.timings.cameras_ms = ms_since(t);
+  t = Clock::now();
+
   // 3. Eq. 2 (image probabilities), eq. 3 (detections), labels and source bits.
   combine(lidar_probabilities, cameras, result);
+  stats.timings.combine_ms = ms_since(t);
+  t = Clock::now();
   result->cloud.points = points_L;
+  stats.timings.copy_ms = ms_since(t);
 
   stats.cameras.resize(cameras.size());
   for (std::size_t k = 0; k < cameras.size(); ++k) {
@@ -218,52 +300,53 @@ void CloudFusion::prepare_points(const PointCloud& points_L, const Trajectory& T
   const float min_r2 = config_.min_range_m * config_.min_range_m;
   const float max_r2 = config_.max_range_m * config_.max_range_m;
   point_bin_.resize(n);
+  std::uint16_t* bin_of = point_bin_.data();
+  const float *px = points_L.x.data(), *py = points_L.y.data(), *pz = points_L.z.data();
+  const std::int32_t* pt = has_time ? points_L.time_offset_ns.data() : nullptr;
+
+  // Validity (finite, in range) and the time span of the valid points.
   std::int32_t t_min = std::numeric_limits<std::int32_t>::max();
   std::int32_t t_max = std::numeric_limits<std::int32_t>::min();
   std::size_t non_finite = 0, out_of_range = 0;
   for (std::size_t i = 0; i < n; ++i) {
-    const float x = points_L.x[i], y = points_L.y[i], z = points_L.z[i];
-    const float r2 = x * x + y * y + z * z;
-    if (!std::isfinite(r2)) {
-      point_bin_[i] = kInvalidBin;
-      ++non_finite;
-      continue;
-    }
-    if (r2 < min_r2 || r2 > max_r2) {
-      point_bin_[i] = kInvalidBin;
-      ++out_of_range;
-      continue;
-    }
-    point_bin_[i] = 0;
-    if (has_time) {
-      t_min = std::min(t_min, points_L.time_offset_ns[i]);
-      t_max = std::max(t_max, points_L.time_offset_ns[i]);
+    const float r2 = px[i] * px[i] + py[i] * py[i] + pz[i] * pz[i];
+    const bool finite = std::isfinite(r2);
+    const bool in_range = r2 >= min_r2 && r2 <= max_r2;
+    non_finite += !finite;
+    out_of_range += finite && !in_range;
+    bin_of[i] = finite && in_range ? 0 : kInvalidBin;
+    if (pt != nullptr && finite && in_range) {
+      t_min = std::min(t_min, pt[i]);
+      t_max = std::max(t_max, pt[i]);
     }
   }
   stats->skipped_non_finite = non_finite;
   stats->skipped_out_of_range = out_of_range;
 
-  const bool timed = has_time && t_max > t_min;
+  // Time bins of equal width over [t_min, t_max]; count and time sum per bin.
+  const bool timed = pt != nullptr && t_max > t_min;
   bins_ = timed ? config_.time_bins_per_scan : 1;
-  const std::int64_t span = timed ? std::int64_t{t_max} - t_min + 1 : 1;
-  bin_start_.assign(static_cast<std::size_t>(bins_) + 1, 0);
+  bin_count_.assign(static_cast<std::size_t>(bins_), 0);
   bin_time_sum_.assign(static_cast<std::size_t>(bins_), 0);
-  for (std::size_t i = 0; i < n; ++i) {
-    if (point_bin_[i] == kInvalidBin) continue;
-    std::int64_t t = 0;
-    std::uint16_t b = 0;
-    if (timed) {
-      t = points_L.time_offset_ns[i];
-      b = static_cast<std::uint16_t>((t - t_min) * bins_ / span);
-    } else if (has_time) {
-      t = points_L.time_offset_ns[i];
+  if (timed) {
+    const double scale = static_cast<double>(bins_) / (static_cast<double>(t_max - t_min) + 1.0);
+    const int last = bins_ - 1;
+    for (std::size_t i = 0; i < n; ++i) {
+      if (bin_of[i] == kInvalidBin) continue;
+      const std::int32_t t = pt[i];
+      const int b = std::min(static_cast<int>(static_cast<double>(t - t_min) * scale), last);
+      bin_of[i] = static_cast<std::uint16_t>(b);
+      ++bin_count_[b];
+      bin_time_sum_[b] += t;
     }
-    point_bin_[i] = b;
-    ++bin_start_[b + 1];
-    bin_time_sum_[b] += t;
+  } else {
+    std::uint32_t count = 0;
+    for (std::size_t i = 0; i < n; ++i) count += bin_of[i] != kInvalidBin;
+    bin_count_[0] = count;
+    bin_time_sum_[0] = pt != nullptr && count > 0 ? std::int64_t{t_min} * count : 0;
   }
 
-  // Mean capture time and pose of each bin.
+  // Mean capture time and pose T_W_L of each bin.
   const bool need_poses = config_.motion_compensation || config_.ground_test;
   bin_stamp_.resize(static_cast<std::size_t>(bins_));
   bin_valid_.resize(static_cast<std::size_t>(bins_));
@@ -271,7 +354,7 @@ void CloudFusion::prepare_points(const PointCloud& points_L, const Trajectory& T
   const Eigen::Isometry3d iso_B_L = T_B_L.isometry();
   std::size_t out_of_trajectory = 0;
   for (int b = 0; b < bins_; ++b) {
-    const std::uint32_t count = bin_start_[b + 1];
+    const std::uint32_t count = bin_count_[b];
     const Stamp offset =
         count > 0 ? static_cast<Stamp>(std::llround(static_cast<double>(bin_time_sum_[b]) / count))
                   : 0;
@@ -287,23 +370,41 @@ void CloudFusion::prepare_points(const PointCloud& points_L, const Trajectory& T
     }
   }
   stats->skipped_out_of_trajectory = out_of_trajectory;
+  if (out_of_trajectory > 0) {
+    for (std::size_t i = 0; i < n; ++i) {
+      if (bin_of[i] != kInvalidBin && !bin_valid_[bin_of[i]]) bin_of[i] = kInvalidBin;
+    }
+  }
 
-  // Counting sort of the valid points by bin (structure of arrays).
-  for (int b = 0; b < bins_; ++b) bin_start_[b + 1] += bin_start_[b];
-  const std::size_t valid = bin_start_[bins_];
-  sx_.resize(valid);
-  sy_.resize(valid);
-  sz_.resize(valid);
-  sidx_.resize(valid);
-  bin_time_sum_.assign(bin_start_.begin(), bin_start_.end() - 1);  // reused as write cursors
+  // Motion compensation, scan side: every point into one reference frame R = L(t_first valid
+  // bin) with its bin's T_R_L = T_W_R⁻¹ · T_W_L(ts). Each camera then needs one transform
+  // T_C_R (process_camera), so its loop runs 8 points at a time.
+  int ref = 0;
+  while (ref + 1 < bins_ && !(bin_valid_[ref] && bin_count_[ref] > 0)) ++ref;
+  T_W_R_ = config_.motion_compensation ? bin_T_W_L_[ref] : Eigen::Isometry3d::Identity();
+  bin_T_R_L_.resize(static_cast<std::size_t>(bins_) * 12);
+  const Eigen::Isometry3d T_R_W = T_W_R_.inverse();
+  for (int b = 0; b < bins_; ++b) {
+    store_rows(config_.motion_compensation ? Eigen::Isometry3d(T_R_W * bin_T_W_L_[b])
+                                           : Eigen::Isometry3d::Identity(),
+               bin_T_R_L_.data() + 12 * b);
+  }
+  rx_.resize(n);
+  ry_.resize(n);
+  rz_.resize(n);
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  const float* T = bin_T_R_L_.data();
   for (std::size_t i = 0; i < n; ++i) {
-    const std::uint16_t b = point_bin_[i];
-    if (b == kInvalidBin) continue;
-    const auto j = static_cast<std::size_t>(bin_time_sum_[b]++);
-    sx_[j] = points_L.x[i];
-    sy_[j] = points_L.y[i];
-    sz_[j] = points_L.z[i];
-    sidx_[j] = static_cast<std::uint32_t>(i);
+    const std::uint16_t b = bin_of[i];
+    if (b == kInvalidBin) {
+      rx_[i] = ry_[i] = rz_[i] = nan;
+      continue;
+    }
+    const float* M = T + 12 * b;
+    const float x = px[i], y = py[i], z = pz[i];
+    rx_[i] = M[0] * x + M[1] * y + M[2] * z + M[3];
+    ry_[i] = M[4] * x + M[5] * y + M[6] * z + M[7];
+    rz_[i] = M[8] * x + M[9] * y + M[10] * z + M[11];
   }
 }
 
@@ -348,18 +449,18 @@ void CloudFusion::process_camera(std::size_t k, const CameraObservation& cam,
     return skip(CameraSkip::kStampOutsideTrajectory);
   }
 
-  // Eq. 1 per time bin: T_C_L = T_C_W(tc) · T_W_L(ts) = T_C_B · T_B(tc)_B(ts) · T_B_L.
+  // Eq. 1: T_C_L(ts) = T_C_W(tc) · T_W_L(ts) = T_C_B · T_B(tc)_B(ts) · T_B_L. The points are
+  // already in R = L(t_ref) with T_R_L(ts) per time bin (prepare_points); this is T_C_R.
   if (config_.motion_compensation) {
     const Eigen::Isometry3d T_C_W = (T_W_B.at(cam.stamp) * cam.T_B_C).inverse().isometry();
-    w.T_C_L.resize(static_cast<std::size_t>(bins_));
-    for (int b = 0; b < bins_; ++b) w.T_C_L[b] = to_matrix34f(T_C_W * bin_T_W_L_[b]);
+    store_rows(T_C_W * T_W_R_, w.T_C_R);
   } else {
-    w.T_C_L.assign(1, to_matrix34f((cam.T_B_C.inverse() * T_B_L).isometry()));
+    store_rows((cam.T_B_C.inverse() * T_B_L).isometry(), w.T_C_R);
   }
-
   project_camera(w, cam, image == nullptr);
   w.stats.in_view = w.hits.size();
   if (config_.occlusion) apply_occlusion(w, cam);
+  sort_hits_by_row(w, cam.camera.height());
   if (image != nullptr) sample_camera(w, *image, cam.camera);
   if (!w.boxes.empty()) select_detections(w, k, cam, points_L);
 }
@@ -430,28 +531,67 @@ void CloudFusion::project_camera(CameraWork& w, const CameraObservation& cam, bo
   }
 
   const float min_depth = config_.min_depth_m;
-  const float xn0 = w.xn_min, xn1 = w.xn_max, yn0 = w.yn_min, yn1 = w.yn_max;
-  for (int b = 0; b < bins_; ++b) {
-    if (!bin_valid_[b]) continue;
-    const Matrix34f& M = w.T_C_L[config_.motion_compensation ? b : 0];
-    const float r00 = M(0, 0), r01 = M(0, 1), r02 = M(0, 2), t0 = M(0, 3);
-    const float r10 = M(1, 0), r11 = M(1, 1), r12 = M(1, 2), t1 = M(1, 3);
-    const float r20 = M(2, 0), r21 = M(2, 1), r22 = M(2, 2), t2 = M(2, 3);
-    const std::uint32_t end = bin_start_[b + 1];
-    for (std::uint32_t j = bin_start_[b]; j < end; ++j) {
-      const float x = sx_[j], y = sy_[j], z = sz_[j];
-      const float zc = r20 * x + r21 * y + r22 * z + t2;
-      if (!(zc > min_depth)) continue;
-      const float xc = r00 * x + r01 * y + r02 * z + t0;
-      const float yc = r10 * x + r11 * y + r12 * z + t1;
-      const float inv_z = 1.f / zc;
-      const float xn = xc * inv_z, yn = yc * inv_z;
-      if (xn < xn0 || xn > xn1 || yn < yn0 || yn > yn1) continue;
-      Eigen::Vector2f uv;
-      if (!camera.project(Eigen::Vector3f(xc, yc, zc), &uv, min_depth)) continue;
-      if (!camera.in_image(uv)) continue;
-      if (uv.x() < rx0 || uv.x() >= rx1 || uv.y() < ry0 || uv.y() >= ry1) continue;
-      w.hits.push_back({uv.x(), uv.y(), zc, sidx_[j], static_cast<std::uint16_t>(b), 0});
+  const std::size_t n = point_bin_.size();
+  const float *px = rx_.data(), *py = ry_.data(), *pz = rz_.data();
+  const float* M = w.T_C_R;
+  // Full projection of a point that passed the frustum test on the normalised plane.
+  const auto project = [&](std::size_t i, float xc, float yc, float zc) {
+    Eigen::Vector2f uv;
+    if (!camera.project(Eigen::Vector3f(xc, yc, zc), &uv, min_depth)) return;
+    if (!camera.in_image(uv)) return;
+    if (uv.x() < rx0 || uv.x() >= rx1 || uv.y() < ry0 || uv.y() >= ry1) return;
+    w.hits.push_back({uv.x(), uv.y(), zc, static_cast<std::uint32_t>(i), point_bin_[i], 0});
+  };
+  // Frustum test without division: z > min_depth and xn_min·z ≤ x ≤ xn_max·z (same for y).
+  // Skipped points are NaN in rx_/ry_/rz_ and fail every comparison.
+  std::size_t i = 0;
+#if defined(__AVX2__)
+  {
+    const __m256 r00 = _mm256_set1_ps(M[0]), r01 = _mm256_set1_ps(M[1]), r02 = _mm256_set1_ps(M[2]),
+                 t0 = _mm256_set1_ps(M[3]);
+    const __m256 r10 = _mm256_set1_ps(M[4]), r11 = _mm256_set1_ps(M[5]), r12 = _mm256_set1_ps(M[6]),
+                 t1 = _mm256_set1_ps(M[7]);
+    const __m256 r20 = _mm256_set1_ps(M[8]), r21 = _mm256_set1_ps(M[9]),
+                 r22 = _mm256_set1_ps(M[10]), t2 = _mm256_set1_ps(M[11]);
+    const __m256 zmin = _mm256_set1_ps(min_depth);
+    const __m256 x0 = _mm256_set1_ps(w.xn_min), x1 = _mm256_set1_ps(w.xn_max);
+    const __m256 y0 = _mm256_set1_ps(w.yn_min), y1 = _mm256_set1_ps(w.yn_max);
+    alignas(32) float xs[8], ys[8], zs[8];
+    for (; i + 8 <= n; i += 8) {
+      const __m256 x = _mm256_loadu_ps(px + i), y = _mm256_loadu_ps(py + i),
+                   z = _mm256_loadu_ps(pz + i);
+      const __m256 zc =
+          _mm256_fmadd_ps(r20, x, _mm256_fmadd_ps(r21, y, _mm256_fmadd_ps(r22, z, t2)));
+      __m256 m = _mm256_cmp_ps(zc, zmin, _CMP_GT_OQ);
+      if (_mm256_movemask_ps(m) == 0) continue;
+      const __m256 xc =
+          _mm256_fmadd_ps(r00, x, _mm256_fmadd_ps(r01, y, _mm256_fmadd_ps(r02, z, t0)));
+      const __m256 yc =
+          _mm256_fmadd_ps(r10, x, _mm256_fmadd_ps(r11, y, _mm256_fmadd_ps(r12, z, t1)));
+      m = _mm256_and_ps(m, _mm256_cmp_ps(xc, _mm256_mul_ps(x0, zc), _CMP_GE_OQ));
+      m = _mm256_and_ps(m, _mm256_cmp_ps(xc, _mm256_mul_ps(x1, zc), _CMP_LE_OQ));
+      m = _mm256_and_ps(m, _mm256_cmp_ps(yc, _mm256_mul_ps(y0, zc), _CMP_GE_OQ));
+      m = _mm256_and_ps(m, _mm256_cmp_ps(yc, _mm256_mul_ps(y1, zc), _CMP_LE_OQ));
+      auto bits = static_cast<unsigned>(_mm256_movemask_ps(m));
+      if (bits == 0) continue;
+      _mm256_store_ps(xs, xc);
+      _mm256_store_ps(ys, yc);
+      _mm256_store_ps(zs, zc);
+      for (; bits != 0; bits &= bits - 1) {
+        const int j = std::countr_zero(bits);
+        project(i + j, xs[j], ys[j], zs[j]);
+      }
+    }
+  }
+#endif
+  for (; i < n; ++i) {
+    const float x = px[i], y = py[i], z = pz[i];
+    const float zc = M[8] * x + M[9] * y + M[10] * z + M[11];
+    if (!(zc > min_depth)) continue;
+    const float xc = M[0] * x + M[1] * y + M[2] * z + M[3];
+    const float yc = M[4] * x + M[5] * y + M[6] * z + M[7];
+    if (xc >= w.xn_min * zc && xc <= w.xn_max * zc && yc >= w.yn_min * zc && yc <= w.yn_max * zc) {
+      project(i, xc, yc, zc);
     }
   }
 }
@@ -481,6 +621,22 @@ void CloudFusion::apply_occlusion(CameraWork& w, const CameraObservation& cam) {
   w.stats.occluded = occluded;
 }
 
+void CloudFusion::sort_hits_by_row(CameraWork& w, int height) {
+  // Counting sort by camera row: the probability lookups then stream through the image top to
+  // bottom instead of jumping between rows (the image is far larger than the caches), and a
+  // box finds its points in a contiguous range of rows.
+  w.row_start.assign(static_cast<std::size_t>(height) + 1, 0);
+  const auto row_of = [height](const Hit& h) {
+    return std::clamp(static_cast<int>(h.v + 0.5f), 0, height - 1);
+  };
+  for (const Hit& h : w.hits) ++w.row_start[row_of(h) + 1];
+  for (int r = 0; r < height; ++r) w.row_start[r + 1] += w.row_start[r];
+  w.sorted.resize(w.hits.size());
+  w.cursor.assign(w.row_start.begin(), w.row_start.end() - 1);
+  for (const Hit& h : w.hits) w.sorted[w.cursor[row_of(h)]++] = h;
+  w.hits.swap(w.sorted);
+}
+
 void CloudFusion::sample_camera(CameraWork& w, const ProbabilityImage& image,
                                 const PinholeCamera& camera) {
   const int W = image.width(), H = image.height();
@@ -489,52 +645,36 @@ void CloudFusion::sample_camera(CameraWork& w, const ProbabilityImage& image,
   const float su = static_cast<float>(W) / camera.width();
   const float sv = static_cast<float>(H) / camera.height();
   const float u_max = static_cast<float>(W - 1), v_max = static_cast<float>(H - 1);
+  const auto image_pixel = [&](const Hit& h) {
+    return std::pair{std::clamp((h.u + 0.5f) * su - 0.5f, 0.f, u_max),
+                     std::clamp((h.v + 0.5f) * sv - 0.5f, 0.f, v_max)};
+  };
 
-  // Counting sort of the visible hits by image row: the lookups then stream through the
-  // image top to bottom instead of jumping between rows (the image is far larger than cache).
+  // Bilinear interpolation of the class probabilities at the sub-pixel location, in row order
+  // (hits are sorted by row), prefetching the pixels a few hits ahead.
   const std::size_t n_hits = w.hits.size();
-  w.uvp.resize(2 * n_hits);
-  w.row_start.assign(static_cast<std::size_t>(H) + 1, 0);
-  std::size_t visible = 0;
-  for (std::size_t i = 0; i < n_hits; ++i) {
-    const Hit& h = w.hits[i];
-    if (h.occluded) continue;
-    const float up = std::clamp((h.u + 0.5f) * su - 0.5f, 0.f, u_max);
-    const float vp = std::clamp((h.v + 0.5f) * sv - 0.5f, 0.f, v_max);
-    w.uvp[2 * i] = up;
-    w.uvp[2 * i + 1] = vp;
-    ++w.row_start[static_cast<std::size_t>(vp) + 1];
-    ++visible;
-  }
-  for (int r = 0; r < H; ++r) w.row_start[r + 1] += w.row_start[r];
-  w.order.resize(visible);
-  for (std::size_t i = 0; i < n_hits; ++i) {
-    if (w.hits[i].occluded) continue;
-    w.order[w.row_start[static_cast<std::size_t>(w.uvp[2 * i + 1])]++] =
-        static_cast<std::uint32_t>(i);
-  }
-
-  // Bilinear interpolation of the class probabilities at the sub-pixel location.
+  const std::size_t visible = n_hits - w.stats.occluded;
   w.sample_point.resize(visible);
   w.samples.resize(visible * C);
   const float* data = image.data();
   const auto stride = static_cast<std::size_t>(W) * C;
-  constexpr std::size_t kAhead = 8;
-  for (std::size_t s = 0; s < visible; ++s) {
-    if (s + kAhead < visible) {
-      const std::uint32_t ia = w.order[s + kAhead];
-      const auto ua = static_cast<std::size_t>(w.uvp[2 * ia]);
-      const auto va = static_cast<std::size_t>(w.uvp[2 * ia + 1]);
-      const float* pa = data + va * stride + ua * C;
+  constexpr std::size_t kAhead = 16;
+  std::size_t s = 0;
+  for (std::size_t i = 0; i < n_hits; ++i) {
+    if (i + kAhead < n_hits) {
+      const auto [ua, va] = image_pixel(w.hits[i + kAhead]);
+      const float* pa =
+          data + static_cast<std::size_t>(va) * stride + static_cast<std::size_t>(ua) * C;
       __builtin_prefetch(pa);
       __builtin_prefetch(pa + 2 * C - 1);
-      if (va + 1 < static_cast<std::size_t>(H)) {
+      if (static_cast<int>(va) + 1 < H) {
         __builtin_prefetch(pa + stride);
         __builtin_prefetch(pa + stride + 2 * C - 1);
       }
     }
-    const std::uint32_t i = w.order[s];
-    const float up = w.uvp[2 * i], vp = w.uvp[2 * i + 1];
+    const Hit& h = w.hits[i];
+    if (h.occluded) continue;
+    const auto [up, vp] = image_pixel(h);
     const int u0 = static_cast<int>(up), v0 = static_cast<int>(vp);
     const float fu = up - static_cast<float>(u0), fv = vp - static_cast<float>(v0);
     const std::size_t du = u0 + 1 < W ? C : 0;
@@ -550,7 +690,7 @@ void CloudFusion::sample_camera(CameraWork& w, const ProbabilityImage& image,
     for (std::size_t c = 0; c < C; ++c) {
       out[c] = w00 * p00[c] + w01 * p01[c] + w10 * p10[c] + w11 * p11[c];
     }
-    w.sample_point[s] = w.hits[i].point;
+    w.sample_point[s++] = h.point;
   }
   w.stats.sampled = visible;
 }
@@ -562,7 +702,10 @@ void CloudFusion::select_detections(CameraWork& w, std::size_t k, const CameraOb
     const Detection& det = dets[d];
     // The box's visible points, by camera-frame depth.
     w.box_hits.clear();
-    for (std::size_t i = 0; i < w.hits.size(); ++i) {
+    const int height = static_cast<int>(w.row_start.size()) - 1;
+    const int r0 = std::clamp(static_cast<int>(std::floor(det.box.y0 + 0.5f)), 0, height - 1);
+    const int r1 = std::clamp(static_cast<int>(std::floor(det.box.y1 + 0.5f)), 0, height - 1);
+    for (std::size_t i = w.row_start[r0]; i < w.row_start[r1 + 1]; ++i) {
       const Hit& h = w.hits[i];
       if (!h.occluded && det.box.contains(h.u, h.v)) {
         w.box_hits.emplace_back(h.z, static_cast<std::uint32_t>(i));
@@ -616,7 +759,11 @@ void CloudFusion::combine(const ClassProbabilities* lidar,
   const std::size_t C = classes_;
   const float wi = config_.w_img;
   const float uniform = 1.f / static_cast<float>(C);
-  slot_.assign(n, -1);
+  // slot_ is −1 everywhere but at the points of the previous call: reset only those.
+  for (const std::uint32_t p : acc_point_) {
+    if (p < slot_.size()) slot_[p] = -1;
+  }
+  slot_.resize(n, -1);
   acc_.clear();
   acc_count_.clear();
   acc_bits_.clear();
@@ -703,20 +850,35 @@ void CloudFusion::combine(const ClassProbabilities* lidar,
   cloud.sources.resize(n);
   const std::uint16_t lidar_bit = lidar != nullptr ? kSourceLidar : 0;
   const int unobserved = config_.unobserved_label;
+  const RowArgmax row_argmax(C);
+  const float* lidar_data = lidar != nullptr ? lidar->data() : nullptr;
+  // Rows are assembled in a small buffer and streamed out with non-temporal stores: the output
+  // (N×C floats) is much larger than the caches, and this saves reading it in before writing.
+  const std::size_t block_rows = std::max<std::size_t>(1, kStreamBufferFloats / C);
   parallel_for(n, 8192, [&](std::size_t begin, std::size_t end) {
-    for (std::size_t i = begin; i < end; ++i) {
-      float* out = cloud.probabilities.row(i);
-      const std::int32_t slot = slot_[i];
-      if (slot >= 0) {
-        std::copy_n(acc_.data() + static_cast<std::size_t>(slot) * C, C, out);
-        cloud.sources[i] = lidar_bit | acc_bits_[slot];
-      } else {
-        base_row(static_cast<std::uint32_t>(i), out);
-        cloud.sources[i] = lidar_bit;
+    float buffer[kStreamBufferFloats];
+    for (std::size_t b0 = begin; b0 < end; b0 += block_rows) {
+      const std::size_t b1 = std::min(end, b0 + block_rows);
+      float* out = buffer;
+      for (std::size_t i = b0; i < b1; ++i, out += C) {
+        const std::int32_t slot = slot_[i];
+        const float* src = slot >= 0 ? acc_.data() + static_cast<std::size_t>(slot) * C
+                                     : (lidar_data != nullptr ? lidar_data + i * C : nullptr);
+        std::uint16_t bits = lidar_bit;
+        Label label = 0;  // arg-max of a uniform row
+        if (src != nullptr) {
+          for (std::size_t c = 0; c < C; ++c) out[c] = src[c];
+          label = row_argmax(src);  // from the source: loading just-stored values would stall
+        } else {
+          for (std::size_t c = 0; c < C; ++c) out[c] = uniform;
+        }
+        if (slot >= 0) bits |= acc_bits_[slot];
+        cloud.sources[i] = bits;
+        cloud.labels[i] = bits == 0 && unobserved >= 0 ? static_cast<Label>(unobserved) : label;
       }
-      cloud.labels[i] = cloud.sources[i] == 0 && unobserved >= 0 ? static_cast<Label>(unobserved)
-                                                                 : argmax(out, C);
+      stream_floats(cloud.probabilities.row(b0), buffer, (b1 - b0) * C);
     }
+    stream_fence();
   });
   std::size_t seen = 0;
   for (const std::uint16_t bits : acc_bits_) seen += bits != 0;

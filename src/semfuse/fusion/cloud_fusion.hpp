@@ -124,6 +124,14 @@ struct CameraFusionStats {
   std::size_t detection_points = 0;     ///< points that took a detection (eq. 3)
 };
 
+/// Wall time of the stages of one fuse() call.
+struct CloudFusionTimings {
+  double prepare_ms = 0;  ///< validity, time bins, bin poses
+  double cameras_ms = 0;  ///< projection, occlusion, sampling, foreground selection
+  double combine_ms = 0;  ///< eq. 2, eq. 3, output rows and labels
+  double copy_ms = 0;     ///< copy of the points into the result
+};
+
 /// Counters of one fuse() call.
 struct CloudFusionStats {
   std::size_t points = 0;
@@ -132,6 +140,7 @@ struct CloudFusionStats {
   std::size_t skipped_out_of_trajectory = 0;  ///< capture time not covered by the trajectory
   std::size_t seen_by_camera = 0;             ///< points at least one camera contributed to
   std::vector<CameraFusionStats> cameras;     ///< one per camera, in input order
+  CloudFusionTimings timings;
 };
 
 /// The fused scan and what happened.
@@ -184,6 +193,7 @@ class CloudFusion {
                       const Trajectory& T_W_B, const Pose& T_B_L);
   void project_camera(CameraWork& w, const CameraObservation& cam, bool boxes_only);
   void apply_occlusion(CameraWork& w, const CameraObservation& cam);
+  static void sort_hits_by_row(CameraWork& w, int height);
   void sample_camera(CameraWork& w, const ProbabilityImage& image, const PinholeCamera& camera);
   void select_detections(CameraWork& w, std::size_t k, const CameraObservation& cam,
                          const PointCloud& points_L);
@@ -196,15 +206,16 @@ class CloudFusion {
   std::size_t classes_ = 0;
   std::unique_ptr<Arena> arena_;  ///< worker threads (null: run on the caller)
 
-  // Scan preparation (reused): valid points sorted by time bin, SoA.
-  std::vector<std::uint16_t> point_bin_;    ///< bin of each input point (kInvalidBin: skipped)
-  std::vector<std::uint32_t> bin_start_;    ///< bins + 1 offsets into the sorted arrays
+  // Scan preparation (reused).
+  std::vector<std::uint16_t> point_bin_;    ///< time bin of each input point (0xFFFF: skipped)
+  std::vector<std::uint32_t> bin_count_;    ///< valid points per bin
   std::vector<std::int64_t> bin_time_sum_;  ///< sum of time offsets per bin
   std::vector<Stamp> bin_stamp_;            ///< mean capture time per bin
   std::vector<std::uint8_t> bin_valid_;     ///< trajectory covers the bin
   std::vector<Eigen::Isometry3d> bin_T_W_L_;
-  std::vector<float> sx_, sy_, sz_;  ///< sorted coordinates
-  std::vector<std::uint32_t> sidx_;  ///< sorted → input index
+  std::vector<float> bin_T_R_L_;  ///< 3×4 row-major per bin: into the reference frame R
+  Eigen::Isometry3d T_W_R_ = Eigen::Isometry3d::Identity();
+  std::vector<float> rx_, ry_, rz_;  ///< points in R (NaN: skipped)
   int bins_ = 0;
 
   std::vector<std::unique_ptr<CameraWork>> work_;

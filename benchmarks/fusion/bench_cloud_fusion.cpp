@@ -1,0 +1,102 @@
+// Cloud fusion of one OS0-128 scan (128×1024 points, time offsets over 100 ms) with three
+// cameras: two 848×480 RGB cameras with 15-class probability images and 10 boxes each, one
+// 640×512 thermal camera with 10 boxes only. Motion compensation, occlusion and foreground
+// clustering on. One iteration = one full scan with all three cameras.
+//
+//   cloud_fusion/semfuse/threads:N        fast path, probability images at 848×480
+//   cloud_fusion/semfuse_netres/threads:N probability images at the network output (424×240)
+//   cloud_fusion/naive                    per-point double-precision reference (tests/fusion)
+
+#include <benchmark/benchmark.h>
+#include <fmt/format.h>
+
+#include "fusion/naive_cloud_fusion.hpp"
+#include "fusion/naive_cloud_scene.hpp"
+#include "semfuse/fusion/cloud_fusion.hpp"
+
+namespace {
+
+using semfuse::CloudFusion;
+using semfuse::CloudFusionConfig;
+using semfuse::CloudFusionResult;
+using semfuse::testing::CloudScene;
+
+void set_counters(benchmark::State& state, const CloudScene& scene, const CloudFusionResult& r) {
+  state.counters["points"] = static_cast<double>(scene.points_L.size());
+  state.counters["seen_fraction"] =
+      static_cast<double>(r.stats.seen_by_camera) / static_cast<double>(scene.points_L.size());
+  std::size_t occluded = 0, detection_points = 0;
+  for (const auto& c : r.stats.cameras) {
+    occluded += c.occluded;
+    detection_points += c.detection_points;
+  }
+  state.counters["occluded"] = static_cast<double>(occluded);
+  state.counters["detection_points"] = static_cast<double>(detection_points);
+}
+
+void fast(benchmark::State& state, const CloudScene& scene, int threads) {
+  CloudFusionConfig config;
+  config.threads = threads;
+  CloudFusion fusion(config, scene.lidar.classes());
+  CloudFusionResult result;
+  semfuse::CloudFusionTimings sum;
+  for (auto _ : state) {
+    fusion.fuse_into(scene.points_L, &scene.lidar, scene.T_W_B, scene.T_B_L, scene.cameras,
+                     &result);
+    sum.prepare_ms += result.stats.timings.prepare_ms;
+    sum.cameras_ms += result.stats.timings.cameras_ms;
+    sum.combine_ms += result.stats.timings.combine_ms;
+    sum.copy_ms += result.stats.timings.copy_ms;
+    benchmark::DoNotOptimize(result.cloud.labels.data());
+    benchmark::ClobberMemory();
+  }
+  set_counters(state, scene, result);
+  const auto per_scan = [&](double ms) {
+    return benchmark::Counter(ms, benchmark::Counter::kAvgIterations);
+  };
+  state.counters["prepare_ms"] = per_scan(sum.prepare_ms);
+  state.counters["cameras_ms"] = per_scan(sum.cameras_ms);
+  state.counters["combine_ms"] = per_scan(sum.combine_ms);
+  state.counters["copy_ms"] = per_scan(sum.copy_ms);
+}
+
+void naive(benchmark::State& state, const CloudScene& scene) {
+  CloudFusionResult result;
+  for (auto _ : state) {
+    result = semfuse::testing::naive_cloud_fusion(CloudFusionConfig{}, scene.lidar.classes(),
+                                                  scene.points_L, &scene.lidar, scene.T_W_B,
+                                                  scene.T_B_L, scene.cameras);
+    benchmark::DoNotOptimize(result.cloud.labels.data());
+  }
+  set_counters(state, scene, result);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  const auto full = semfuse::testing::make_cloud_scene({});
+  semfuse::testing::CloudSceneOptions netres_options;
+  netres_options.probability_downscale = 2;
+  const auto netres = semfuse::testing::make_cloud_scene(netres_options);
+  for (const int threads : {1, 2}) {
+    benchmark::RegisterBenchmark(fmt::format("cloud_fusion/semfuse/threads:{}", threads).c_str(),
+                                 [&, threads](benchmark::State& s) { fast(s, *full, threads); })
+        ->Unit(benchmark::kMillisecond)
+        ->UseRealTime();
+  }
+  for (const int threads : {1, 2}) {
+    benchmark::RegisterBenchmark(
+        fmt::format("cloud_fusion/semfuse_netres/threads:{}", threads).c_str(),
+        [&, threads](benchmark::State& s) { fast(s, *netres, threads); })
+        ->Unit(benchmark::kMillisecond)
+        ->UseRealTime();
+  }
+  benchmark::RegisterBenchmark("cloud_fusion/naive", [&](benchmark::State& s) { naive(s, *full); })
+      ->Unit(benchmark::kMillisecond)
+      ->UseRealTime();
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}
