@@ -8,6 +8,7 @@
 #include <limits>
 
 #include "semfuse/core/error.hpp"
+#include "semfuse/map/detail/kernels.hpp"
 #include "semfuse/map/detail/map_store.hpp"
 
 namespace semfuse::map {
@@ -49,26 +50,6 @@ inline std::uint16_t encode_mean(float rel, float inv_voxel) {
 }
 inline float decode_mean(std::uint16_t q, float voxel) {
   return (static_cast<float>(q) + 0.5f) * (voxel / 65536.f);
-}
-
-/// Eq. 9–12 in fixed point: u ← u + w, then subtract the minimum (eq. 10, M) and add
-/// N = log Σ exp(−(c − min)) (eq. 11) so that exp(−u/128) sums to 1 again.
-inline void bayes_update(std::uint16_t* u, const std::int32_t* w, std::uint32_t classes,
-                         std::int32_t cap) {
-  std::int32_t c[256];
-  std::int32_t m = std::numeric_limits<std::int32_t>::max();
-  for (std::uint32_t i = 0; i < classes; ++i) {
-    c[i] = static_cast<std::int32_t>(u[i]) + w[i];
-    m = std::min(m, c[i]);
-  }
-  float sum = 0.f;
-  for (std::uint32_t i = 0; i < classes; ++i) {
-    sum += fast_exp_neg(static_cast<float>(m - c[i]) * (1.f / kBaseUnitsPerNat));
-  }
-  const auto n_units = static_cast<std::int32_t>(fast_log(sum) * kBaseUnitsPerNat + 0.5f);
-  for (std::uint32_t i = 0; i < classes; ++i) {
-    u[i] = static_cast<std::uint16_t>(std::min(c[i] - m + n_units, cap));
-  }
 }
 
 /// Normalised probabilities from non-negative neg-log values s (units per nat).
@@ -190,14 +171,14 @@ void MapStore::reshape_block(Block& b, std::uint64_t new_mask) {
 }
 
 void MapStore::fold_entry(Record r, std::uint32_t slot) const {
-  std::int32_t w[256];
+  alignas(32) std::int32_t w[256] = {};
   const std::uint8_t* e = r.entry(slot);
   for (std::uint32_t i = 0; i < classes; ++i) w[i] = kEntryToBase * e[i];
   const std::int32_t cap =
       config.clamp ? static_cast<std::int32_t>(
                          std::lround(-std::log(config.clamp_min_probability) * kBaseUnitsPerNat))
                    : kBaseMax;
-  bayes_update(r.base(), w, classes, cap);
+  bayes_update(r.base(), w, classes, padded_classes, cap);
 }
 
 bool MapStore::entry_in_time(std::uint32_t seq) const {
@@ -239,74 +220,100 @@ bool MapStore::probabilities(Record r, Horizon h, float* out) const {
   return true;
 }
 
-void MapStore::update_shard(int shard, std::uint32_t seq, ShardStats& stats) {
-  Shard& sh = shards[shard];
-  const std::uint32_t C = classes;
-  const std::uint32_t Cp = padded_classes;
-  const float floor_p = std::exp(kObservationFloorLog);
-  const float vs = config.voxel_size_m;
+namespace {
+
+template <int kCP>
+void update_blocks_lanes(MapStore& s, const std::uint32_t* order, std::uint32_t begin,
+                         std::uint32_t end, std::uint32_t seq, ShardStats& stats) {
+  const Layout& layout = s.layout;
+  const std::uint32_t C = s.classes;
+  const std::uint32_t Cp = kCP > 0 ? static_cast<std::uint32_t>(kCP) : s.padded_classes;
+  const float vs = s.config.voxel_size_m;
   const std::int32_t cap =
-      config.clamp ? static_cast<std::int32_t>(
-                         std::lround(-std::log(config.clamp_min_probability) * kBaseUnitsPerNat))
-                   : kBaseMax;
-  float lg[256];
-  std::int32_t w[256];
-  for (std::uint32_t o = shard_begin[shard]; o < shard_begin[shard + 1]; ++o) {
-    const ScanBlock& sb = scan_blocks[shard_order[o]];
+      s.config.clamp ? static_cast<std::int32_t>(std::lround(
+                           -std::log(s.config.clamp_min_probability) * kBaseUnitsPerNat))
+                     : kBaseMax;
+  const bool time_window = s.config.window_seconds > 0.0;
+  const std::uint32_t* const acc_count = s.acc_count.data();
+  const float* const acc_pos = s.acc_pos.data();
+  const std::int32_t* const obs = s.obs.data();
+  const std::int32_t* const local_slots = s.local_slots.data();
+  Block** const ptrs = s.block_ptrs.data();
+  // Pass 1: find or create the blocks (no rehash in between: pointers stay valid), with the
+  // hash probes prefetched a few blocks ahead.
+  // (The caller reserved room in every shard.)
+  const auto at = [&](std::uint32_t o) -> const MapStore::ScanBlock& {
+    return s.scan_blocks[order != nullptr ? order[o] : o];
+  };
+  for (std::uint32_t o = begin; o < end; ++o) {
+    if (o + 4 < end) {
+      const std::uint64_t k4 = at(o + 4).key;
+      s.shards[shard_of(k4)].blocks.prefetch(k4);
+    }
+    const MapStore::ScanBlock& sb = at(o);
+    Shard& sh = s.shards[shard_of(sb.key)];
     Block& b = sh.blocks[sb.key];
-    const std::uint64_t new_mask = b.mask | sb.touched;
-    const std::uint64_t created = new_mask & ~b.mask;
+    const std::uint64_t created = sb.touched & ~b.mask;
     if (created != 0) {
-      reshape_block(b, new_mask);
+      s.reshape_block(b, b.mask | sb.touched);
       const int nc = std::popcount(created);
       stats.created += static_cast<std::size_t>(nc);
       sh.voxels += static_cast<std::size_t>(nc);
     }
+    ptrs[o] = &b;
+  }
+  // Pass 2: update the voxels, prefetching the records of the block after next.
+  for (std::uint32_t o = begin; o < end; ++o) {
+    if (o + 2 < end) {
+      const Block* nb = ptrs[o + 2];
+      const std::size_t bytes = static_cast<std::size_t>(std::popcount(nb->mask)) * layout.stride;
+      for (std::size_t off = 0; off < bytes && off < 256; off += 64) {
+        __builtin_prefetch(nb->data + off, 1);
+      }
+    }
+    const MapStore::ScanBlock& sb = at(o);
+    Block& b = *ptrs[o];
+    const std::uint64_t new_mask = b.mask;
     for (std::uint64_t bits = sb.touched; bits != 0; bits &= bits - 1) {
       const int l = std::countr_zero(bits);
       const int rank = std::popcount(new_mask & ((std::uint64_t{1} << l) - 1));
-      const Record r = record(b, rank);
+      const Record r = s.record(b, rank);
       const auto a = static_cast<std::size_t>(local_slots[sb.slot_base + static_cast<unsigned>(l)]);
       const std::uint32_t k = acc_count[a];
       ++stats.touched;
 
       // Running mean position and count.
       const std::uint32_t n0 = r.count();
-      const double wsum = static_cast<double>(n0) + k;
+      const float inv_w = 1.f / (static_cast<float>(n0) + static_cast<float>(k));
       for (int axis = 0; axis < 3; ++axis) {
-        const double old = n0 > 0 ? decode_mean(r.mean(axis), vs) : 0.0;
-        const double m = (old * n0 + acc_pos[4 * a + static_cast<unsigned>(axis)]) / wsum;
-        r.set_mean(axis, encode_mean(static_cast<float>(m), inv_voxel));
+        const float old = n0 > 0 ? decode_mean(r.mean(axis), vs) : 0.f;
+        const float m =
+            (old * static_cast<float>(n0) + acc_pos[4 * a + static_cast<unsigned>(axis)]) *
+            inv_w;
+        r.set_mean(axis, encode_mean(m, s.inv_voxel));
       }
       r.set_count(n0 > std::numeric_limits<std::uint32_t>::max() - k
                       ? std::numeric_limits<std::uint32_t>::max()
                       : n0 + k);
 
-      // Eq. 8: L_k = log of the scan's merged observation (mean of its points' rows), floored.
-      const float* ps = &acc_prob[a * Cp];
-      const float inv_k = 1.f / static_cast<float>(k);
-      for (std::uint32_t i = 0; i < Cp; ++i) lg[i] = fast_log(std::max(ps[i] * inv_k, floor_p));
-
+      const std::int32_t* w = obs + a * Cp;
       if (!layout.has_window) {
-        for (std::uint32_t i = 0; i < Cp; ++i) {
-          w[i] = static_cast<std::int32_t>(-lg[i] * kBaseUnitsPerNat + 0.5f);
-        }
-        bayes_update(r.base(), w, C, cap);
+        bayes_update(r.base(), w, C, Cp, cap);
         continue;
       }
       // Window: drop or fold entries that left the time window, and the oldest when full.
       std::uint32_t head = r.head();
       std::uint32_t size = r.size();
       const auto pop_front = [&] {
-        if (layout.has_base) fold_entry(r, head);
+        if (layout.has_base) s.fold_entry(r, head);
         head = head + 1 == layout.window ? 0 : head + 1;
         --size;
         ++stats.evicted;
         r.set_head(head);
         r.set_size(size);
       };
-      if (config.window_seconds > 0.0) {
-        while (size > 0 && !entry_in_time(r.seq(head))) pop_front();
+      if (time_window) {
+        while (size > 0 && !s.entry_in_time(r.seq(head))) pop_front();
       }
       if (size == layout.window) pop_front();
       std::uint32_t slot = head + size;
@@ -314,12 +321,113 @@ void MapStore::update_shard(int shard, std::uint32_t seq, ShardStats& stats) {
       r.set_seq(slot, seq);
       std::uint8_t* e = r.entry(slot);
       for (std::uint32_t i = 0; i < C; ++i) {
-        e[i] = static_cast<std::uint8_t>(
-            std::min(static_cast<std::int32_t>(-lg[i] * kEntryUnitsPerNat + 0.5f), kEntryMax));
+        e[i] = static_cast<std::uint8_t>(std::min(w[i], kEntryMax));
       }
       r.set_size(size + 1);
     }
   }
+}
+
+/// Groups the scan's points by block and voxel, summing probability rows and positions.
+/// kCP = padded class count (0 = runtime): rows are read kCP wide, lanes >= C masked out.
+template <int kCP>
+void group_points(MapStore& s, const PointCloud& pts, const ClassProbabilities& probs,
+                  IntegrateResult& res) {
+  const std::size_t n = pts.size();
+  const std::uint32_t C = s.classes;
+  const std::uint32_t Cp = kCP > 0 ? static_cast<std::uint32_t>(kCP) : s.padded_classes;
+  const float inv = s.inv_voxel;
+  const float vs = s.config.voxel_size_m;
+  const float tol = s.config.probability_sum_tolerance;
+  const float* const P = probs.data();
+  const float* const X = pts.x.data();
+  const float* const Y = pts.y.data();
+  const float* const Z = pts.z.data();
+  alignas(32) float tail_row[256];
+  const std::size_t total = n * C;
+
+  s.scan_block_index.begin();
+  s.scan_blocks.clear();
+  s.local_slots.clear();
+  s.acc_count.clear();
+  s.acc_prob.clear();
+  s.acc_pos.clear();
+  std::uint64_t last_bk = ~std::uint64_t{0};
+  std::uint32_t last_sb = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const float x = X[i], y = Y[i], z = Z[i];
+    if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(z)) {
+      ++res.skipped_non_finite_point;
+      continue;
+    }
+    // Rows are C wide; reading Cp values is safe except near the end (then use a copy).
+    const float* row = P + i * C;
+    if (i * C + Cp > total) {
+      std::fill(tail_row, tail_row + Cp, 0.f);
+      std::copy_n(row, C, tail_row);
+      row = tail_row;
+    }
+    if (!row_ok(row, C, Cp, tol)) {
+      ++res.skipped_bad_probabilities;
+      continue;
+    }
+    const float fx = x * inv, fy = y * inv, fz = z * inv;
+    if (!(std::fabs(fx) < kMaxIndex && std::fabs(fy) < kMaxIndex && std::fabs(fz) < kMaxIndex)) {
+      ++res.skipped_out_of_range;
+      continue;
+    }
+    const auto ix = static_cast<std::int64_t>(std::floor(fx));
+    const auto iy = static_cast<std::int64_t>(std::floor(fy));
+    const auto iz = static_cast<std::int64_t>(std::floor(fz));
+    const std::uint64_t bk = pack_key(ix >> kBlockShift, iy >> kBlockShift, iz >> kBlockShift);
+    if (bk != last_bk) {
+      bool inserted = false;
+      last_sb = s.scan_block_index.find_or_insert(
+          bk, static_cast<std::uint32_t>(s.scan_blocks.size()), inserted);
+      if (inserted) {
+        s.scan_blocks.push_back({bk, 0, static_cast<std::uint32_t>(s.local_slots.size())});
+        s.local_slots.resize(s.local_slots.size() + kBlockVoxels, -1);
+      }
+      last_bk = bk;
+    }
+    MapStore::ScanBlock& sb = s.scan_blocks[last_sb];
+    const int l = static_cast<int>((ix & 3) | ((iy & 3) << 2) | ((iz & 3) << 4));
+    std::int32_t& slot = s.local_slots[sb.slot_base + static_cast<unsigned>(l)];
+    if (slot < 0) {
+      slot = static_cast<std::int32_t>(s.acc_count.size());
+      s.acc_count.push_back(0);
+      s.acc_prob.resize(s.acc_prob.size() + Cp, 0.f);
+      s.acc_pos.resize(s.acc_pos.size() + 4, 0.f);
+      sb.touched |= std::uint64_t{1} << l;
+    }
+    const auto a = static_cast<std::size_t>(slot);
+    ++s.acc_count[a];
+    accumulate_row(&s.acc_prob[a * Cp], row, C, Cp);
+    s.acc_pos[4 * a + 0] += x - static_cast<float>(ix) * vs;
+    s.acc_pos[4 * a + 1] += y - static_cast<float>(iy) * vs;
+    s.acc_pos[4 * a + 2] += z - static_cast<float>(iz) * vs;
+    ++res.points_integrated;
+  }
+
+  // Eq. 8 for every voxel of the scan at once: L_k = log of the merged observation (mean of
+  // its points' rows), floored, in storage units (1/16 nat for window entries, else 1/128).
+  const std::size_t na = s.acc_count.size();
+  s.obs.resize(na * Cp);
+  const float floor_p = std::exp(kObservationFloorLog);
+  const float units = s.layout.has_window ? kEntryUnitsPerNat : kBaseUnitsPerNat;
+  for (std::size_t a = 0; a < na; ++a) {
+    const float inv_k = 1.f / static_cast<float>(s.acc_count[a]);
+    observation_row(&s.acc_prob[a * Cp], inv_k, floor_p, units, &s.obs[a * Cp], Cp);
+  }
+}
+
+}  // namespace
+
+void MapStore::update_blocks(const std::uint32_t* order, std::uint32_t begin, std::uint32_t end,
+                             std::uint32_t seq, ShardStats& stats) {
+  if (padded_classes == 8) return update_blocks_lanes<8>(*this, order, begin, end, seq, stats);
+  if (padded_classes == 16) return update_blocks_lanes<16>(*this, order, begin, end, seq, stats);
+  return update_blocks_lanes<0>(*this, order, begin, end, seq, stats);
 }
 
 void MapStore::expire_scans(ShardStats& stats) {
@@ -381,7 +489,7 @@ void MapStore::pregrow() {
 }
 
 std::size_t MapStore::scratch_bytes() const {
-  return scan_block_index.capacity() * (sizeof(std::pair<std::uint64_t, std::uint32_t>) + 1) +
+  return scan_block_index.bytes() + obs.capacity() * 4 +
          scan_blocks.capacity() * sizeof(ScanBlock) + local_slots.capacity() * 4 +
          acc_prob.capacity() * 4 + acc_pos.capacity() * 4 + acc_count.capacity() * 4 +
          shard_order.capacity() * 4;
@@ -437,7 +545,6 @@ IntegrateResult SemanticMap::integrate(const PointCloud& points_W,
   MapStore& s = *store_;
   const std::size_t n = points_W.size();
   const std::uint32_t C = s.classes;
-  const std::uint32_t Cp = s.padded_classes;
   ensure<InputError>(points_W.y.size() == n && points_W.z.size() == n,
                      "map integrate (scan {}): point arrays differ in length (x {}, y {}, z {})",
                      scan_id, n, points_W.y.size(), points_W.z.size());
@@ -451,7 +558,6 @@ IntegrateResult SemanticMap::integrate(const PointCloud& points_W,
                      "map integrate: too many scans");
 
   const float inv = s.inv_voxel;
-  const float vs = s.config.voxel_size_m;
   const float tol = s.config.probability_sum_tolerance;
   const float* const P = probabilities.data();
   const float* const X = points_W.x.data();
@@ -491,60 +597,14 @@ IntegrateResult SemanticMap::integrate(const PointCloud& points_W,
   IntegrateResult res;
   res.points_in = n;
 
-  // 1. Group the scan's points by block and voxel, summing probabilities and positions
-  //    (points of one scan in one voxel become one observation: the mean of their rows).
-  s.scan_block_index.clear();
-  s.scan_block_index.reserve(
-      std::max<std::size_t>(1024, s.scan_blocks.size() + s.scan_blocks.size() / 4));
-  s.scan_blocks.clear();
-  s.local_slots.clear();
-  s.acc_count.clear();
-  s.acc_prob.clear();
-  s.acc_pos.clear();
-  std::uint64_t last_bk = ~std::uint64_t{0};
-  std::uint32_t last_sb = 0;
-  for (std::size_t i = 0; i < n; ++i) {
-    const int st = status(i);
-    if (st != 0) {
-      if (st == 1) ++res.skipped_non_finite_point;
-      if (st == 2) ++res.skipped_bad_probabilities;
-      if (st == 3) ++res.skipped_out_of_range;
-      continue;
-    }
-    const auto ix = static_cast<std::int64_t>(std::floor(X[i] * inv));
-    const auto iy = static_cast<std::int64_t>(std::floor(Y[i] * inv));
-    const auto iz = static_cast<std::int64_t>(std::floor(Z[i] * inv));
-    const std::uint64_t bk = detail::pack_key(ix >> detail::kBlockShift, iy >> detail::kBlockShift,
-                                              iz >> detail::kBlockShift);
-    if (bk != last_bk) {
-      const auto [it, inserted] =
-          s.scan_block_index.try_emplace(bk, static_cast<std::uint32_t>(s.scan_blocks.size()));
-      if (inserted) {
-        s.scan_blocks.push_back({bk, 0, static_cast<std::uint32_t>(s.local_slots.size())});
-        s.local_slots.resize(s.local_slots.size() + detail::kBlockVoxels, -1);
-      }
-      last_sb = it->second;
-      last_bk = bk;
-    }
-    MapStore::ScanBlock& sb = s.scan_blocks[last_sb];
-    const int l = static_cast<int>((ix & 3) | ((iy & 3) << 2) | ((iz & 3) << 4));
-    std::int32_t& slot = s.local_slots[sb.slot_base + static_cast<unsigned>(l)];
-    if (slot < 0) {
-      slot = static_cast<std::int32_t>(s.acc_count.size());
-      s.acc_count.push_back(0);
-      s.acc_prob.resize(s.acc_prob.size() + Cp, 0.f);
-      s.acc_pos.resize(s.acc_pos.size() + 4, 0.f);
-      sb.touched |= std::uint64_t{1} << l;
-    }
-    const auto a = static_cast<std::size_t>(slot);
-    ++s.acc_count[a];
-    float* acc = &s.acc_prob[a * Cp];
-    const float* row = P + i * C;
-    for (std::uint32_t c = 0; c < C; ++c) acc[c] += row[c];
-    s.acc_pos[4 * a + 0] += X[i] - static_cast<float>(ix) * vs;
-    s.acc_pos[4 * a + 1] += Y[i] - static_cast<float>(iy) * vs;
-    s.acc_pos[4 * a + 2] += Z[i] - static_cast<float>(iz) * vs;
-    ++res.points_integrated;
+  // 1. Group the scan's points by voxel (points of one scan in one voxel become one
+  //    observation: the mean of their rows), and take the log of each merged row (eq. 8).
+  if (s.padded_classes == 8) {
+    detail::group_points<8>(s, points_W, probabilities, res);
+  } else if (s.padded_classes == 16) {
+    detail::group_points<16>(s, points_W, probabilities, res);
+  } else {
+    detail::group_points<0>(s, points_W, probabilities, res);
   }
 
   // 2. Register the scan (its sequence number is what window entries store).
@@ -557,6 +617,7 @@ IntegrateResult SemanticMap::integrate(const PointCloud& points_W,
   for (const auto& sb : s.scan_blocks) ++s.shard_begin[detail::shard_of(sb.key) + 1];
   for (int k = 0; k < detail::kShards; ++k) s.shard_begin[k + 1] += s.shard_begin[k];
   s.shard_order.resize(s.scan_blocks.size());
+  s.block_ptrs.resize(s.scan_blocks.size());
   {
     std::array<std::uint32_t, detail::kShards> fill{};
     for (std::uint32_t b = 0; b < s.scan_blocks.size(); ++b) {
@@ -564,18 +625,25 @@ IntegrateResult SemanticMap::integrate(const PointCloud& points_W,
       s.shard_order[s.shard_begin[sh] + fill[sh]++] = b;
     }
   }
+  // Room for every new block, so that block pointers stay valid during the update.
+  for (int sh = 0; sh < detail::kShards; ++sh) {
+    auto& t = s.shards[sh].blocks;
+    t.reserve(t.size() + (s.shard_begin[sh + 1] - s.shard_begin[sh]));
+  }
   std::array<detail::ShardStats, detail::kShards> stats{};
   if (s.arena) {
     s.arena->execute([&] {
       tbb::parallel_for(tbb::blocked_range<int>(0, detail::kShards, 1),
                         [&](const tbb::blocked_range<int>& r) {
                           for (int sh = r.begin(); sh < r.end(); ++sh) {
-                            s.update_shard(sh, seq, stats[sh]);
+                            s.update_blocks(s.shard_order.data(), s.shard_begin[sh],
+                                            s.shard_begin[sh + 1], seq, stats[sh]);
                           }
                         });
     });
   } else {
-    for (int sh = 0; sh < detail::kShards; ++sh) s.update_shard(sh, seq, stats[sh]);
+    // One thread: in the order the blocks were first seen (scratch memory stays sequential).
+    s.update_blocks(nullptr, 0, static_cast<std::uint32_t>(s.scan_blocks.size()), seq, stats[0]);
   }
 
   // 4. Voxels that left the horizon: free them (window) or fold their window (both).

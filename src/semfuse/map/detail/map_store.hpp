@@ -5,6 +5,7 @@
 #include <absl/container/flat_hash_map.h>
 #include <tbb/task_arena.h>
 
+#include <algorithm>
 #include <array>
 #include <bit>
 #include <cstdint>
@@ -157,7 +158,7 @@ class RegionPool {
  public:
   void init(std::size_t region_bytes) {
     region_bytes_ = region_bytes;
-    per_chunk_ = std::max<std::size_t>(1, (std::size_t{128} << 10) / region_bytes);
+    per_chunk_ = std::max<std::size_t>(1, (std::size_t{64} << 10) / region_bytes);
   }
   [[nodiscard]] std::byte* allocate() {
     std::lock_guard lock(mutex_);
@@ -167,7 +168,8 @@ class RegionPool {
       return r;
     }
     if (chunks_.empty() || used_in_chunk_ == per_chunk_) {
-      chunks_.push_back(std::make_unique<std::byte[]>(per_chunk_ * region_bytes_));
+      // 64 spare bytes: kernels may read a few bytes past the last record.
+      chunks_.push_back(std::make_unique<std::byte[]>(per_chunk_ * region_bytes_ + 64));
       used_in_chunk_ = 0;
     }
     return chunks_.back().get() + region_bytes_ * used_in_chunk_++;
@@ -221,6 +223,75 @@ struct ExpiryList {
   std::vector<std::uint64_t> blocks;
 };
 
+/// Per-scan table block key → scan block index: open addressing with a generation stamp, so a
+/// new scan starts in O(1) without freeing or clearing memory (absl's clear() frees large
+/// tables). Scratch only; the map itself uses absl::flat_hash_map.
+class ScanTable {
+ public:
+  /// Starts a new scan.
+  void begin() {
+    if (keys_.empty()) resize(4096);
+    if (++gen_ == 0) {
+      std::fill(gens_.begin(), gens_.end(), 0u);
+      gen_ = 1;
+    }
+    size_ = 0;
+  }
+  /// Value of key, inserting `value` when absent (inserted tells which).
+  std::uint32_t find_or_insert(std::uint64_t key, std::uint32_t value, bool& inserted) {
+    if (2 * (size_ + 1) > keys_.size()) grow();
+    std::size_t i = slot(key);
+    while (gens_[i] == gen_) {
+      if (keys_[i] == key) {
+        inserted = false;
+        return vals_[i];
+      }
+      i = (i + 1) & mask_;
+    }
+    gens_[i] = gen_;
+    keys_[i] = key;
+    vals_[i] = value;
+    ++size_;
+    inserted = true;
+    return value;
+  }
+  [[nodiscard]] std::size_t bytes() const { return keys_.capacity() * 16; }
+
+ private:
+  [[nodiscard]] std::size_t slot(std::uint64_t key) const {
+    return static_cast<std::size_t>((key * 0xD6E8FEB86659FD93ull) >> shift_);
+  }
+  void resize(std::size_t cap) {
+    keys_.assign(cap, 0);
+    vals_.assign(cap, 0);
+    gens_.assign(cap, 0);
+    mask_ = cap - 1;
+    shift_ = 64 - std::countr_zero(cap);
+  }
+  void grow() {
+    std::vector<std::uint64_t> k;
+    std::vector<std::uint32_t> v;
+    for (std::size_t i = 0; i < keys_.size(); ++i) {
+      if (gens_[i] == gen_) {
+        k.push_back(keys_[i]);
+        v.push_back(vals_[i]);
+      }
+    }
+    resize(keys_.size() * 2);
+    gen_ = 1;
+    size_ = 0;
+    bool ins = false;
+    for (std::size_t i = 0; i < k.size(); ++i) (void)find_or_insert(k[i], v[i], ins);
+  }
+  std::vector<std::uint64_t> keys_;
+  std::vector<std::uint32_t> vals_;
+  std::vector<std::uint32_t> gens_;
+  std::uint32_t gen_ = 0;
+  std::size_t size_ = 0;
+  std::size_t mask_ = 0;
+  int shift_ = 64;
+};
+
 /// Work counters of one shard during an update.
 struct ShardStats {
   std::size_t touched = 0, created = 0, expired = 0, evicted = 0;
@@ -249,13 +320,15 @@ class MapStore {
     std::uint64_t touched = 0;
     std::uint32_t slot_base = 0;  // index into local_slots (64 entries)
   };
-  absl::flat_hash_map<std::uint64_t, std::uint32_t> scan_block_index;
+  ScanTable scan_block_index;
   std::vector<ScanBlock> scan_blocks;
   std::vector<std::int32_t> local_slots;  // 64 per scan block: accumulator or −1
   std::vector<float> acc_prob;            // padded_classes per accumulator
+  std::vector<std::int32_t> obs;          // observation −log p̄ in storage units, padded
   std::vector<float> acc_pos;             // 4 per accumulator (x, y, z relative, unused)
   std::vector<std::uint32_t> acc_count;
   std::vector<std::uint32_t> shard_order;  // scan blocks sorted by shard
+  std::vector<Block*> block_ptrs;          // per shard_order position, during an update
   std::array<std::uint32_t, kShards + 1> shard_begin{};
   std::uint32_t padded_classes = 0;
 
@@ -276,7 +349,9 @@ class MapStore {
   [[nodiscard]] bool entry_in_time(std::uint32_t seq) const;
   /// Whether a voxel whose newest observation is scan seq is inside the horizon.
   [[nodiscard]] bool inside_horizon(std::uint32_t newest_seq) const;
-  void update_shard(int shard, std::uint32_t seq, ShardStats& stats);
+  /// Updates scan blocks order[begin..end) (order == nullptr: identity) with the scan's voxels.
+  void update_blocks(const std::uint32_t* order, std::uint32_t begin, std::uint32_t end,
+                     std::uint32_t seq, ShardStats& stats);
   void expire_scans(ShardStats& stats);
   void pregrow();
   [[nodiscard]] std::size_t scratch_bytes() const;

@@ -1,0 +1,12 @@
+# bench_map: semfuse map vs the naive reference of tests/map and (when found) OctoMap.
+semfuse_benchmark(bench_map SOURCES bench_map.cpp DEPS semfuse::map)
+target_include_directories(bench_map PRIVATE ${PROJECT_SOURCE_DIR}/tests)
+find_package(octomap QUIET)
+if(octomap_FOUND OR OCTOMAP_FOUND)
+  target_compile_definitions(bench_map PRIVATE SEMFUSE_HAVE_OCTOMAP)
+  target_include_directories(bench_map SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
+  target_link_libraries(bench_map PRIVATE ${OCTOMAP_LIBRARIES})
+  message(STATUS "bench_map: OctoMap ${octomap_VERSION} baseline enabled")
+else()
+  message(STATUS "bench_map: OctoMap not found, baseline skipped")
+endif()
