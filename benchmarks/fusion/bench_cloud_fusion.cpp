@@ -5,6 +5,7 @@
 //
 //   cloud_fusion/semfuse/threads:N        fast path, probability images at 848×480
 //   cloud_fusion/semfuse_netres/threads:N probability images at the network output (424×240)
+//   cloud_fusion/semfuse_inplace/threads:N scan and LiDAR rows moved in (fuse_in_place)
 //   cloud_fusion/naive                    per-point double-precision reference (tests/fusion)
 
 #include <benchmark/benchmark.h>
@@ -34,15 +35,28 @@ void set_counters(benchmark::State& state, const CloudScene& scene, const CloudF
   state.counters["detection_points"] = static_cast<double>(detection_points);
 }
 
-void fast(benchmark::State& state, const CloudScene& scene, int threads) {
+void fast(benchmark::State& state, const CloudScene& scene, int threads, bool in_place) {
   CloudFusionConfig config;
   config.threads = threads;
   CloudFusion fusion(config, scene.lidar.classes());
   CloudFusionResult result;
   semfuse::CloudFusionTimings sum;
+  semfuse::PointCloud points;
+  semfuse::ClassProbabilities lidar;
   for (auto _ : state) {
-    fusion.fuse_into(scene.points_L, &scene.lidar, scene.T_W_B, scene.T_B_L, scene.cameras,
-                     &result);
+    if (in_place) {
+      // The scan and its LiDAR rows are handed over (a pipeline moves them on); copying the
+      // inputs back is not part of the fusion.
+      state.PauseTiming();
+      points = scene.points_L;
+      lidar = scene.lidar;
+      state.ResumeTiming();
+      fusion.fuse_in_place(std::move(points), std::move(lidar), scene.T_W_B, scene.T_B_L,
+                           scene.cameras, &result);
+    } else {
+      fusion.fuse_into(scene.points_L, &scene.lidar, scene.T_W_B, scene.T_B_L, scene.cameras,
+                       &result);
+    }
     sum.prepare_ms += result.stats.timings.prepare_ms;
     sum.cameras_ms += result.stats.timings.cameras_ms;
     sum.combine_ms += result.stats.timings.combine_ms;
@@ -81,15 +95,23 @@ int main(int argc, char** argv) {
   netres_options.probability_downscale = 2;
   const auto netres = semfuse::testing::make_cloud_scene(netres_options);
   for (const int threads : {1, 2}) {
-    benchmark::RegisterBenchmark(fmt::format("cloud_fusion/semfuse/threads:{}", threads).c_str(),
-                                 [&, threads](benchmark::State& s) { fast(s, *full, threads); })
+    benchmark::RegisterBenchmark(
+        fmt::format("cloud_fusion/semfuse/threads:{}", threads).c_str(),
+        [&, threads](benchmark::State& s) { fast(s, *full, threads, false); })
         ->Unit(benchmark::kMillisecond)
         ->UseRealTime();
   }
   for (const int threads : {1, 2}) {
     benchmark::RegisterBenchmark(
         fmt::format("cloud_fusion/semfuse_netres/threads:{}", threads).c_str(),
-        [&, threads](benchmark::State& s) { fast(s, *netres, threads); })
+        [&, threads](benchmark::State& s) { fast(s, *netres, threads, false); })
+        ->Unit(benchmark::kMillisecond)
+        ->UseRealTime();
+  }
+  for (const int threads : {1, 2}) {
+    benchmark::RegisterBenchmark(
+        fmt::format("cloud_fusion/semfuse_inplace/threads:{}", threads).c_str(),
+        [&, threads](benchmark::State& s) { fast(s, *full, threads, true); })
         ->Unit(benchmark::kMillisecond)
         ->UseRealTime();
   }

@@ -789,6 +789,16 @@ TEST(CloudFusion, ReusedBuffersAndThreadCountGiveTheSameResult) {
   EXPECT_EQ(a.cloud.sources, b.cloud.sources);
   EXPECT_EQ(a.stats.seen_by_camera, b.stats.seen_by_camera);
   EXPECT_EQ(b.stats.cameras[0].name, "rgb0");
+  // In place (the scan and its LiDAR rows moved in): the same result.
+  PointCloud points = scene->points_L;
+  ClassProbabilities lidar = scene->lidar;
+  CloudFusionResult c;
+  f1.fuse_in_place(std::move(points), std::move(lidar), scene->T_W_B, scene->T_B_L, scene->cameras,
+                   &c);
+  EXPECT_EQ(a.cloud.probabilities.storage(), c.cloud.probabilities.storage());
+  EXPECT_EQ(a.cloud.labels, c.cloud.labels);
+  EXPECT_EQ(a.cloud.sources, c.cloud.sources);
+  EXPECT_EQ(a.cloud.points.x, c.cloud.points.x);
   // Fusing a different scan into the same result replaces it completely.
   const auto other = testing::make_cloud_scene({.rings = 16, .columns = 256, .seed = 3});
   f2.fuse_into(other->points_L, nullptr, other->T_W_B, other->T_B_L, other->cameras, &b);

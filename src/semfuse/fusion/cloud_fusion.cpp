@@ -228,11 +228,12 @@ CloudFusionResult CloudFusion::fuse(const PointCloud& points_L,
   return result;
 }
 
-void CloudFusion::fuse_into(const PointCloud& points_L,
-                            const ClassProbabilities* lidar_probabilities, const Trajectory& T_W_B,
-                            const Pose& T_B_L, std::span<const CameraObservation> cameras,
-                            CloudFusionResult* result) {
-  // Arguments: anything wrong here makes the whole call meaningless.
+void CloudFusion::check_arguments(const PointCloud& points_L,
+                                  const ClassProbabilities* lidar_probabilities,
+                                  const Trajectory& T_W_B,
+                                  std::span<const CameraObservation> cameras,
+                                  const CloudFusionResult* result) const {
+  // Anything wrong here makes the whole call meaningless.
   ensure<InputError>(result != nullptr, "cloud fusion: result must not be null");
   points_L.validate("cloud fusion: points_L");
   const std::size_t n = points_L.size();
@@ -250,9 +251,38 @@ void CloudFusion::fuse_into(const PointCloud& points_L,
                      cameras.size());
   ensure<InputError>(cameras.empty() || !config_.motion_compensation || !T_W_B.empty(),
                      "cloud fusion: motion compensation needs a trajectory, but T_W_B is empty");
+}
 
+void CloudFusion::fuse_into(const PointCloud& points_L,
+                            const ClassProbabilities* lidar_probabilities, const Trajectory& T_W_B,
+                            const Pose& T_B_L, std::span<const CameraObservation> cameras,
+                            CloudFusionResult* result) {
+  check_arguments(points_L, lidar_probabilities, T_W_B, cameras, result);
+  run(points_L, lidar_probabilities, T_W_B, T_B_L, cameras, /*in_place=*/false, result);
+  const auto t = std::chrono::steady_clock::now();
+  result->cloud.points = points_L;
+  result->stats.timings.copy_ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count();
+}
+
+void CloudFusion::fuse_in_place(PointCloud&& points_L, ClassProbabilities&& lidar_probabilities,
+                                const Trajectory& T_W_B, const Pose& T_B_L,
+                                std::span<const CameraObservation> cameras,
+                                CloudFusionResult* result) {
+  check_arguments(points_L, &lidar_probabilities, T_W_B, cameras, result);
+  result->cloud.points = std::move(points_L);
+  result->cloud.probabilities = std::move(lidar_probabilities);
+  run(result->cloud.points, &result->cloud.probabilities, T_W_B, T_B_L, cameras,
+      /*in_place=*/true, result);
+  result->stats.timings.copy_ms = 0;
+}
+
+void CloudFusion::run(const PointCloud& points_L, const ClassProbabilities* lidar_probabilities,
+                      const Trajectory& T_W_B, const Pose& T_B_L,
+                      std::span<const CameraObservation> cameras, bool in_place,
+                      CloudFusionResult* result) {
   CloudFusionStats& stats = result->stats;
-  stats.points = n;
+  stats.points = points_L.size();
   stats.skipped_non_finite = stats.skipped_out_of_range = stats.skipped_out_of_trajectory = 0;
   stats.seen_by_camera = 0;
 
@@ -262,7 +292,8 @@ void CloudFusion::fuse_into(const PointCloud& points_L,
   };
   auto t = Clock::now();
 
-  // 1. Valid points grouped by capture-time bin; one pose T_W_L per bin (eq. 1, right half).
+  // 1. Valid points, capture-time bins, one pose per bin, points into the reference frame
+  //    (eq. 1, the scan's half).
   prepare_points(points_L, T_W_B, T_B_L, &stats);
   stats.timings.prepare_ms = ms_since(t);
   t = Clock::now();
@@ -274,16 +305,12 @@ void CloudFusion::fuse_into(const PointCloud& points_L,
       process_camera(k, cameras[k], points_L, T_W_B, T_B_L);
     }
   });
-
   stats.timings.cameras_ms = ms_since(t);
   t = Clock::now();
 
   // 3. Eq. 2 (image probabilities), eq. 3 (detections), labels and source bits.
-  combine(lidar_probabilities, cameras, result);
+  combine(lidar_probabilities, cameras, in_place, result);
   stats.timings.combine_ms = ms_since(t);
-  t = Clock::now();
-  result->cloud.points = points_L;
-  stats.timings.copy_ms = ms_since(t);
 
   stats.cameras.resize(cameras.size());
   for (std::size_t k = 0; k < cameras.size(); ++k) {
@@ -754,7 +781,8 @@ void CloudFusion::select_detections(CameraWork& w, std::size_t k, const CameraOb
 }
 
 void CloudFusion::combine(const ClassProbabilities* lidar,
-                          std::span<const CameraObservation> cameras, CloudFusionResult* result) {
+                          std::span<const CameraObservation> cameras, bool in_place,
+                          CloudFusionResult* result) {
   const std::size_t n = point_bin_.size();
   const std::size_t C = classes_;
   const float wi = config_.w_img;
@@ -845,13 +873,39 @@ void CloudFusion::combine(const ClassProbabilities* lidar,
 
   // Output rows, labels and source bits.
   SemanticCloud& cloud = result->cloud;
-  cloud.probabilities.resize(n, C);
+  if (!in_place) cloud.probabilities.resize(n, C);
   cloud.labels.resize(n);
   cloud.sources.resize(n);
   const std::uint16_t lidar_bit = lidar != nullptr ? kSourceLidar : 0;
   const int unobserved = config_.unobserved_label;
   const RowArgmax row_argmax(C);
   const float* lidar_data = lidar != nullptr ? lidar->data() : nullptr;
+  if (in_place) {
+    // The rows are the LiDAR rows already: rewrite the fused ones, label all.
+    parallel_for(n, 8192, [&](std::size_t begin, std::size_t end) {
+      for (std::size_t i = begin; i < end; ++i) {
+        float* row = cloud.probabilities.row(i);
+        const std::int32_t slot = slot_[i];
+        std::uint16_t bits = lidar_bit;
+        Label label = 0;
+        if (slot >= 0) {
+          const float* src = acc_.data() + static_cast<std::size_t>(slot) * C;
+          for (std::size_t c = 0; c < C; ++c) row[c] = src[c];
+          label = row_argmax(src);
+          bits |= acc_bits_[slot];
+        } else {
+          label = row_argmax(row);
+        }
+        cloud.sources[i] = bits;
+        cloud.labels[i] = label;
+      }
+    });
+    std::size_t seen = 0;
+    for (const std::uint16_t bits : acc_bits_) seen += bits != 0;
+    result->stats.seen_by_camera = seen;
+    return;
+  }
+
   // Rows are assembled in a small buffer and streamed out with non-temporal stores: the output
   // (N×C floats) is much larger than the caches, and this saves reading it in before writing.
   const std::size_t block_rows = std::max<std::size_t>(1, kStreamBufferFloats / C);

@@ -178,6 +178,13 @@ class CloudFusion {
                  const Trajectory& T_W_B, const Pose& T_B_L,
                  std::span<const CameraObservation> cameras, CloudFusionResult* result);
 
+  /// As fuse_into(), taking the scan and its LiDAR probabilities over: they move into the result
+  /// and only the rows a camera changed are rewritten (no N×C copy; for pipelines that hand
+  /// each scan on).
+  void fuse_in_place(PointCloud&& points_L, ClassProbabilities&& lidar_probabilities,
+                     const Trajectory& T_W_B, const Pose& T_B_L,
+                     std::span<const CameraObservation> cameras, CloudFusionResult* result);
+
   [[nodiscard]] const CloudFusionConfig& config() const { return config_; }
   [[nodiscard]] std::size_t num_classes() const { return classes_; }
 
@@ -187,6 +194,12 @@ class CloudFusion {
   struct CameraWork;
   struct DetectionRecord;
 
+  void check_arguments(const PointCloud& points_L, const ClassProbabilities* lidar_probabilities,
+                       const Trajectory& T_W_B, std::span<const CameraObservation> cameras,
+                       const CloudFusionResult* result) const;
+  void run(const PointCloud& points_L, const ClassProbabilities* lidar_probabilities,
+           const Trajectory& T_W_B, const Pose& T_B_L, std::span<const CameraObservation> cameras,
+           bool in_place, CloudFusionResult* result);
   void prepare_points(const PointCloud& points_L, const Trajectory& T_W_B, const Pose& T_B_L,
                       CloudFusionStats* stats);
   void process_camera(std::size_t k, const CameraObservation& cam, const PointCloud& points_L,
@@ -198,7 +211,7 @@ class CloudFusion {
   void select_detections(CameraWork& w, std::size_t k, const CameraObservation& cam,
                          const PointCloud& points_L);
   void combine(const ClassProbabilities* lidar, std::span<const CameraObservation> cameras,
-               CloudFusionResult* result);
+               bool in_place, CloudFusionResult* result);
   template <typename F>
   void parallel_for(std::size_t n, std::size_t grain, F&& f);
 
