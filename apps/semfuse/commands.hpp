@@ -18,6 +18,8 @@ void add_taxonomy_command(CLI::App& app);
 void add_detect_command(CLI::App& app);
 void add_segment_command(CLI::App& app);
 void add_segment_scan_command(CLI::App& app);
+void add_run_command(CLI::App& app);
+void add_eval_command(CLI::App& app);
 // @@ more commands @@
 
 }  // namespace semfuse::app

@@ -249,6 +249,8 @@ struct Pipeline::Impl {
 
     CloudFusionConfig cf = cfg.cloud_fusion;
     cf.threads = cfg.runtime.stage_threads;
+    // Points no source informed are "unlabeled", not the arg-max of a uniform row (class 0).
+    if (cf.unobserved_label < 0) cf.unobserved_label = *tax.ignore_label();
     if (cfg.modules.cloud_fusion) {
       cf.fuse_detections =
           cf.fuse_detections && (cfg.modules.rgb_detection || cfg.modules.thermal_detection);
@@ -1021,7 +1023,13 @@ struct Pipeline::Impl {
     r.flip_rate_raw = cr ? static_cast<double>(fr) / static_cast<double>(cr) : nan;
     r.flip_rate_fused = cf ? static_cast<double>(ff) / static_cast<double>(cf) : nan;
 
-    // Map vs GT map.
+    // Map vs GT map (a source that builds the GT map from its scans has it only now).
+    if (gt_voxels.empty()) {
+      if (const GtVoxelMap* gt = source.gt_map()) {
+        gt_voxel_size = gt->voxel_size_m;
+        for (const auto& v : gt->voxels) gt_voxels[voxel_key(v.ix, v.iy, v.iz)] = v.label;
+      }
+    }
     io::Json map_json = io::Json::object();
     SemanticCloud map_cloud;
     for (const auto& [name, h] :

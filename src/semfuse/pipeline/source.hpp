@@ -8,9 +8,14 @@
 #include <optional>
 #include <string>
 
+#include "semfuse/core/taxonomy.hpp"
 #include "semfuse/core/trajectory.hpp"
 #include "semfuse/io/kitti.hpp"
 #include "semfuse/sim/sequence_types.hpp"
+
+namespace semfuse::sim {
+class Simulator;
+}
 
 namespace semfuse::pipeline {
 
@@ -34,7 +39,8 @@ class Source {
   [[nodiscard]] virtual std::shared_ptr<const SequenceCalibration> calibration() const = 0;
   /// T_W_B(t) over the whole sequence.
   [[nodiscard]] virtual const Trajectory& trajectory() const = 0;
-  /// Ground-truth voxel map, if the data has one.
+  /// Ground-truth voxel map, if the data has one. A source that builds it from the scans it
+  /// delivers (the in-process simulator) returns it only once exhausted.
   [[nodiscard]] virtual const GtVoxelMap* gt_map() const { return nullptr; }
   /// Total messages (for progress), 0 when unknown.
   [[nodiscard]] virtual std::size_t size_hint() const { return 0; }
@@ -49,6 +55,18 @@ class Source {
   std::size_t skipped_ = 0;
 };
 
+/// Options of the in-process simulator source.
+struct SimulatorSourceOptions {
+  int render_threads =
+      1;  ///< frames rendered ahead in parallel (1 = on the pipeline's source thread)
+  double seconds = 0.0;  ///< stop after this much data time (0 = the whole simulation)
+};
+
+/// Renders the simulator's frames in stamp order (scans delivered at the end of their sweep, as
+/// a real LiDAR sends them) and builds the GT voxel map from the scans on the way.
+[[nodiscard]] std::unique_ptr<Source> make_simulator_source(const sim::Simulator& simulator,
+                                                            SimulatorSourceOptions options = {});
+
 /// KITTI object layout: frame i = one scan + camera image_2 at stamp i × 1 s, identity trajectory,
 /// base frame = velodyne frame; each frame carries its own calibration.
 [[nodiscard]] std::unique_ptr<Source> make_kitti_object_source(const std::filesystem::path& dir);
@@ -56,6 +74,17 @@ class Source {
 /// `semantic_kitti_yaml`, if given).
 [[nodiscard]] std::unique_ptr<Source> make_kitti_sequence_source(
     const std::filesystem::path& dir, const Taxonomy& taxonomy,
+    const std::filesystem::path& semantic_kitti_yaml = {});
+
+}  // namespace semfuse::pipeline
+
+namespace semfuse::pipeline {
+
+/// Opens a data folder in the named format ("" = detected from the layout): semfuse sequence
+/// folders, KITTI object, KITTI odometry, SemanticKITTI (labels remapped with
+/// `semantic_kitti_yaml`; empty = the copy under the models root, if any).
+[[nodiscard]] std::unique_ptr<Source> open_source(
+    const std::filesystem::path& dir, const std::string& format, const Taxonomy& taxonomy,
     const std::filesystem::path& semantic_kitti_yaml = {});
 
 }  // namespace semfuse::pipeline

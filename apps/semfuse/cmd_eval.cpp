@@ -1,0 +1,171 @@
+// `semfuse eval`: evaluates outputs after a run. Two forms:
+//  - `--kitti DATA --clouds OUT/clouds`: fused KITTI clouds against the label_2 boxes (fraction of
+//    in-car-box points labelled car, false-car fraction away from every box);
+//  - `--metrics A.json [B.json ...]`: a side-by-side mIoU / timing table of runs.
+
+#include <fmt/format.h>
+#include <yaml-cpp/yaml.h>
+
+#include <filesystem>
+
+#include "commands.hpp"
+#include "semfuse/core/atomic_file.hpp"
+#include "semfuse/eval/kitti_boxes.hpp"
+#include "semfuse/io/image_io.hpp"
+#include "semfuse/io/json_writer.hpp"
+#include "semfuse/io/kitti.hpp"
+#include "semfuse/io/ply.hpp"
+#include "semfuse/io/taxonomy_yaml.hpp"
+#include "semfuse/io/yaml_util.hpp"
+
+namespace semfuse::app {
+namespace fs = std::filesystem;
+
+namespace {
+
+struct EvalOptions {
+  std::string kitti;
+  std::string clouds;
+  std::vector<std::string> metrics;
+  std::string json_out;
+  double margin_m = 0.25;
+};
+
+void eval_kitti(const EvalOptions& o) {
+  const Taxonomy tax = io::default_taxonomy();
+  const Label car = tax.index_of("car");
+  eval::KittiBoxCounts total;
+  io::Json j;
+  std::size_t frames = 0;
+  fmt::print("{:<10} {:>9} {:>9} {:>8} {:>9} {:>8}\n", "frame", "car boxes", "in-box pts", "car %",
+             "away pts", "car %");
+  for (const auto& f : io::list_kitti_object(o.kitti)) {
+    if (!f.label) continue;
+    const fs::path ply = fs::path(o.clouds) / (f.id + ".ply");
+    if (!fs::exists(ply)) {
+      fmt::print("{:<10} missing {}\n", f.id, ply.string());
+      continue;
+    }
+    const io::PlyData d = io::read_ply(ply);
+    PointCloud pts;
+    const auto& x = d.column("x");
+    const auto& y = d.column("y");
+    const auto& z = d.column("z");
+    const auto& l = d.column("label");
+    std::vector<Label> labels(d.vertex_count);
+    for (std::size_t i = 0; i < d.vertex_count; ++i) {
+      pts.push_back(static_cast<float>(x[i]), static_cast<float>(y[i]), static_cast<float>(z[i]));
+      labels[i] = static_cast<Label>(l[i]);
+    }
+    const cv::Mat img = io::read_image(f.image, 1);
+    const auto c =
+        eval::check_kitti_boxes(pts, labels, car, io::read_kitti_labels(*f.label),
+                                io::read_kitti_calib(f.calib), img.cols, img.rows, o.margin_m);
+    fmt::print("{:<10} {:>9} {:>9} {:>8.1f} {:>9} {:>8.1f}\n", f.id, c.car_boxes, c.in_car_box,
+               100 * c.in_box_car_fraction(), c.away, 100 * c.away_car_fraction());
+    io::Json& fj = j["frames"][f.id];
+    fj["car_boxes"] = c.car_boxes;
+    fj["in_car_box_points"] = c.in_car_box;
+    fj["in_car_box_car_percent"] = 100 * c.in_box_car_fraction();
+    fj["away_points"] = c.away;
+    fj["away_car_percent"] = 100 * c.away_car_fraction();
+    total += c;
+    ++frames;
+  }
+  if (frames == 0)
+    fail<InputError>("no labelled frame of '{}' has a cloud in '{}'", o.kitti, o.clouds);
+  fmt::print("{:<10} {:>9} {:>9} {:>8.1f} {:>9} {:>8.1f}\n", "all", total.car_boxes,
+             total.in_car_box, 100 * total.in_box_car_fraction(), total.away,
+             100 * total.away_car_fraction());
+  j["in_car_box_car_percent"] = 100 * total.in_box_car_fraction();
+  j["away_car_percent"] = 100 * total.away_car_fraction();
+  j["in_car_box_points"] = total.in_car_box;
+  j["away_points"] = total.away;
+  if (!o.json_out.empty()) write_file_atomic(o.json_out, j.dump());
+}
+
+double get(const YAML::Node& n, std::initializer_list<const char*> path) {
+  YAML::Node cur = YAML::Clone(n);
+  for (const char* k : path) {
+    if (!cur.IsMap() || !cur[k]) return std::nan("");
+    cur = cur[k];
+  }
+  try {
+    return cur.as<double>();
+  } catch (const YAML::Exception&) {
+    return std::nan("");
+  }
+}
+
+void eval_metrics(const EvalOptions& o) {
+  std::vector<YAML::Node> docs;
+  for (const auto& m : o.metrics) docs.push_back(io::parse_yaml(io::read_text_file(m), m).root);
+  const auto cell = [](double v) {
+    return std::isfinite(v) ? fmt::format("{:8.1f}", v) : std::string("     n/a");
+  };
+  fmt::print("{:<28}", "mIoU %");
+  for (const auto& m : o.metrics)
+    fmt::print(" {:>24}", fs::path(m).parent_path().filename().string());
+  fmt::print("\n");
+  const std::vector<std::pair<std::string, std::vector<const char*>>> rows = {
+      {"cloud lidar_only", {"cloud", "lidar_only", "miou"}},
+      {"cloud lidar_only_fov", {"cloud", "lidar_only_fov", "miou"}},
+      {"cloud fused", {"cloud", "fused", "miou"}},
+      {"cloud fused_fov", {"cloud", "fused_fov", "miou"}},
+      {"cloud image_overlay_fov", {"cloud", "image_overlay_fov", "miou"}},
+      {"map infinite", {"map", "infinite", "miou"}},
+      {"map window", {"map", "window", "miou"}},
+      {"image raw", {"image", "raw", "miou"}},
+      {"image fused", {"image", "fused", "miou"}}};
+  for (const auto& [name, path] : rows) {
+    fmt::print("{:<28}", name);
+    for (const auto& d : docs) {
+      double v = std::nan("");
+      if (path.size() == 3) v = get(d, {path[0], path[1], path[2]});
+      fmt::print(" {:>24}", cell(v));
+    }
+    fmt::print("\n");
+  }
+  for (const char* k : {"label_flip_rate_raw", "label_flip_rate_fused"}) {
+    fmt::print("{:<28}", std::string(k) + " %");
+    for (const auto& d : docs) fmt::print(" {:>24}", cell(100 * get(d, {"image", k})));
+    fmt::print("\n");
+  }
+  fmt::print("{:<28}", "wall s");
+  for (const auto& d : docs) fmt::print(" {:>24}", cell(get(d, {"timing", "wall_s"})));
+  fmt::print("\n");
+}
+
+}  // namespace
+
+void add_eval_command(CLI::App& app) {
+  auto opt = std::make_shared<EvalOptions>();
+  CLI::App* cmd = app.add_subcommand(
+      "eval",
+      "Evaluate outputs: KITTI clouds against label_2 boxes (--kitti, --clouds), or compare "
+      "runs' metrics.json files (--metrics)");
+  cmd->add_option("--kitti", opt->kitti, "KITTI object folder (velodyne/, calib/, label_2/)")
+      ->check(CLI::ExistingDirectory);
+  cmd->add_option("--clouds", opt->clouds, "Folder with <frame>.ply from `semfuse run`")
+      ->check(CLI::ExistingDirectory);
+  cmd->add_option("--metrics", opt->metrics, "metrics.json files to compare")
+      ->check(CLI::ExistingFile);
+  cmd->add_option("--json", opt->json_out, "Write the KITTI box figures as JSON");
+  cmd->add_option("--margin", opt->margin_m,
+                  "Points farther than this outside every box count as 'away' (m)")
+      ->check(CLI::Range(0.0, 10.0));
+  cmd->callback([opt] {
+    if (!opt->kitti.empty() || !opt->clouds.empty()) {
+      if (opt->kitti.empty() || opt->clouds.empty()) {
+        throw UsageError("--kitti and --clouds go together");
+      }
+      eval_kitti(*opt);
+    } else if (!opt->metrics.empty()) {
+      eval_metrics(*opt);
+    } else {
+      throw UsageError("give --kitti DATA --clouds DIR, or --metrics FILE...");
+    }
+  });
+}
+
+}  // namespace semfuse::app

@@ -1,0 +1,37 @@
+#include "semfuse/core/error.hpp"
+#include "semfuse/io/model_manifest.hpp"
+#include "semfuse/pipeline/source.hpp"
+
+namespace semfuse::pipeline {
+namespace fs = std::filesystem;
+
+std::unique_ptr<Source> make_sequence_folder_source(const fs::path& dir);
+
+std::unique_ptr<Source> open_source(const fs::path& dir, const std::string& format,
+                                    const Taxonomy& taxonomy, const fs::path& sk_yaml) {
+  const io::DatasetFormat f = format.empty() ? io::detect_format(dir) : io::parse_format(format);
+  switch (f) {
+    case io::DatasetFormat::kKittiObject:
+      return make_kitti_object_source(dir);
+    case io::DatasetFormat::kKittiOdometry:
+      return make_kitti_sequence_source(dir, taxonomy);
+    case io::DatasetFormat::kSemanticKitti: {
+      fs::path yaml = sk_yaml;
+      if (yaml.empty()) {
+        const fs::path guess =
+            io::resolve_models_root() / "semantickitti_config" / "semantic-kitti.yaml";
+        if (fs::exists(guess)) yaml = guess;
+      }
+      ensure<InputError>(!yaml.empty(),
+                         "SemanticKITTI folder '{}': no semantic-kitti.yaml found (give "
+                         "--semantic-kitti-yaml)",
+                         dir.string());
+      return make_kitti_sequence_source(dir, taxonomy, yaml);
+    }
+    case io::DatasetFormat::kSemfuseSequence:
+      return make_sequence_folder_source(dir);
+  }
+  fail<InputError>("unsupported data format");
+}
+
+}  // namespace semfuse::pipeline
