@@ -32,12 +32,12 @@ SceneView render(const PlaneScene& scene, const PinholeCamera& cam, const Pose& 
       }
       if (std::abs(d.z()) > 1e-12) {
         const double t = (scene.wall_z_m - o.z()) / d.z();
-        const double x = o.x() + t * d.x();
+        const double x = o.x() + t * d.x(), y = o.y() + t * d.y();
         Label l = scene.wall_label;
         if (scene.stripe_m > 0 && static_cast<long>(std::floor(x / scene.stripe_m)) % 2 != 0) {
           l = scene.stripe_label;
         }
-        consider(t, l);
+        if (y >= scene.wall_top_y_m) consider(t, l);
       }
       for (const SceneObject& ob : scene.objects) {  // slab test
         double t0 = 0, t1 = std::numeric_limits<double>::max();

@@ -21,10 +21,11 @@ struct SceneObject {
 
 /// World frame W: x right, y down, z forward (a camera at identity looks along +z).
 struct PlaneScene {
-  double ground_y_m = 1.5;    ///< ground plane y = ground_y_m (label ground_label)
-  double wall_z_m = 12.0;     ///< wall z = wall_z_m (labels alternate in stripes along x)
-  double stripe_m = 1.0;      ///< stripe width on the wall (0: one label)
-  double max_range_m = 30.0;  ///< rays travelling further see sky (no depth)
+  double ground_y_m = 1.5;     ///< ground plane y = ground_y_m (label ground_label)
+  double wall_z_m = 12.0;      ///< wall z = wall_z_m (labels alternate in stripes along x)
+  double stripe_m = 1.0;       ///< stripe width on the wall (0: one label)
+  double max_range_m = 30.0;   ///< rays travelling further see sky (no depth)
+  double wall_top_y_m = -1e9;  ///< the wall ends above this height (y is down): sky above it
   Label ground_label = 1, wall_label = 0, stripe_label = 4, sky_label = 5;
   std::vector<SceneObject> objects;
 };

@@ -39,11 +39,14 @@ using image_detail::RigidF;
 
 /// Scratch of one row block (one per thread, reused across frames).
 struct RowScratch {
-  std::vector<float, image_detail::AlignedAllocator<float>> row;  ///< W × stride fused values
+  std::vector<float, image_detail::AlignedAllocator<float>> det_add;  ///< W × stride, eq. 5 terms
+  std::vector<float> det_scale;                                       ///< W, eq. 5 scale
   std::vector<std::int32_t> src;    ///< previous-frame pixel index per pixel (−1: none)
   std::vector<float> z_pred;        ///< depth predicted in the previous frame (0: at infinity)
   std::vector<float> tu, tv;        ///< thermal pixel per pixel (NaN: none)
+  std::vector<int> selected;        ///< pixels of the row inside the thermal boxes' bounds
   std::vector<std::uint8_t> flags;  ///< bit 0: RGB box applied, bit 1: thermal box applied
+  std::vector<float> out;           ///< the row's float output before it is streamed out
   ImageFusionCounters counters;
 };
 
@@ -476,13 +479,16 @@ void ImageFusion::fuse(const ImageFusionInput& in, ImageFusionResult* result) {
   const auto process_rows = [&](int block, int v_begin, int v_end) {
     RowScratch& s = m.scratch[static_cast<std::size_t>(block)];
     s.counters = {};
-    s.row.resize(static_cast<std::size_t>(W) * m.stride);
+    s.det_add.resize(static_cast<std::size_t>(W) * m.stride);
+    s.det_scale.resize(static_cast<std::size_t>(W));
     s.src.resize(static_cast<std::size_t>(W));
     s.z_pred.resize(static_cast<std::size_t>(W));
     s.flags.resize(static_cast<std::size_t>(W));
+    if (cfg.output_probabilities) s.out.resize(static_cast<std::size_t>(W) * m.classes);
     if (thermal_active) {
       s.tu.resize(static_cast<std::size_t>(W));
       s.tv.resize(static_cast<std::size_t>(W));
+      s.selected.resize(static_cast<std::size_t>(W));
     }
     for (int v = v_begin; v < v_end; ++v) {
       const std::size_t row0 = static_cast<std::size_t>(v) * W;
@@ -503,19 +509,19 @@ void ImageFusion::fuse(const ImageFusionInput& in, ImageFusionResult* result) {
       if (history) {
         if (depth_warp) {
           image_detail::warp_row(m.ray_x.data() + row0, m.ray_y.data() + row0, z, W, T_prev_cur,
-                                 prev_cam, infinity, s.src.data(), s.z_pred.data());
+                                 prev_cam, infinity, prev_depth, cfg.depth_consistency_rel,
+                                 s.src.data(), s.z_pred.data());
         } else {
           for (int u = 0; u < W; ++u) s.src[u] = static_cast<std::int32_t>(row0 + u);
         }
       }
-      // Eq. 4 into the row buffer.
-      const std::size_t with_history = image_detail::blend_row(
-          cfg.storage, bp, probs.data() + row0 * m.classes, W, history ? prev_state : nullptr,
-          s.src.data(), s.z_pred.data(), prev_depth, s.row.data());
-      s.counters.pixels_with_history += with_history;
-      if (depth_warp) s.counters.pixels_warped += with_history;
-      // Eq. 5: RGB boxes, then thermal boxes.
+      // Eq. 5 per pixel, composed over the boxes in order (RGB boxes, then thermal boxes).
       std::fill(s.flags.begin(), s.flags.end(), std::uint8_t{0});
+      const auto add_detection = [&](int u, Label label, float w, std::uint8_t bit) {
+        image_detail::compose_detection(s.det_add.data() + static_cast<std::size_t>(u) * m.stride,
+                                        &s.det_scale[u], s.flags[u] == 0, m.stride, label, w);
+        s.flags[u] |= bit;
+      };
       const float vc = (v + 0.5f) * box_sy - 0.5f;
       for (const PreparedBox& b : m.rgb_boxes) {
         if (!(vc >= b.det.box.y0 && vc < b.det.box.y1)) continue;
@@ -524,38 +530,50 @@ void ImageFusion::fuse(const ImageFusionInput& in, ImageFusionResult* result) {
         const float* wu = m.wu_table.data() + b.wu - b.u0;
         for (int u = b.u0; u < b.u1; ++u) {
           const float w = wv * wu[u];
-          if (!(w > 0.f)) continue;
-          fuse_detection(s.row.data() + static_cast<std::size_t>(u) * m.stride, m.classes,
-                         b.det.label, w);
-          s.flags[u] |= 1;
+          if (w > 0.f) add_detection(u, b.det.label, w, 1);
         }
       }
       if (thermal_active) {
         image_detail::project_row(m.ray_x.data() + row0, m.ray_y.data() + row0, z, W, T_t_rgb,
                                   thermal_cam, s.tu.data(), s.tv.data());
-        for (int u = 0; u < W; ++u) {
-          const float tu = s.tu[u], tv = s.tv[u];
-          if (!thermal_union.contains(tu, tv)) continue;  // also rejects NaN (no projection)
+        const int n_sel = image_detail::select_in_box_row(s.tu.data(), s.tv.data(), W,
+                                                          thermal_union, s.selected.data());
+        for (int i = 0; i < n_sel; ++i) {
+          const int u = s.selected[static_cast<std::size_t>(i)];
           for (const Detection& d : m.thermal_boxes) {
-            const float w = detection_weight(d, tu, tv);
-            if (!(w > 0.f)) continue;
-            fuse_detection(s.row.data() + static_cast<std::size_t>(u) * m.stride, m.classes,
-                           d.label, w);
-            s.flags[u] |= 2;
+            const float w = detection_weight(d, s.tu[u], s.tv[u]);
+            if (w > 0.f) add_detection(u, d.label, w, 2);
           }
         }
       }
-      for (int u = 0; u < W; ++u) {
-        s.counters.rgb_detection_pixels += s.flags[u] & 1;
-        s.counters.thermal_pixels_transferred += (s.flags[u] >> 1) & 1;
+      if (!m.rgb_boxes.empty() || thermal_active) {
+        std::size_t rgb_px = 0, thermal_px = 0;  // locals: flag bytes may alias the counters
+        for (int u = 0; u < W; ++u) {
+          rgb_px += s.flags[u] & 1u;
+          thermal_px += (s.flags[u] >> 1) & 1u;
+        }
+        s.counters.rgb_detection_pixels += rgb_px;
+        s.counters.thermal_pixels_transferred += thermal_px;
       }
-      // Labels, compact state, float output.
-      image_detail::finish_row(
-          cfg.storage, bp, s.row.data(), W,
-          static_cast<char*>(cur_state) + row0 * m.stride * m.state_bytes(),
-          result->labels.data() + row0,
-          cfg.output_probabilities ? result->probabilities.data() + row0 * m.classes : nullptr);
+      // Eq. 4 + eq. 5 + labels + compact state + float output (staged, then streamed out).
+      image_detail::RowIo io;
+      io.in = probs.data() + row0 * m.classes;
+      io.width = W;
+      io.prev = history ? prev_state : nullptr;
+      io.src = s.src.data();
+      io.det = {s.flags.data(), s.det_scale.data(), s.det_add.data()};
+      io.state = static_cast<char*>(cur_state) + row0 * m.stride * m.state_bytes();
+      io.labels = result->labels.data() + row0;
+      io.out = cfg.output_probabilities ? s.out.data() : nullptr;
+      const std::size_t with_history = image_detail::fuse_row(cfg.storage, bp, io);
+      s.counters.pixels_with_history += with_history;
+      if (depth_warp) s.counters.pixels_warped += with_history;
+      if (cfg.output_probabilities) {
+        image_detail::stream_copy(result->probabilities.data() + row0 * m.classes, s.out.data(),
+                                  static_cast<std::size_t>(W) * m.classes);
+      }
     }
+    image_detail::stream_fence();
   };
 
   const int blocks = std::min(cfg.threads, H);
