@@ -5,7 +5,9 @@
 //
 //   cloud_fusion/semfuse/threads:N        fast path, probability images at 848×480
 //   cloud_fusion/semfuse_netres/threads:N probability images at the network output (424×240)
+//   cloud_fusion/semfuse_compact/threads:N 8-bit CompactProbabilityImages at 848×480
 //   cloud_fusion/semfuse_inplace/threads:N scan and LiDAR rows moved in (fuse_in_place)
+//   cloud_fusion/semfuse_inplace_compact/threads:N both
 //   cloud_fusion/naive                    per-point double-precision reference (tests/fusion)
 
 #include <benchmark/benchmark.h>
@@ -94,6 +96,9 @@ int main(int argc, char** argv) {
   semfuse::testing::CloudSceneOptions netres_options;
   netres_options.probability_downscale = 2;
   const auto netres = semfuse::testing::make_cloud_scene(netres_options);
+  semfuse::testing::CloudSceneOptions compact_options;
+  compact_options.compact_images = true;
+  const auto compact = semfuse::testing::make_cloud_scene(compact_options);
   for (const int threads : {1, 2}) {
     benchmark::RegisterBenchmark(
         fmt::format("cloud_fusion/semfuse/threads:{}", threads).c_str(),
@@ -110,8 +115,22 @@ int main(int argc, char** argv) {
   }
   for (const int threads : {1, 2}) {
     benchmark::RegisterBenchmark(
+        fmt::format("cloud_fusion/semfuse_compact/threads:{}", threads).c_str(),
+        [&, threads](benchmark::State& s) { fast(s, *compact, threads, false); })
+        ->Unit(benchmark::kMillisecond)
+        ->UseRealTime();
+  }
+  for (const int threads : {1, 2}) {
+    benchmark::RegisterBenchmark(
         fmt::format("cloud_fusion/semfuse_inplace/threads:{}", threads).c_str(),
         [&, threads](benchmark::State& s) { fast(s, *full, threads, true); })
+        ->Unit(benchmark::kMillisecond)
+        ->UseRealTime();
+  }
+  for (const int threads : {1, 2}) {
+    benchmark::RegisterBenchmark(
+        fmt::format("cloud_fusion/semfuse_inplace_compact/threads:{}", threads).c_str(),
+        [&, threads](benchmark::State& s) { fast(s, *compact, threads, true); })
         ->Unit(benchmark::kMillisecond)
         ->UseRealTime();
   }

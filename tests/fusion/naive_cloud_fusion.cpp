@@ -71,6 +71,22 @@ CloudFusionResult naive_cloud_fusion(const CloudFusionConfig& config, std::size_
       cs.skipped = CameraSkip::kBadProbabilityImage;
       continue;
     }
+    const CompactProbabilityImage* compact = image == nullptr ? cam.compact_probabilities : nullptr;
+    if (compact != nullptr && compact->classes() != C) {
+      cs.skipped = CameraSkip::kWrongClassCount;
+      continue;
+    }
+    if (compact != nullptr && (compact->width() <= 0 || compact->height() <= 0)) {
+      cs.skipped = CameraSkip::kBadProbabilityImage;
+      continue;
+    }
+    const bool has_image = image != nullptr || compact != nullptr;
+    const int image_w = image != nullptr ? image->width() : (compact ? compact->width() : 0);
+    const int image_h = image != nullptr ? image->height() : (compact ? compact->height() : 0);
+    // Probability of class j at pixel (u, v), dequantised for the 8-bit image.
+    const auto value = [&](int u, int v, std::size_t j) -> double {
+      return image != nullptr ? image->at(u, v)[j] : compact->at(u, v)[j] / 255.0;
+    };
     std::vector<std::size_t> boxes;
     if (config.fuse_detections && cam.detections != nullptr) {
       for (std::size_t d = 0; d < cam.detections->size(); ++d) {
@@ -86,7 +102,7 @@ CloudFusionResult naive_cloud_fusion(const CloudFusionConfig& config, std::size_
         }
       }
     }
-    if (image == nullptr && boxes.empty()) {
+    if (!has_image && boxes.empty()) {
       cs.skipped = CameraSkip::kNoInput;
       continue;
     }
@@ -134,21 +150,26 @@ CloudFusionResult naive_cloud_fusion(const CloudFusionConfig& config, std::size_
     }
 
     // Bilinear sampling in the probability image's own resolution.
-    if (image != nullptr) {
-      const double su = static_cast<double>(image->width()) / cam.camera.width();
-      const double sv = static_cast<double>(image->height()) / cam.camera.height();
+    if (has_image) {
+      const double su = static_cast<double>(image_w) / cam.camera.width();
+      const double sv = static_cast<double>(image_h) / cam.camera.height();
       for (const NaiveHit& h : hits) {
         if (h.occluded) continue;
-        const double up = std::clamp((h.u + 0.5) * su - 0.5, 0.0, image->width() - 1.0);
-        const double vp = std::clamp((h.v + 0.5) * sv - 0.5, 0.0, image->height() - 1.0);
+        const double up = std::clamp((h.u + 0.5) * su - 0.5, 0.0, image_w - 1.0);
+        const double vp = std::clamp((h.v + 0.5) * sv - 0.5, 0.0, image_h - 1.0);
         const int u0 = static_cast<int>(std::floor(up)), v0 = static_cast<int>(std::floor(vp));
-        const int u1 = std::min(u0 + 1, image->width() - 1);
-        const int v1 = std::min(v0 + 1, image->height() - 1);
+        const int u1 = std::min(u0 + 1, image_w - 1);
+        const int v1 = std::min(v0 + 1, image_h - 1);
         const double fu = up - u0, fv = vp - v0;
         std::vector<double> c(C);
+        double sum = 0;
         for (std::size_t j = 0; j < C; ++j) {
-          c[j] = (1 - fu) * (1 - fv) * image->at(u0, v0)[j] + fu * (1 - fv) * image->at(u1, v0)[j] +
-                 (1 - fu) * fv * image->at(u0, v1)[j] + fu * fv * image->at(u1, v1)[j];
+          c[j] = (1 - fu) * (1 - fv) * value(u0, v0, j) + fu * (1 - fv) * value(u1, v0, j) +
+                 (1 - fu) * fv * value(u0, v1, j) + fu * fv * value(u1, v1, j);
+          sum += c[j];
+        }
+        if (compact != nullptr) {
+          for (double& x : c) x /= sum;  // the 8-bit rows are renormalised
         }
         samples[h.point].push_back(std::move(c));
         bits[h.point] |= camera_source_bit(static_cast<int>(k));

@@ -106,6 +106,14 @@ std::unique_ptr<CloudScene> make_cloud_scene(const CloudSceneOptions& o) {
       {"rgb1", rgb, poses[1], tc + from_millis(3), &scene->images[1], &scene->detections[1]});
   scene->cameras.push_back(
       {"thermal", thermal, poses[2], tc - from_millis(20), nullptr, &scene->detections[2]});
+  if (o.compact_images) {
+    scene->compact.resize(2);
+    for (int k = 0; k < 2; ++k) {
+      scene->compact[k].assign(scene->images[k]);
+      scene->cameras[k].probabilities = nullptr;
+      scene->cameras[k].compact_probabilities = &scene->compact[k];
+    }
+  }
   return scene;
 }
 

@@ -21,7 +21,8 @@ struct CloudSceneOptions {
   double speed_m_s = 2.0;         ///< platform forward speed
   int probability_downscale = 1;  ///< probability images at camera size / this
   int boxes_per_camera = 10;
-  bool distortion = true;  ///< plumb-bob lens on the RGB cameras
+  bool distortion = true;       ///< plumb-bob lens on the RGB cameras
+  bool compact_images = false;  ///< RGB cameras get 8-bit CompactProbabilityImages instead
   std::uint32_t seed = 1;
 };
 
@@ -32,6 +33,7 @@ struct CloudScene {
   Trajectory T_W_B;
   Pose T_B_L;
   std::vector<ProbabilityImage> images;            ///< rgb0, rgb1
+  std::vector<CompactProbabilityImage> compact;    ///< rgb0, rgb1 quantised (compact_images)
   std::vector<std::vector<Detection>> detections;  ///< rgb0, rgb1, thermal
   std::vector<CameraObservation> cameras;          ///< rgb0, rgb1, thermal
 };

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <numbers>
+#include <random>
 #include <vector>
 
 #include "naive_cloud_fusion.hpp"
@@ -152,6 +153,46 @@ TEST(CloudFusion, SamplesALowerResolutionProbabilityImage) {
   const CloudFusionResult r = fusion.fuse(pc, nullptr, static_trajectory(), Pose(), cams);
   EXPECT_NEAR(r.cloud.probabilities(0, 1) * 1000.f, 108.85f, 2e-3f);
   EXPECT_NEAR(r.cloud.probabilities(0, 2) * 1000.f, 144.5f, 2e-3f);
+}
+
+TEST(CloudFusion, CompactImagesSampleWithinTheQuantisationError) {
+  // Random 15-class image: 8-bit sampling stays within 2/255 of the float sampling, rows sum to 1.
+  ProbabilityImage img(64, 48, 15);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> unit(0.f, 1.f);
+  for (std::size_t px = 0; px < img.pixels(); ++px) {
+    float* p = img.data() + px * 15;
+    float sum = 0.f;
+    for (int c = 0; c < 15; ++c) sum += p[c] = unit(rng) * unit(rng);
+    for (int c = 0; c < 15; ++c) p[c] /= sum;
+  }
+  CompactProbabilityImage compact;
+  compact.assign(img);
+  EXPECT_EQ(compact.stride(), 16u);
+  PointCloud pc;
+  for (int i = 0; i < 200; ++i) pc.push_back(5.f, unit(rng) * 4.f - 2.f, unit(rng) * 3.f - 1.5f);
+  const PinholeCamera cam = test_camera();
+  CameraObservation with_float = observation(cam, &img);
+  CameraObservation with_compact = observation(cam, nullptr);
+  with_compact.compact_probabilities = &compact;
+  CloudFusion fusion(image_only_config(), 15);
+  const CloudFusionResult a =
+      fusion.fuse(pc, nullptr, static_trajectory(), Pose(), {&with_float, 1});
+  const CloudFusionResult b =
+      fusion.fuse(pc, nullptr, static_trajectory(), Pose(), {&with_compact, 1});
+  ASSERT_GT(a.stats.cameras[0].sampled, 100u);
+  EXPECT_EQ(a.stats.cameras[0].sampled, b.stats.cameras[0].sampled);
+  float worst = 0.f;
+  for (std::size_t i = 0; i < pc.size(); ++i) {
+    float sum = 0.f;
+    for (int c = 0; c < 15; ++c) {
+      worst = std::max(worst, std::abs(a.cloud.probabilities(i, c) - b.cloud.probabilities(i, c)));
+      sum += b.cloud.probabilities(i, c);
+    }
+    EXPECT_NEAR(sum, 1.f, 1e-5f);
+  }
+  EXPECT_LT(worst, 2.f / 255.f);
+  EXPECT_GT(worst, 0.f);  // it is quantised
 }
 
 TEST(CloudFusion, RejectsPointsBehindOutsideOrOutOfRange) {
@@ -720,6 +761,7 @@ struct NaiveCase {
   bool with_lidar = true;
   bool distortion = true;
   int downscale = 2;
+  bool compact = false;
 };
 
 std::vector<NaiveCase> naive_cases() {
@@ -735,6 +777,8 @@ std::vector<NaiveCase> naive_cases() {
   plain.occlusion = false;
   plain.motion_compensation = false;
   cases.push_back({"plain_no_motion", plain});
+  CloudFusionConfig compact;
+  cases.push_back({"compact_images", compact, true, true, 2, true});
   CloudFusionConfig threads;
   threads.threads = 2;
   threads.occlusion_cell_px = 5;
@@ -750,6 +794,7 @@ TEST(CloudFusion, FastPathEqualsNaiveReferenceOnRandomScenes) {
     o.columns = 512;
     o.probability_downscale = c.downscale;
     o.distortion = c.distortion;
+    o.compact_images = c.compact;
     o.yaw_rate_rad_s = 1.5;
     o.seed = 11;
     const auto scene = testing::make_cloud_scene(o);

@@ -471,7 +471,17 @@ void CloudFusion::process_camera(std::size_t k, const CameraObservation& cam,
       }
     }
   }
-  if (image == nullptr && w.boxes.empty()) return skip(CameraSkip::kNoInput);
+  const CompactProbabilityImage* compact = image == nullptr ? cam.compact_probabilities : nullptr;
+  if (compact != nullptr) {
+    if (compact->classes() != classes_) return skip(CameraSkip::kWrongClassCount);
+    if (compact->width() <= 0 || compact->height() <= 0 || compact->stride() < classes_ ||
+        compact->storage().size() != compact->pixels() * compact->stride()) {
+      return skip(CameraSkip::kBadProbabilityImage);
+    }
+  }
+  if (image == nullptr && compact == nullptr && w.boxes.empty()) {
+    return skip(CameraSkip::kNoInput);
+  }
   if (config_.motion_compensation && !T_W_B.covers(cam.stamp)) {
     return skip(CameraSkip::kStampOutsideTrajectory);
   }
@@ -484,11 +494,12 @@ void CloudFusion::process_camera(std::size_t k, const CameraObservation& cam,
   } else {
     store_rows((cam.T_B_C.inverse() * T_B_L).isometry(), w.T_C_R);
   }
-  project_camera(w, cam, image == nullptr);
+  project_camera(w, cam, image == nullptr && compact == nullptr);
   w.stats.in_view = w.hits.size();
   if (config_.occlusion) apply_occlusion(w, cam);
   sort_hits_by_row(w, cam.camera.height());
   if (image != nullptr) sample_camera(w, *image, cam.camera);
+  if (compact != nullptr) sample_camera(w, *compact, cam.camera);
   if (!w.boxes.empty()) select_detections(w, k, cam, points_L);
 }
 
@@ -664,10 +675,15 @@ void CloudFusion::sort_hits_by_row(CameraWork& w, int height) {
   w.hits.swap(w.sorted);
 }
 
-void CloudFusion::sample_camera(CameraWork& w, const ProbabilityImage& image,
-                                const PinholeCamera& camera) {
-  const int W = image.width(), H = image.height();
-  const std::size_t C = classes_;
+namespace {
+
+/// Bilinear sampling of the visible hits (sorted by row) in an interleaved image whose pixel
+/// (u, v) starts at data + v·row_stride + u·pixel_stride; `tap(out, w00, p00, ...)` combines.
+template <typename T, typename Hit, typename Tap>
+std::size_t sample_bilinear(const std::vector<Hit>& hits, const T* data, int W, int H,
+                            std::size_t pixel_stride, const PinholeCamera& camera,
+                            std::size_t classes, float* samples, std::uint32_t* sample_point,
+                            Tap&& tap) {
   // Pixel centres at integers in both images: u' + ½ = s·(u + ½) (PinholeCamera::scaled).
   const float su = static_cast<float>(W) / camera.width();
   const float sv = static_cast<float>(H) / camera.height();
@@ -676,50 +692,84 @@ void CloudFusion::sample_camera(CameraWork& w, const ProbabilityImage& image,
     return std::pair{std::clamp((h.u + 0.5f) * su - 0.5f, 0.f, u_max),
                      std::clamp((h.v + 0.5f) * sv - 0.5f, 0.f, v_max)};
   };
-
-  // Bilinear interpolation of the class probabilities at the sub-pixel location, in row order
-  // (hits are sorted by row), prefetching the pixels a few hits ahead.
-  const std::size_t n_hits = w.hits.size();
-  const std::size_t visible = n_hits - w.stats.occluded;
-  w.sample_point.resize(visible);
-  w.samples.resize(visible * C);
-  const float* data = image.data();
-  const auto stride = static_cast<std::size_t>(W) * C;
-  constexpr std::size_t kAhead = 16;
+  const std::size_t row_stride = static_cast<std::size_t>(W) * pixel_stride;
+  const std::size_t pixel_bytes = pixel_stride * sizeof(T);
+  constexpr std::size_t kAhead = 16;  // prefetch distance in hits (≈ a DRAM latency of work)
+  const std::size_t n_hits = hits.size();
   std::size_t s = 0;
   for (std::size_t i = 0; i < n_hits; ++i) {
     if (i + kAhead < n_hits) {
-      const auto [ua, va] = image_pixel(w.hits[i + kAhead]);
-      const float* pa =
-          data + static_cast<std::size_t>(va) * stride + static_cast<std::size_t>(ua) * C;
+      const auto [ua, va] = image_pixel(hits[i + kAhead]);
+      const auto* pa =
+          reinterpret_cast<const char*>(data + static_cast<std::size_t>(va) * row_stride +
+                                        static_cast<std::size_t>(ua) * pixel_stride);
       __builtin_prefetch(pa);
-      __builtin_prefetch(pa + 2 * C - 1);
+      __builtin_prefetch(pa + 2 * pixel_bytes - 1);
       if (static_cast<int>(va) + 1 < H) {
-        __builtin_prefetch(pa + stride);
-        __builtin_prefetch(pa + stride + 2 * C - 1);
+        __builtin_prefetch(pa + row_stride * sizeof(T));
+        __builtin_prefetch(pa + row_stride * sizeof(T) + 2 * pixel_bytes - 1);
       }
     }
-    const Hit& h = w.hits[i];
+    const Hit& h = hits[i];
     if (h.occluded) continue;
     const auto [up, vp] = image_pixel(h);
     const int u0 = static_cast<int>(up), v0 = static_cast<int>(vp);
     const float fu = up - static_cast<float>(u0), fv = vp - static_cast<float>(v0);
-    const std::size_t du = u0 + 1 < W ? C : 0;
-    const std::size_t dv = v0 + 1 < H ? stride : 0;
-    const float* p00 =
-        data + static_cast<std::size_t>(v0) * stride + static_cast<std::size_t>(u0) * C;
-    const float* p01 = p00 + du;
-    const float* p10 = p00 + dv;
-    const float* p11 = p10 + du;
-    const float w00 = (1.f - fu) * (1.f - fv), w01 = fu * (1.f - fv);
-    const float w10 = (1.f - fu) * fv, w11 = fu * fv;
-    float* out = w.samples.data() + s * C;
-    for (std::size_t c = 0; c < C; ++c) {
-      out[c] = w00 * p00[c] + w01 * p01[c] + w10 * p10[c] + w11 * p11[c];
-    }
-    w.sample_point[s++] = h.point;
+    const std::size_t du = u0 + 1 < W ? pixel_stride : 0;
+    const std::size_t dv = v0 + 1 < H ? row_stride : 0;
+    const T* p00 = data + static_cast<std::size_t>(v0) * row_stride +
+                   static_cast<std::size_t>(u0) * pixel_stride;
+    tap(samples + s * classes, (1.f - fu) * (1.f - fv), p00, fu * (1.f - fv), p00 + du,
+        (1.f - fu) * fv, p00 + dv, fu * fv, p00 + dv + du);
+    sample_point[s++] = h.point;
   }
-  w.stats.sampled = visible;
+  return s;
+}
+
+}  // namespace
+
+void CloudFusion::sample_camera(CameraWork& w, const ProbabilityImage& image,
+                                const PinholeCamera& camera) {
+  const std::size_t C = classes_;
+  const std::size_t visible = w.hits.size() - w.stats.occluded;
+  w.sample_point.resize(visible);
+  w.samples.resize(visible * C);
+  // Bilinear interpolation of the class probabilities at the sub-pixel location.
+  w.stats.sampled =
+      sample_bilinear(w.hits, image.data(), image.width(), image.height(), C, camera, C,
+                      w.samples.data(), w.sample_point.data(),
+                      [C](float* out, float w00, const float* p00, float w01, const float* p01,
+                          float w10, const float* p10, float w11, const float* p11) {
+                        for (std::size_t c = 0; c < C; ++c) {
+                          out[c] = w00 * p00[c] + w01 * p01[c] + w10 * p10[c] + w11 * p11[c];
+                        }
+                      });
+}
+
+void CloudFusion::sample_camera(CameraWork& w, const CompactProbabilityImage& image,
+                                const PinholeCamera& camera) {
+  const std::size_t C = classes_;
+  const std::size_t visible = w.hits.size() - w.stats.occluded;
+  w.sample_point.resize(visible);
+  w.samples.resize(visible * C);
+  // As above on the 8-bit values; the row is renormalised (the quantisation leaves its sum
+  // within C/510 of 1).
+  w.stats.sampled = sample_bilinear(
+      w.hits, image.storage().data(), image.width(), image.height(), image.stride(), camera, C,
+      w.samples.data(), w.sample_point.data(),
+      [C](float* out, float w00, const std::uint8_t* p00, float w01, const std::uint8_t* p01,
+          float w10, const std::uint8_t* p10, float w11, const std::uint8_t* p11) {
+        float sum = 0.f;
+        for (std::size_t c = 0; c < C; ++c) {
+          out[c] = w00 * static_cast<float>(p00[c]) + w01 * static_cast<float>(p01[c]) +
+                   w10 * static_cast<float>(p10[c]) + w11 * static_cast<float>(p11[c]);
+          sum += out[c];
+        }
+        const float inv = sum > 0.f ? 1.f / sum : 0.f;
+        for (std::size_t c = 0; c < C; ++c) {
+          out[c] = sum > 0.f ? out[c] * inv : 1.f / static_cast<float>(C);
+        }
+      });
 }
 
 void CloudFusion::select_detections(CameraWork& w, std::size_t k, const CameraObservation& cam,

@@ -20,6 +20,7 @@
 #include "semfuse/core/semantic_cloud.hpp"
 #include "semfuse/core/stamp.hpp"
 #include "semfuse/core/trajectory.hpp"
+#include "semfuse/fusion/cloud_compact_image.hpp"
 
 namespace semfuse {
 
@@ -97,6 +98,9 @@ struct CameraObservation {
   const ProbabilityImage* probabilities = nullptr;
   /// Detection boxes in `camera` pixels; nullptr = none.
   const std::vector<Detection>* detections = nullptr;
+  /// Alternative to `probabilities` (used when that is null): 8-bit probabilities, a quarter of
+  /// the memory traffic; sampled rows are renormalised.
+  const CompactProbabilityImage* compact_probabilities = nullptr;
 };
 
 /// Why a camera contributed nothing.
@@ -208,6 +212,8 @@ class CloudFusion {
   void apply_occlusion(CameraWork& w, const CameraObservation& cam);
   static void sort_hits_by_row(CameraWork& w, int height);
   void sample_camera(CameraWork& w, const ProbabilityImage& image, const PinholeCamera& camera);
+  void sample_camera(CameraWork& w, const CompactProbabilityImage& image,
+                     const PinholeCamera& camera);
   void select_detections(CameraWork& w, std::size_t k, const CameraObservation& cam,
                          const PointCloud& points_L);
   void combine(const ClassProbabilities* lidar, std::span<const CameraObservation> cameras,
