@@ -39,7 +39,11 @@ std::unique_ptr<CloudScene> make_cloud_scene(const CloudSceneOptions& o) {
       // Walls of a yard (radius varying with azimuth), ground 1.5 m below, random objects.
       double range = 12.0 + 5.0 * std::sin(3.0 * az) + 0.05 * unit(rng);
       if (elev < 0) range = std::min(range, 1.5 / std::sin(-elev));
-      if (unit(rng) < 0.15f) range *= 0.3 + 0.6 * unit(rng);
+      // Objects: pillars in every fifth 11° sector, boxes on the ground in others.
+      const int sector = c * 32 / o.columns;
+      if (sector % 5 == 0) range = std::min(range, 6.0 + 0.5 * (sector % 3));
+      if (sector % 7 == 3 && elev < -0.05 && elev > -0.35) range = std::min(range, 4.5);
+      if (unit(rng) < 0.01f) range *= 0.3 + 0.6 * unit(rng);  // sparse clutter
       if (elev > 0.5) range = std::min(range, 4.0 / std::sin(elev));  // a roof
       const auto t_ns = static_cast<std::int32_t>(o.sweep_s * 1e9 * c / o.columns);
       pc.push_back(static_cast<float>(range * std::cos(elev) * std::cos(az)),

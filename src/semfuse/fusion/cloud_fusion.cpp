@@ -421,18 +421,21 @@ void CloudFusion::prepare_points(const PointCloud& points_L, const Trajectory& T
   rz_.resize(n);
   const float nan = std::numeric_limits<float>::quiet_NaN();
   const float* T = bin_T_R_L_.data();
-  for (std::size_t i = 0; i < n; ++i) {
-    const std::uint16_t b = bin_of[i];
-    if (b == kInvalidBin) {
-      rx_[i] = ry_[i] = rz_[i] = nan;
-      continue;
+  float *qx = rx_.data(), *qy = ry_.data(), *qz = rz_.data();
+  parallel_for(n, 16384, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t i = begin; i < end; ++i) {
+      const std::uint16_t b = bin_of[i];
+      if (b == kInvalidBin) {
+        qx[i] = qy[i] = qz[i] = nan;
+        continue;
+      }
+      const float* M = T + 12 * b;
+      const float x = px[i], y = py[i], z = pz[i];
+      qx[i] = M[0] * x + M[1] * y + M[2] * z + M[3];
+      qy[i] = M[4] * x + M[5] * y + M[6] * z + M[7];
+      qz[i] = M[8] * x + M[9] * y + M[10] * z + M[11];
     }
-    const float* M = T + 12 * b;
-    const float x = px[i], y = py[i], z = pz[i];
-    rx_[i] = M[0] * x + M[1] * y + M[2] * z + M[3];
-    ry_[i] = M[4] * x + M[5] * y + M[6] * z + M[7];
-    rz_[i] = M[8] * x + M[9] * y + M[10] * z + M[11];
-  }
+  });
 }
 
 void CloudFusion::process_camera(std::size_t k, const CameraObservation& cam,
