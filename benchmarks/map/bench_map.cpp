@@ -5,6 +5,7 @@
 // point, no ray casting) when found.
 #include <benchmark/benchmark.h>
 #include <malloc.h>
+#include <time.h>
 
 #include <algorithm>
 #include <chrono>
@@ -116,6 +117,12 @@ class Workload {
 
 const Workload* g_workload = nullptr;  // built once in main()
 
+double process_cpu_ms() {
+  timespec t{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) * 1e3 + static_cast<double>(t.tv_nsec) * 1e-6;
+}
+
 std::size_t allocated_bytes() {
   const struct mallinfo2 mi = mallinfo2();
   return mi.uordblks + mi.hblkhd;
@@ -125,16 +132,16 @@ std::size_t allocated_bytes() {
 class ScanTimes {
  public:
   void add(double ms) { ms_.push_back(ms); }
-  void report(benchmark::State& state) {
+  void report(benchmark::State& state, const std::string& suffix = "") {
     if (ms_.empty()) return;
     std::vector<double> s = ms_;
     std::sort(s.begin(), s.end());
     double sum = 0.0;
     for (double v : s) sum += v;
-    state.counters["ms_per_scan"] = sum / static_cast<double>(s.size());
-    state.counters["median_scan_ms"] = s[s.size() / 2];
-    state.counters["p99_scan_ms"] = s[std::min(s.size() - 1, (s.size() * 99) / 100)];
-    state.counters["worst_scan_ms"] = s.back();
+    state.counters["ms_per_scan" + suffix] = sum / static_cast<double>(s.size());
+    state.counters["median_scan_ms" + suffix] = s[s.size() / 2];
+    state.counters["p99_scan_ms" + suffix] = s[std::min(s.size() - 1, (s.size() * 99) / 100)];
+    state.counters["worst_scan" + suffix + "_ms"] = s.back();
   }
 
  private:
@@ -169,24 +176,34 @@ void run_semfuse(benchmark::State& state, MapConfig cfg, std::size_t prefill_vox
   auto map = std::make_unique<SemanticMap>(cfg, kClasses);
   if (prefill_voxels > 0) prefill(*map, prefill_voxels);
   PointCloud pts;
-  ScanTimes times;
+  // Per-scan times: CPU time of the process (with one thread: the work, not the preemptions
+  // of a shared machine) and wall time; with several threads the counters use wall time.
+  ScanTimes cpu, wall;
   std::size_t k = 0;
   std::size_t integrated = 0;
   for (auto _ : state) {
     state.PauseTiming();
     w.scan(k, pts);
     state.ResumeTiming();
+    const double c0 = process_cpu_ms();
     const auto t0 = std::chrono::steady_clock::now();
     const IntegrateResult r =
         map->integrate(pts, w.probabilities(k), k, static_cast<Stamp>(k) * 100'000'000LL);
     const auto t1 = std::chrono::steady_clock::now();
+    const double c1 = process_cpu_ms();
     benchmark::DoNotOptimize(r);
-    times.add(std::chrono::duration<double, std::milli>(t1 - t0).count());
+    cpu.add(c1 - c0);
+    wall.add(std::chrono::duration<double, std::milli>(t1 - t0).count());
     integrated += r.points_integrated;
     ++k;
   }
   state.SetItemsProcessed(static_cast<std::int64_t>(integrated));
-  times.report(state);
+  if (cfg.num_threads == 1) {
+    cpu.report(state);
+    wall.report(state, "_wall");
+  } else {
+    wall.report(state);
+  }
   const MapMemory mem = map->memory();
   const double voxels = static_cast<double>(std::max<std::size_t>(1, map->size()));
   // Allocator statistics (everything the map allocated) minus its per-scan working buffers,
@@ -195,6 +212,10 @@ void run_semfuse(benchmark::State& state, MapConfig cfg, std::size_t prefill_vox
   state.counters["bytes_per_voxel"] = (allocated - static_cast<double>(mem.scratch_bytes)) / voxels;
   state.counters["model_bytes_per_voxel"] = static_cast<double>(mem.persistent()) / voxels;
   state.counters["scratch_MB"] = static_cast<double>(mem.scratch_bytes) / 1e6;
+  state.counters["records_B_per_voxel"] = static_cast<double>(mem.voxel_bytes) / voxels;
+  state.counters["free_B_per_voxel"] = static_cast<double>(mem.voxel_free_bytes) / voxels;
+  state.counters["index_B_per_voxel"] = static_cast<double>(mem.index_bytes) / voxels;
+  state.counters["horizon_B_per_voxel"] = static_cast<double>(mem.horizon_bytes) / voxels;
   state.counters["voxels"] = voxels;
 }
 
@@ -243,7 +264,8 @@ void BM_octomap_infinite(benchmark::State& state) {
     state.PauseTiming();
     w.scan(k, pts);
     state.ResumeTiming();
-    for (std::size_t i = 0; i < pts.size(); ++i) tree.updateNode(pts.x[i], pts.y[i], pts.z[i], true);
+    for (std::size_t i = 0; i < pts.size(); ++i)
+      tree.updateNode(pts.x[i], pts.y[i], pts.z[i], true);
     ++k;
   }
   state.SetItemsProcessed(static_cast<std::int64_t>(k * w.points()));
@@ -252,8 +274,18 @@ void BM_octomap_infinite(benchmark::State& state) {
 BENCHMARK(BM_octomap_infinite)->Unit(benchmark::kMillisecond);
 #endif
 
-BENCHMARK(BM_semfuse_infinite)->Arg(1)->Arg(2)->ArgName("threads")->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_semfuse_window_n10)->Arg(1)->Arg(2)->ArgName("threads")->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_semfuse_infinite)->Arg(1)->ArgName("threads")->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_semfuse_infinite)
+    ->Arg(2)
+    ->ArgName("threads")
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_semfuse_window_n10)->Arg(1)->ArgName("threads")->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_semfuse_window_n10)
+    ->Arg(2)
+    ->ArgName("threads")
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_semfuse_window_both_n10)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_semfuse_infinite_5M)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_naive_infinite)->Unit(benchmark::kMillisecond);

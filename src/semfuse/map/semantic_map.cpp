@@ -77,6 +77,12 @@ MapStore::MapStore(MapConfig c, std::size_t num_classes) : config(c) {
   }
   if (config.num_threads > 1) arena = std::make_unique<tbb::task_arena>(config.num_threads);
   padded_classes = (classes + 7u) & ~7u;
+  // Uniform prior P(l_i | X_0) = 1/C.
+  prior_units = static_cast<std::uint16_t>(
+      std::lround(std::log(static_cast<double>(classes)) * kBaseUnitsPerNat));
+  base_cap = config.clamp ? static_cast<std::int32_t>(std::lround(
+                                -std::log(config.clamp_min_probability) * kBaseUnitsPerNat))
+                          : kBaseMax;
 }
 
 std::size_t MapStore::voxel_count() const {
@@ -103,12 +109,7 @@ const std::byte* MapStore::find(const VoxelIndex& v) const {
 
 void MapStore::init_record(Record r) const {
   std::memset(r.p, 0, layout.stride);
-  if (layout.has_base) {
-    // Uniform prior P(l_i | X_0) = 1/C.
-    const auto u0 = static_cast<std::uint16_t>(
-        std::lround(std::log(static_cast<double>(classes)) * kBaseUnitsPerNat));
-    for (std::uint32_t i = 0; i < classes; ++i) r.base()[i] = u0;
-  }
+  if (layout.has_base) std::fill_n(r.base(), classes, prior_units);
 }
 
 void MapStore::reshape_block(Block& b, std::uint64_t new_mask) {
@@ -133,22 +134,24 @@ void MapStore::reshape_block(Block& b, std::uint64_t new_mask) {
     // In place, from the top rank down (destination rank >= source rank).
     int r_new = new_n - 1;
     int r_old = old_n - 1;
-    for (int l = kBlockVoxels - 1; l >= 0; --l) {
-      if (((new_mask >> l) & 1u) == 0) continue;
+    for (std::uint64_t bits = new_mask; bits != 0; --r_new) {
+      const int l = 63 - std::countl_zero(bits);
+      bits &= ~(std::uint64_t{1} << l);
       std::byte* d = dst + static_cast<std::size_t>(r_new) * stride;
       if ((old_mask >> l) & 1u) {
-        if (r_new != r_old) std::memmove(d, src + static_cast<std::size_t>(r_old) * stride, stride);
+        if (r_new == r_old) break;  // everything below is already in place
+        std::memmove(d, src + static_cast<std::size_t>(r_old) * stride, stride);
         --r_old;
       } else {
         init_record({d, &layout});
       }
-      --r_new;
     }
   } else {
     // Ascending: in place for a pure shrink (destination rank <= source rank), or a copy.
     int r_new = 0;
     int r_old = 0;
-    for (int l = 0; l < kBlockVoxels; ++l) {
+    for (std::uint64_t bits = old_mask | new_mask; bits != 0; bits &= bits - 1) {
+      const int l = std::countr_zero(bits);
       const bool in_old = (old_mask >> l) & 1u;
       const bool in_new = (new_mask >> l) & 1u;
       if (in_new) {
@@ -229,10 +232,7 @@ void update_blocks_lanes(MapStore& s, const std::uint32_t* order, std::uint32_t 
   const std::uint32_t C = s.classes;
   const std::uint32_t Cp = kCP > 0 ? static_cast<std::uint32_t>(kCP) : s.padded_classes;
   const float vs = s.config.voxel_size_m;
-  const std::int32_t cap =
-      s.config.clamp ? static_cast<std::int32_t>(std::lround(
-                           -std::log(s.config.clamp_min_probability) * kBaseUnitsPerNat))
-                     : kBaseMax;
+  const std::int32_t cap = s.base_cap;
   const bool time_window = s.config.window_seconds > 0.0;
   const std::uint32_t* const acc_count = s.acc_count.data();
   const float* const acc_pos = s.acc_pos.data();
@@ -288,8 +288,7 @@ void update_blocks_lanes(MapStore& s, const std::uint32_t* order, std::uint32_t 
       for (int axis = 0; axis < 3; ++axis) {
         const float old = n0 > 0 ? decode_mean(r.mean(axis), vs) : 0.f;
         const float m =
-            (old * static_cast<float>(n0) + acc_pos[4 * a + static_cast<unsigned>(axis)]) *
-            inv_w;
+            (old * static_cast<float>(n0) + acc_pos[4 * a + static_cast<unsigned>(axis)]) * inv_w;
         r.set_mean(axis, encode_mean(m, s.inv_voxel));
       }
       r.set_count(n0 > std::numeric_limits<std::uint32_t>::max() - k
@@ -348,32 +347,46 @@ void group_points(MapStore& s, const PointCloud& pts, const ClassProbabilities& 
 
   s.scan_block_index.begin();
   s.scan_blocks.clear();
-  s.local_slots.clear();
-  s.acc_count.clear();
-  s.acc_prob.clear();
-  s.acc_pos.clear();
+  // Scratch grows to the largest scan and is reused (no allocation or clearing per scan).
+  if (s.acc_count.size() < n) {
+    s.acc_count.resize(n);
+    s.acc_prob.resize(n * Cp);
+    s.acc_pos.resize(n * 4);
+    s.obs.resize(n * Cp);
+  }
+  if (s.local_slots.empty()) s.local_slots.resize(std::size_t{kBlockVoxels} << 10);
+  std::uint32_t n_acc = 0;
+  std::uint32_t n_slots = 0;
+  std::uint32_t* const acc_count = s.acc_count.data();
+  float* const acc_prob = s.acc_prob.data();
+  float* const acc_pos = s.acc_pos.data();
+  std::int32_t* local_slots = s.local_slots.data();
   std::uint64_t last_bk = ~std::uint64_t{0};
   std::uint32_t last_sb = 0;
+  // Rows are C wide; reading Cp values is safe for rows below safe_rows (later rows: a copy).
+  const std::size_t safe_rows = total >= Cp ? (total - Cp) / C + 1 : 0;
+  std::size_t non_finite = 0, bad_rows = 0, out_of_range = 0, integrated = 0;
   for (std::size_t i = 0; i < n; ++i) {
     const float x = X[i], y = Y[i], z = Z[i];
-    if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(z)) {
-      ++res.skipped_non_finite_point;
+    const float fx = x * inv, fy = y * inv, fz = z * inv;
+    // One test for the common case (false for NaN and Inf too); classify only when it fails.
+    if (!(std::fabs(fx) < kMaxIndex && std::fabs(fy) < kMaxIndex && std::fabs(fz) < kMaxIndex))
+        [[unlikely]] {
+      if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(z)) {
+        ++non_finite;
+      } else {
+        ++out_of_range;
+      }
       continue;
     }
-    // Rows are C wide; reading Cp values is safe except near the end (then use a copy).
     const float* row = P + i * C;
-    if (i * C + Cp > total) {
+    if (i >= safe_rows) [[unlikely]] {
       std::fill(tail_row, tail_row + Cp, 0.f);
       std::copy_n(row, C, tail_row);
       row = tail_row;
     }
-    if (!row_ok(row, C, Cp, tol)) {
-      ++res.skipped_bad_probabilities;
-      continue;
-    }
-    const float fx = x * inv, fy = y * inv, fz = z * inv;
-    if (!(std::fabs(fx) < kMaxIndex && std::fabs(fy) < kMaxIndex && std::fabs(fz) < kMaxIndex)) {
-      ++res.skipped_out_of_range;
+    if (!row_ok(row, C, Cp, tol)) [[unlikely]] {
+      ++bad_rows;
       continue;
     }
     const auto ix = static_cast<std::int64_t>(std::floor(fx));
@@ -385,39 +398,49 @@ void group_points(MapStore& s, const PointCloud& pts, const ClassProbabilities& 
       last_sb = s.scan_block_index.find_or_insert(
           bk, static_cast<std::uint32_t>(s.scan_blocks.size()), inserted);
       if (inserted) {
-        s.scan_blocks.push_back({bk, 0, static_cast<std::uint32_t>(s.local_slots.size())});
-        s.local_slots.resize(s.local_slots.size() + kBlockVoxels, -1);
+        if (n_slots + kBlockVoxels > s.local_slots.size()) {
+          s.local_slots.resize(2 * s.local_slots.size());
+          local_slots = s.local_slots.data();
+        }
+        s.scan_blocks.push_back({bk, 0, n_slots});
+        std::fill_n(local_slots + n_slots, kBlockVoxels, -1);
+        n_slots += kBlockVoxels;
       }
       last_bk = bk;
     }
     MapStore::ScanBlock& sb = s.scan_blocks[last_sb];
     const int l = static_cast<int>((ix & 3) | ((iy & 3) << 2) | ((iz & 3) << 4));
-    std::int32_t& slot = s.local_slots[sb.slot_base + static_cast<unsigned>(l)];
+    std::int32_t& slot = local_slots[sb.slot_base + static_cast<unsigned>(l)];
     if (slot < 0) {
-      slot = static_cast<std::int32_t>(s.acc_count.size());
-      s.acc_count.push_back(0);
-      s.acc_prob.resize(s.acc_prob.size() + Cp, 0.f);
-      s.acc_pos.resize(s.acc_pos.size() + 4, 0.f);
+      slot = static_cast<std::int32_t>(n_acc);
+      acc_count[n_acc] = 0;
+      std::fill_n(acc_prob + std::size_t{n_acc} * Cp, Cp, 0.f);
+      std::fill_n(acc_pos + std::size_t{n_acc} * 4, 4, 0.f);
+      ++n_acc;
       sb.touched |= std::uint64_t{1} << l;
     }
     const auto a = static_cast<std::size_t>(slot);
-    ++s.acc_count[a];
-    accumulate_row(&s.acc_prob[a * Cp], row, C, Cp);
-    s.acc_pos[4 * a + 0] += x - static_cast<float>(ix) * vs;
-    s.acc_pos[4 * a + 1] += y - static_cast<float>(iy) * vs;
-    s.acc_pos[4 * a + 2] += z - static_cast<float>(iz) * vs;
-    ++res.points_integrated;
+    ++acc_count[a];
+    accumulate_row(acc_prob + a * Cp, row, C, Cp);
+    acc_pos[4 * a + 0] += x - static_cast<float>(ix) * vs;
+    acc_pos[4 * a + 1] += y - static_cast<float>(iy) * vs;
+    acc_pos[4 * a + 2] += z - static_cast<float>(iz) * vs;
+    ++integrated;
   }
+  res.skipped_non_finite_point += non_finite;
+  res.skipped_bad_probabilities += bad_rows;
+  res.skipped_out_of_range += out_of_range;
+  res.points_integrated += integrated;
 
   // Eq. 8 for every voxel of the scan at once: L_k = log of the merged observation (mean of
   // its points' rows), floored, in storage units (1/16 nat for window entries, else 1/128).
-  const std::size_t na = s.acc_count.size();
-  s.obs.resize(na * Cp);
+  const std::size_t na = n_acc;
+  s.n_acc = n_acc;
   const float floor_p = std::exp(kObservationFloorLog);
   const float units = s.layout.has_window ? kEntryUnitsPerNat : kBaseUnitsPerNat;
   for (std::size_t a = 0; a < na; ++a) {
-    const float inv_k = 1.f / static_cast<float>(s.acc_count[a]);
-    observation_row(&s.acc_prob[a * Cp], inv_k, floor_p, units, &s.obs[a * Cp], Cp);
+    const float inv_k = 1.f / static_cast<float>(acc_count[a]);
+    observation_row(acc_prob + a * Cp, inv_k, floor_p, units, s.obs.data() + a * Cp, Cp);
   }
 }
 
@@ -517,7 +540,10 @@ bool SemanticMap::has_horizon(Horizon h) const {
 MapMemory SemanticMap::memory() const {
   const MapStore& s = *store_;
   MapMemory m;
-  for (const auto& p : s.pools) m.voxel_bytes += p.bytes();
+  for (const auto& p : s.pools) {
+    m.voxel_bytes += p.bytes();
+    m.voxel_free_bytes += p.free_bytes();
+  }
   for (const auto& sh : s.shards) {
     m.index_bytes +=
         sh.blocks.capacity() * (sizeof(std::pair<const std::uint64_t, detail::Block>) + 1);

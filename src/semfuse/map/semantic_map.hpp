@@ -112,10 +112,11 @@ struct VoxelInfo {
 
 /// Memory held by the map (capacity, not size).
 struct MapMemory {
-  std::size_t voxel_bytes = 0;    ///< voxel records in block regions (allocated chunks)
-  std::size_t index_bytes = 0;    ///< block hash tables (slots + control bytes)
-  std::size_t horizon_bytes = 0;  ///< per-scan tables and the expiry lists
-  std::size_t scratch_bytes = 0;  ///< per-scan working buffers (independent of map size)
+  std::size_t voxel_bytes = 0;       ///< voxel records in block regions (allocated chunks)
+  std::size_t voxel_free_bytes = 0;  ///< of voxel_bytes, regions free for reuse
+  std::size_t index_bytes = 0;       ///< block hash tables (slots + control bytes)
+  std::size_t horizon_bytes = 0;     ///< per-scan tables and the expiry lists
+  std::size_t scratch_bytes = 0;     ///< per-scan working buffers (independent of map size)
   [[nodiscard]] std::size_t persistent() const { return voxel_bytes + index_bytes + horizon_bytes; }
 };
 

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <limits>
 
 #include "semfuse/map/detail/map_store.hpp"
@@ -48,8 +49,8 @@ inline __m256 exp8_neg(__m256 x) {
   p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(0.5f));
   p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(1.f));
   p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(1.f));
-  const __m256i scaled = _mm256_add_epi32(_mm256_castps_si256(p),
-                                          _mm256_slli_epi32(_mm256_cvtps_epi32(n), 23));
+  const __m256i scaled =
+      _mm256_add_epi32(_mm256_castps_si256(p), _mm256_slli_epi32(_mm256_cvtps_epi32(n), 23));
   return _mm256_castsi256_ps(scaled);
 }
 
@@ -86,7 +87,8 @@ inline bool row_ok(const float* row, std::uint32_t classes, std::uint32_t cp, fl
     const __m256i on = lane_mask(j, classes);
     const __m256 v = _mm256_and_ps(_mm256_loadu_ps(row + j), _mm256_castsi256_ps(on));
     // Ordered compares are false for NaN, so NaN counts as bad.
-    const __m256 good = _mm256_and_ps(_mm256_cmp_ps(v, lo, _CMP_GE_OQ), _mm256_cmp_ps(v, hi, _CMP_LE_OQ));
+    const __m256 good =
+        _mm256_and_ps(_mm256_cmp_ps(v, lo, _CMP_GE_OQ), _mm256_cmp_ps(v, hi, _CMP_LE_OQ));
     bad = _mm256_or_si256(bad, _mm256_andnot_si256(_mm256_castps_si256(good), on));
     sum = _mm256_add_ps(sum, v);
   }
@@ -152,7 +154,8 @@ inline void bayes_update(std::uint16_t* u, const std::int32_t* w, std::uint32_t 
   __m256i mn = big;
   for (std::uint32_t j = 0; j < cp; j += 8) {
     const __m256i on = lane_mask(j, classes);
-    const __m256i uj = _mm256_cvtepu16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(u + j)));
+    const __m256i uj =
+        _mm256_cvtepu16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(u + j)));
     __m256i v = _mm256_add_epi32(uj, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(w + j)));
     v = _mm256_blendv_epi8(big, v, on);
     _mm256_store_si256(reinterpret_cast<__m256i*>(c + j), v);
@@ -163,7 +166,8 @@ inline void bayes_update(std::uint16_t* u, const std::int32_t* w, std::uint32_t 
   const __m256 scale = _mm256_set1_ps(-1.f / kBaseUnitsPerNat);
   __m256 sum = _mm256_setzero_ps();
   for (std::uint32_t j = 0; j < cp; j += 8) {
-    const __m256i d = _mm256_sub_epi32(_mm256_load_si256(reinterpret_cast<const __m256i*>(c + j)), mv);
+    const __m256i d =
+        _mm256_sub_epi32(_mm256_load_si256(reinterpret_cast<const __m256i*>(c + j)), mv);
     sum = _mm256_add_ps(sum, exp8_neg(_mm256_mul_ps(_mm256_cvtepi32_ps(d), scale)));
   }
   const float total = hsum8(sum);
@@ -180,9 +184,29 @@ inline void bayes_update(std::uint16_t* u, const std::int32_t* w, std::uint32_t 
   }
 #endif
   const auto n_units = static_cast<std::int32_t>(fast_log(total) * kBaseUnitsPerNat + 0.5f);
+#ifdef SEMFUSE_MAP_AVX2
+  alignas(32) std::uint16_t out[256];
+  const __m256i shift = _mm256_set1_epi32(n_units - m);
+  const __m256i capv = _mm256_set1_epi32(cap);
+  for (std::uint32_t j = 0; j < cp; j += 16) {
+    const __m256i a = _mm256_min_epi32(
+        _mm256_add_epi32(_mm256_load_si256(reinterpret_cast<const __m256i*>(c + j)), shift), capv);
+    __m256i b = capv;
+    if (j + 8 < cp) {
+      b = _mm256_min_epi32(
+          _mm256_add_epi32(_mm256_load_si256(reinterpret_cast<const __m256i*>(c + j + 8)), shift),
+          capv);
+    }
+    // packus works per 128-bit lane: reorder to a0..a7 b0..b7.
+    const __m256i packed = _mm256_permute4x64_epi64(_mm256_packus_epi32(a, b), 0xd8);
+    _mm256_store_si256(reinterpret_cast<__m256i*>(out + j), packed);
+  }
+  std::memcpy(u, out, classes * sizeof(std::uint16_t));
+#else
   for (std::uint32_t i = 0; i < classes; ++i) {
     u[i] = static_cast<std::uint16_t>(std::min(c[i] - m + n_units, cap));
   }
+#endif
 }
 
 }  // namespace semfuse::map::detail

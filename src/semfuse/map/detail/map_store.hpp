@@ -158,7 +158,8 @@ class RegionPool {
  public:
   void init(std::size_t region_bytes) {
     region_bytes_ = region_bytes;
-    per_chunk_ = std::max<std::size_t>(1, (std::size_t{64} << 10) / region_bytes);
+    max_per_chunk_ = std::max<std::size_t>(1, (std::size_t{64} << 10) / region_bytes);
+    next_per_chunk_ = std::max<std::size_t>(1, (std::size_t{4} << 10) / region_bytes);
   }
   [[nodiscard]] std::byte* allocate() {
     std::lock_guard lock(mutex_);
@@ -167,9 +168,13 @@ class RegionPool {
       free_.pop_back();
       return r;
     }
-    if (chunks_.empty() || used_in_chunk_ == per_chunk_) {
+    if (chunks_.empty() || used_in_chunk_ == chunk_regions_) {
+      // Chunks grow from 4 KiB to 64 KiB, so small maps and rare classes waste little.
+      chunk_regions_ = std::min(next_per_chunk_, max_per_chunk_);
+      next_per_chunk_ = 2 * chunk_regions_;
       // 64 spare bytes: kernels may read a few bytes past the last record.
-      chunks_.push_back(std::make_unique<std::byte[]>(per_chunk_ * region_bytes_ + 64));
+      chunks_.push_back(std::make_unique<std::byte[]>(chunk_regions_ * region_bytes_ + 64));
+      bytes_ += chunk_regions_ * region_bytes_ + 64;
       used_in_chunk_ = 0;
     }
     return chunks_.back().get() + region_bytes_ * used_in_chunk_++;
@@ -178,15 +183,22 @@ class RegionPool {
     std::lock_guard lock(mutex_);
     free_.push_back(r);
   }
+  [[nodiscard]] std::size_t free_bytes() const {
+    return free_.size() * region_bytes_ + (chunk_regions_ - used_in_chunk_) * region_bytes_;
+  }
   [[nodiscard]] std::size_t bytes() const {
-    return chunks_.size() * per_chunk_ * region_bytes_ + free_.capacity() * sizeof(std::byte*);
+    return bytes_ + free_.capacity() * sizeof(std::byte*) +
+           chunks_.capacity() * sizeof(std::unique_ptr<std::byte[]>);
   }
 
  private:
   std::mutex mutex_;
   std::size_t region_bytes_ = 0;
-  std::size_t per_chunk_ = 1;
+  std::size_t max_per_chunk_ = 1;
+  std::size_t next_per_chunk_ = 1;
+  std::size_t chunk_regions_ = 0;
   std::size_t used_in_chunk_ = 0;
+  std::size_t bytes_ = 0;
   std::vector<std::unique_ptr<std::byte[]>> chunks_;
   std::vector<std::byte*> free_;
 };
@@ -331,6 +343,9 @@ class MapStore {
   std::vector<Block*> block_ptrs;          // per shard_order position, during an update
   std::array<std::uint32_t, kShards + 1> shard_begin{};
   std::uint32_t padded_classes = 0;
+  std::uint32_t n_acc = 0;           // accumulators (voxels) of the current scan
+  std::uint16_t prior_units = 0;     // uniform prior, −log(1/C) in base units
+  std::int32_t base_cap = kBaseMax;  // saturation (or clamping) bound of base values
 
   // ---- operations (semantic_map.cpp) ----
   [[nodiscard]] std::size_t voxel_count() const;
