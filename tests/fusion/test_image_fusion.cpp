@@ -504,7 +504,7 @@ TEST(ImageFusion, CompactStorageAccuracyCost) {
   // reference. These bounds are the documented accuracy cost (docs/image-fusion.md).
   struct Stats {
     float max_diff = 0.f;
-    double mean_diff = 0.0, label_diff = 0.0;
+    double mean_diff = 0.0, label_diff = 0.0, off_frac = 0.0;
   };
   const auto run = [](ImageStateStorage storage) {
     Sequence seq;
@@ -520,7 +520,7 @@ TEST(ImageFusion, CompactStorageAccuracyCost) {
       const testing::NaiveImageFusionResult b = naive.fuse(seq.input(i, f));
       float m = 0.f;
       double mean = 0.0;
-      (void)fraction_differing(a.probabilities, b.probabilities, 1.f, &m, &mean);
+      s.off_frac += fraction_differing(a.probabilities, b.probabilities, 0.01f, &m, &mean) / frames;
       s.max_diff = std::max(s.max_diff, m);
       s.mean_diff += mean / frames;
       s.label_diff += label_difference(a.labels, b.labels) / frames;
@@ -528,18 +528,24 @@ TEST(ImageFusion, CompactStorageAccuracyCost) {
     return s;
   };
   const Stats s8 = run(ImageStateStorage::kUint8), s16 = run(ImageStateStorage::kUint16);
+  const Stats s32 = run(ImageStateStorage::kFloat32);  // baseline: float rounding only
   std::printf(
-      "compact state vs float reference over 20 frames:\n"
-      "  uint8 : max |dp| %.5f  mean |dp| %.2e  labels differing %.4f%%\n"
-      "  uint16: max |dp| %.5f  mean |dp| %.2e  labels differing %.4f%%\n",
-      s8.max_diff, s8.mean_diff, 100 * s8.label_diff, s16.max_diff, s16.mean_diff,
-      100 * s16.label_diff);
+      "compact state vs float reference over 20 frames (max |dp| includes the few pixels whose\n"
+      "warp target differs by float rounding, see float32):\n"
+      "  uint8  : mean |dp| %.2e  pixels off > 0.01: %.3f%%  labels differing %.4f%%  max %.3f\n"
+      "  uint16 : mean |dp| %.2e  pixels off > 0.01: %.3f%%  labels differing %.4f%%  max %.3f\n"
+      "  float32: mean |dp| %.2e  pixels off > 0.01: %.3f%%  labels differing %.4f%%  max %.3f\n",
+      s8.mean_diff, 100 * s8.off_frac, 100 * s8.label_diff, s8.max_diff, s16.mean_diff,
+      100 * s16.off_frac, 100 * s16.label_diff, s16.max_diff, s32.mean_diff, 100 * s32.off_frac,
+      100 * s32.label_diff, s32.max_diff);
   EXPECT_LT(s8.mean_diff, 1e-3);
-  EXPECT_LT(s8.label_diff, 5e-3);
+  EXPECT_LT(s8.off_frac, 5e-4);
+  EXPECT_LT(s8.label_diff, 3e-3);
   EXPECT_LT(s16.mean_diff, 1e-5);
-  EXPECT_LT(s16.label_diff, 5e-4);
-  // A few pixels may take a different warp target (rounding), so max is loose for both.
-  EXPECT_LT(s8.max_diff, 0.6f);
+  EXPECT_LT(s16.off_frac, 5e-4);
+  EXPECT_LT(s16.label_diff, 3e-4);
+  EXPECT_LT(s32.mean_diff, 5e-6);
+  EXPECT_LT(s32.label_diff, 2e-4);
 }
 
 // ----- Missing inputs, resets, errors -----
