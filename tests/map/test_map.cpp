@@ -279,6 +279,9 @@ TEST(SemanticMap, MergesPointsOfOneScanAndKeepsTheMeanPosition) {
   EXPECT_NEAR(w->mean_W.x(), (-0.24f - 0.2f - 0.01f - 0.05f) / 4.f, 1e-5f);
   EXPECT_EQ(map.count_at({-0.1f, 1.1f, 2.1f}), 4u);
   EXPECT_EQ(map.count_at({5.f, 5.f, 5.f}), 0u);
+  EXPECT_EQ(map.count_at({std::nanf(""), 0.f, 0.f}), 0u);
+  EXPECT_FALSE(map.voxel_at({1e9f, 0.f, 0.f}));
+  EXPECT_THROW((void)map.voxel_index({1e9f, 0.f, 0.f}), RangeError);
   EXPECT_EQ(map.label_at({-0.1f, 1.1f, 2.1f}, Horizon::infinite), Label{3});
   EXPECT_FALSE(map.label_at({5.f, 5.f, 5.f}, Horizon::infinite));
   EXPECT_GT(*map.entropy_at({-0.1f, 1.1f, 2.1f}, Horizon::infinite), 0.f);

@@ -243,6 +243,20 @@ void SemanticMap::load(const std::filesystem::path& path, std::uint64_t taxonomy
     it->second.data = s.pools[detail::class_for(count)].allocate();
     std::memcpy(it->second.data, p, static_cast<std::size_t>(count) * stride);
     sh.voxels += static_cast<std::size_t>(count);
+    if (s.layout.has_window) {
+      // Window rings index the scan table: check them so that queries stay in bounds.
+      for (int v = 0; v < count; ++v) {
+        const detail::Record rec = s.record(it->second, v);
+        ensure<InputError>(rec.head() < s.layout.window && rec.size() <= s.layout.window,
+                           "map file '{}': malformed (window of a voxel in block {})", name, i);
+        for (std::uint32_t e = 0; e < rec.size(); ++e) {
+          ensure<InputError>(rec.seq(rec.slot(e)) < s.scans.size(),
+                             "map file '{}': malformed (window entry of block {} names an "
+                             "unknown scan)",
+                             name, i);
+        }
+      }
+    }
   }
   ensure<InputError>(r.pos() == data.size() - 8, "map file '{}': malformed (trailing bytes)", name);
   store_ = std::move(fresh);

@@ -17,8 +17,6 @@ namespace detail {
 
 namespace {
 
-constexpr float kMaxIndex = static_cast<float>(kKeyOffset - 1);
-
 void validate_config(const MapConfig& c, std::size_t num_classes) {
   ensure<InputError>(num_classes >= 1 && num_classes <= 255,
                      "map: num_classes {} out of range (expected 1..255)", num_classes);
@@ -246,8 +244,8 @@ void update_blocks_lanes(MapStore& s, const std::uint32_t* order, std::uint32_t 
     return s.scan_blocks[order != nullptr ? order[o] : o];
   };
   for (std::uint32_t o = begin; o < end; ++o) {
-    if (o + 4 < end) {
-      const std::uint64_t k4 = at(o + 4).key;
+    if (o + 8 < end) {
+      const std::uint64_t k4 = at(o + 8).key;
       s.shards[shard_of(k4)].blocks.prefetch(k4);
     }
     const MapStore::ScanBlock& sb = at(o);
@@ -264,8 +262,8 @@ void update_blocks_lanes(MapStore& s, const std::uint32_t* order, std::uint32_t 
   }
   // Pass 2: update the voxels, prefetching the records of the block after next.
   for (std::uint32_t o = begin; o < end; ++o) {
-    if (o + 2 < end) {
-      const Block* nb = ptrs[o + 2];
+    if (o + 4 < end) {
+      const Block* nb = ptrs[o + 4];
       const std::size_t bytes = static_cast<std::size_t>(std::popcount(nb->mask)) * layout.stride;
       for (std::size_t off = 0; off < bytes && off < 256; off += 64) {
         __builtin_prefetch(nb->data + off, 1);
@@ -555,8 +553,18 @@ MapMemory SemanticMap::memory() const {
   return m;
 }
 
+namespace {
+/// Whether p lies within the key range (false for NaN / Inf).
+bool in_key_range(const Eigen::Vector3f& p, float inv) {
+  return std::fabs(p.x() * inv) < detail::kMaxIndex && std::fabs(p.y() * inv) < detail::kMaxIndex &&
+         std::fabs(p.z() * inv) < detail::kMaxIndex;
+}
+}  // namespace
+
 VoxelIndex SemanticMap::voxel_index(const Eigen::Vector3f& p_W) const {
   const float inv = store_->inv_voxel;
+  ensure<RangeError>(in_key_range(p_W, inv), "map: point ({}, {}, {}) is outside the map's range",
+                     p_W.x(), p_W.y(), p_W.z());
   return {static_cast<int>(std::floor(p_W.x() * inv)), static_cast<int>(std::floor(p_W.y() * inv)),
           static_cast<int>(std::floor(p_W.z() * inv))};
 }
@@ -704,6 +712,7 @@ IntegrateResult SemanticMap::integrate(const PointCloud& points_W,
 std::optional<VoxelInfo> SemanticMap::voxel_at(const Eigen::Vector3f& p_W, Horizon h) const {
   ensure(has_horizon(h), "map query: this map (mode {}) keeps no {} horizon",
          static_cast<int>(store_->config.mode), h == Horizon::infinite ? "infinite" : "window");
+  if (!in_key_range(p_W, store_->inv_voxel)) return std::nullopt;
   const VoxelIndex v = voxel_index(p_W);
   const std::byte* p = store_->find(v);
   if (p == nullptr) return std::nullopt;
@@ -729,6 +738,7 @@ bool SemanticMap::probabilities_at(const Eigen::Vector3f& p_W, Horizon h,
          h == Horizon::infinite ? "infinite" : "window");
   ensure(out.size() >= store_->classes, "map query: output span has {} values, need {}", out.size(),
          store_->classes);
+  if (!in_key_range(p_W, store_->inv_voxel)) return false;
   const std::byte* p = store_->find(voxel_index(p_W));
   if (p == nullptr) return false;
   std::vector<float> tmp(store_->classes);
@@ -752,6 +762,7 @@ std::optional<float> SemanticMap::entropy_at(const Eigen::Vector3f& p_W, Horizon
 }
 
 std::uint32_t SemanticMap::count_at(const Eigen::Vector3f& p_W) const {
+  if (!in_key_range(p_W, store_->inv_voxel)) return 0;
   const std::byte* p = store_->find(voxel_index(p_W));
   if (p == nullptr) return 0;
   return detail::Record{const_cast<std::byte*>(p), &store_->layout}.count();

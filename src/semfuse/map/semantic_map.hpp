@@ -154,7 +154,7 @@ class SemanticMap {
   /// Whether the map can answer queries for horizon h.
   [[nodiscard]] bool has_horizon(Horizon h) const;
 
-  /// Integer coordinates of the voxel containing p_W.
+  /// Integer coordinates of the voxel containing p_W; throws RangeError beyond ±2^20 voxels.
   [[nodiscard]] VoxelIndex voxel_index(const Eigen::Vector3f& p_W) const;
   /// Centre of a voxel in W.
   [[nodiscard]] Eigen::Vector3f voxel_center(const VoxelIndex& index) const;

@@ -23,7 +23,8 @@ namespace semfuse::map::detail {
 
 inline constexpr int kKeyBits = 21;  // per axis, signed voxel coordinates in [-2^20, 2^20)
 inline constexpr std::int64_t kKeyOffset = std::int64_t{1} << (kKeyBits - 1);
-inline constexpr int kBlockShift = 2;  // blocks of 4³ voxels
+inline constexpr float kMaxIndex = static_cast<float>(kKeyOffset - 1);  // |p / voxel| bound
+inline constexpr int kBlockShift = 2;                                   // blocks of 4³ voxels
 inline constexpr int kBlockVoxels = 64;
 
 /// Packs voxel (or block) coordinates into 63 bits; coordinates must be within range.
