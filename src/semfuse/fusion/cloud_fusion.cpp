@@ -845,7 +845,6 @@ void CloudFusion::combine(const ClassProbabilities* lidar,
     if (p < slot_.size()) slot_[p] = -1;
   }
   slot_.resize(n, -1);
-  acc_.clear();
   acc_count_.clear();
   acc_bits_.clear();
   acc_point_.clear();
@@ -855,7 +854,8 @@ void CloudFusion::combine(const ClassProbabilities* lidar,
     acc_point_.push_back(p);
     acc_count_.push_back(0);
     acc_bits_.push_back(0);
-    acc_.resize(acc_.size() + C);
+    // Rows are overwritten before use: grow (zeroing) only past the high-water mark.
+    if (acc_.size() < (acc_point_.size()) * C) acc_.resize(acc_point_.size() * C);
     return s;
   };
   const auto base_row = [&](std::uint32_t p, float* row) {
@@ -878,7 +878,9 @@ void CloudFusion::combine(const ClassProbabilities* lidar,
       const bool fresh = slot < 0;
       if (fresh) slot = new_slot(p);
       float* row = acc_.data() + static_cast<std::size_t>(slot) * C;
-      if (mean) {
+      if (mean && fresh) {
+        for (std::size_t c = 0; c < C; ++c) row[c] = c_img[c];
+      } else if (mean) {
         for (std::size_t c = 0; c < C; ++c) row[c] += c_img[c];
       } else if (fresh && lidar == nullptr) {
         std::copy_n(c_img, C, row);
@@ -905,23 +907,40 @@ void CloudFusion::combine(const ClassProbabilities* lidar,
 
   // Eq. 3, per point in order of increasing w_det: the most confident box has the last word,
   // whatever the camera order.
-  records_.clear();
+  // Records are bucketed by slot (counting sort), then each point's few records ordered.
+  const auto before = [](const DetectionRecord& a, const DetectionRecord& b) {
+    return std::tie(a.weight, a.camera, a.box) < std::tie(b.weight, b.camera, b.box);
+  };
+  std::size_t total = 0;
   for (std::size_t k = 0; k < cameras.size(); ++k) {
-    records_.insert(records_.end(), work_[k]->records.begin(), work_[k]->records.end());
-  }
-  std::sort(records_.begin(), records_.end(),
-            [](const DetectionRecord& a, const DetectionRecord& b) {
-              return std::tie(a.point, a.weight, a.camera, a.box) <
-                     std::tie(b.point, b.weight, b.camera, b.box);
-            });
-  for (const DetectionRecord& r : records_) {
-    std::int32_t slot = slot_[r.point];
-    if (slot < 0) {
-      slot = new_slot(r.point);
-      base_row(r.point, acc_.data() + static_cast<std::size_t>(slot) * C);
+    for (const DetectionRecord& r : work_[k]->records) {
+      if (slot_[r.point] < 0) {
+        const std::int32_t slot = new_slot(r.point);
+        base_row(r.point, acc_.data() + static_cast<std::size_t>(slot) * C);
+      }
     }
-    fuse_detection(acc_.data() + static_cast<std::size_t>(slot) * C, C, r.label, r.weight);
-    acc_bits_[slot] |= camera_source_bit(r.camera);
+    total += work_[k]->records.size();
+  }
+  record_start_.assign(acc_point_.size() + 1, 0);
+  for (std::size_t k = 0; k < cameras.size(); ++k) {
+    for (const DetectionRecord& r : work_[k]->records) ++record_start_[slot_[r.point] + 1];
+  }
+  for (std::size_t s = 0; s < acc_point_.size(); ++s) record_start_[s + 1] += record_start_[s];
+  records_.resize(total);
+  record_cursor_.assign(record_start_.begin(), record_start_.end() - 1);
+  for (std::size_t k = 0; k < cameras.size(); ++k) {
+    for (const DetectionRecord& r : work_[k]->records)
+      records_[record_cursor_[slot_[r.point]]++] = r;
+  }
+  for (std::size_t s = 0; s < acc_point_.size(); ++s) {
+    const auto first = records_.begin() + record_start_[s],
+               last = records_.begin() + record_start_[s + 1];
+    if (last - first > 1) std::sort(first, last, before);
+    float* row = acc_.data() + s * C;
+    for (auto r = first; r != last; ++r) {
+      fuse_detection(row, C, r->label, r->weight);
+      acc_bits_[s] |= camera_source_bit(r->camera);
+    }
   }
 
   // Output rows, labels and source bits.

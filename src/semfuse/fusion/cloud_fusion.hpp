@@ -245,7 +245,8 @@ class CloudFusion {
   std::vector<std::uint16_t> acc_count_;
   std::vector<std::uint16_t> acc_bits_;
   std::vector<std::uint32_t> acc_point_;
-  std::vector<DetectionRecord> records_;
+  std::vector<DetectionRecord> records_;  ///< bucketed by slot
+  std::vector<std::uint32_t> record_start_, record_cursor_;
 };
 
 }  // namespace semfuse
