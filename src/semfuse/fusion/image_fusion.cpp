@@ -536,13 +536,17 @@ void ImageFusion::fuse(const ImageFusionInput& in, ImageFusionResult* result) {
       if (thermal_active) {
         image_detail::project_row(m.ray_x.data() + row0, m.ray_y.data() + row0, z, W, T_t_rgb,
                                   thermal_cam, s.tu.data(), s.tv.data());
-        const int n_sel = image_detail::select_in_box_row(s.tu.data(), s.tv.data(), W,
-                                                          thermal_union, s.selected.data());
-        for (int i = 0; i < n_sel; ++i) {
-          const int u = s.selected[static_cast<std::size_t>(i)];
+        // Box by box (the order of eq. 5 per pixel), only the pixels that land inside the box.
+        if (image_detail::select_in_box_row(s.tu.data(), s.tv.data(), W, thermal_union,
+                                            s.selected.data()) > 0) {
           for (const Detection& d : m.thermal_boxes) {
-            const float w = detection_weight(d, s.tu[u], s.tv[u]);
-            if (w > 0.f) add_detection(u, d.label, w, 2);
+            const int n_in = image_detail::select_in_box_row(s.tu.data(), s.tv.data(), W, d.box,
+                                                             s.selected.data());
+            for (int i = 0; i < n_in; ++i) {
+              const int u = s.selected[static_cast<std::size_t>(i)];
+              const float w = detection_weight(d, s.tu[u], s.tv[u]);
+              if (w > 0.f) add_detection(u, d.label, w, 2);
+            }
           }
         }
       }

@@ -635,6 +635,122 @@ std::size_t fuse_row_avx(const BlendParams& bp, const RowIo& io) {
 }
 #endif
 
+/// Per-128-bit-lane reduction of 4 vectors with `op`, then across the two lanes: the 4 results
+/// (one per vector) in an xmm. Shared by the sums (renormalisation) and the maxima (arg-max).
+template <typename Op>
+inline __m128 reduce4(__m256 v0, __m256 v1, __m256 v2, __m256 v3, Op op) {
+  const __m256 a = op(_mm256_unpacklo_ps(v0, v1), _mm256_unpackhi_ps(v0, v1));
+  const __m256 b = op(_mm256_unpacklo_ps(v2, v3), _mm256_unpackhi_ps(v2, v3));
+  const __m256 c =
+      op(_mm256_castpd_ps(_mm256_unpacklo_pd(_mm256_castps_pd(a), _mm256_castps_pd(b))),
+         _mm256_castpd_ps(_mm256_unpackhi_pd(_mm256_castps_pd(a), _mm256_castps_pd(b))));
+  return _mm256_castps256_ps128(
+      op(c, _mm256_castps128_ps256(_mm256_extractf128_ps(c, 1))));  // upper half unused
+}
+
+/// fuse_row_avx<2, T> (9–16 classes, the common case) on batches of 4 pixels, so that the
+/// horizontal sums and maxima of 4 pixels share one reduction tree.
+template <typename T>
+std::size_t fuse_row_avx2_batched(const BlendParams& bp, const RowIo& io) {
+  constexpr int S = 16;
+  const int C = static_cast<int>(bp.classes);
+  const int W = io.width;
+  const float* __restrict in = io.in;
+  const T* __restrict prev = static_cast<const T*>(io.prev);
+  const std::int32_t* __restrict src = io.src;
+  const std::uint8_t* __restrict det_flags = io.det.flags;
+  const float* __restrict det_scale = io.det.scale;
+  const float* __restrict det_add = io.det.add;
+  T* __restrict state = static_cast<T*>(io.state);
+  Label* __restrict labels = io.labels;
+  float* __restrict out = io.out;
+  const __m256 tail_ps = _mm256_castsi256_ps(tail_mask(C - 8));
+  const __m256 a0 = _mm256_load_ps(bp.alpha), a1 = _mm256_load_ps(bp.alpha + 8);
+  const __m256 b0 = _mm256_load_ps(bp.beta), b1 = _mm256_load_ps(bp.beta + 8);
+  const __m256 scale = _mm256_set1_ps(bp.scale);
+  const __m256 uniform = _mm256_set1_ps(1.f / static_cast<float>(C));
+  const __m128 one = _mm_set1_ps(1.f);
+  const __m128i lane_bit = _mm_setr_epi32(1, 2, 4, 8);
+  const auto add = [](__m256 x, __m256 y) { return _mm256_add_ps(x, y); };
+  const auto max = [](__m256 x, __m256 y) { return _mm256_max_ps(x, y); };
+  const auto lane = [](__m128 v, int p) {
+    return _mm256_permutevar8x32_ps(_mm256_castps128_ps256(v), _mm256_set1_epi32(p));
+  };
+  const int tail_px = (S + C - 1) / C;  // pixels at the row end whose full loads would overrun
+  std::size_t count = 0;
+  int u = 0;
+  for (; u + 3 + tail_px <= W; u += 4) {
+    __m256 x0[4], x1[4];
+    int hist = 0;
+    for (int p = 0; p < 4; ++p) {
+      const float* c = in + static_cast<std::size_t>(u + p) * C;
+      x0[p] = _mm256_loadu_ps(c);
+      x1[p] = _mm256_and_ps(_mm256_loadu_ps(c + 8), tail_ps);
+      const std::int32_t s = prev != nullptr ? src[u + p] : -1;
+      if (s >= 0) {  // eq. 4
+        const T* q = prev + static_cast<std::size_t>(s) * S;
+        x0[p] = _mm256_fmadd_ps(a0, x0[p], _mm256_mul_ps(b0, decode8(q)));
+        x1[p] = _mm256_fmadd_ps(a1, x1[p], _mm256_mul_ps(b1, decode8(q + 8)));
+        hist |= 1 << p;
+      }
+    }
+    if (hist != 0) {  // renormalise the blended pixels (per-class α does not keep the sum)
+      const __m128 total =
+          reduce4(add(x0[0], x1[0]), add(x0[1], x1[1]), add(x0[2], x1[2]), add(x0[3], x1[3]), add);
+      const __m128 has = _mm_castsi128_ps(
+          _mm_cmpeq_epi32(_mm_and_si128(_mm_set1_epi32(hist), lane_bit), lane_bit));
+      const __m128 inv = _mm_blendv_ps(one, _mm_div_ps(one, total), has);
+      for (int p = 0; p < 4; ++p) {
+        const __m256 f = lane(inv, p);
+        x0[p] = _mm256_mul_ps(x0[p], f);
+        x1[p] = _mm256_mul_ps(x1[p], f);
+      }
+      const int bad = _mm_movemask_ps(_mm_andnot_ps(_mm_cmpgt_ps(total, _mm_setzero_ps()), has));
+      for (int p = 0; p < 4; ++p) {
+        if ((bad >> p) & 1) {  // sum ≤ 0 or not finite: uniform, as in normalize()
+          x0[p] = uniform;
+          x1[p] = _mm256_and_ps(uniform, tail_ps);
+        }
+      }
+      count += static_cast<std::size_t>(__builtin_popcount(static_cast<unsigned>(hist)));
+    }
+    for (int p = 0; p < 4; ++p) {
+      if (det_flags[u + p] != 0) {  // eq. 5, composed
+        const __m256 sc = _mm256_set1_ps(det_scale[u + p]);
+        const float* d = det_add + static_cast<std::size_t>(u + p) * S;
+        x0[p] = _mm256_fmadd_ps(x0[p], sc, _mm256_load_ps(d));
+        x1[p] = _mm256_fmadd_ps(x1[p], sc, _mm256_load_ps(d + 8));
+      }
+    }
+    const __m128 best =
+        reduce4(max(x0[0], x1[0]), max(x0[1], x1[1]), max(x0[2], x1[2]), max(x0[3], x1[3]), max);
+    for (int p = 0; p < 4; ++p) {
+      const __m256 m = lane(best, p);
+      const unsigned bits =
+          static_cast<unsigned>(_mm256_movemask_ps(_mm256_cmp_ps(x0[p], m, _CMP_EQ_OQ))) |
+          (static_cast<unsigned>(_mm256_movemask_ps(_mm256_cmp_ps(x1[p], m, _CMP_EQ_OQ))) << 8);
+      labels[u + p] = static_cast<Label>(bits != 0 ? __builtin_ctz(bits) : 0);
+      const __m256 xs[2] = {x0[p], x1[p]};
+      encode_state<2, T>(state + static_cast<std::size_t>(u + p) * S, xs, scale);
+      if (out != nullptr) {
+        float* o = out + static_cast<std::size_t>(u + p) * C;
+        _mm256_storeu_ps(o, x0[p]);
+        _mm256_storeu_ps(o + 8, x1[p]);  // spills into the next pixel, written next
+      }
+    }
+  }
+  // The last pixels of the row, one at a time (masked loads / stores at the row end).
+  RowIo rest = io;
+  rest.width = W - u;
+  rest.in = in + static_cast<std::size_t>(u) * C;
+  rest.src = src != nullptr ? src + u : nullptr;
+  rest.det = {det_flags + u, det_scale + u, det_add + static_cast<std::size_t>(u) * S};
+  rest.state = state + static_cast<std::size_t>(u) * S;
+  rest.labels = labels + u;
+  rest.out = out != nullptr ? out + static_cast<std::size_t>(u) * C : nullptr;
+  return count + fuse_row_avx<2, T>(bp, rest);
+}
+
 template <typename T>
 std::size_t fuse_row_typed(const BlendParams& bp, const RowIo& io) {
 #ifdef SEMFUSE_IMAGE_AVX2
@@ -642,7 +758,7 @@ std::size_t fuse_row_typed(const BlendParams& bp, const RowIo& io) {
     case 1:
       return fuse_row_avx<1, T>(bp, io);
     case 2:
-      return fuse_row_avx<2, T>(bp, io);
+      return fuse_row_avx2_batched<T>(bp, io);
     case 3:
       return fuse_row_avx<3, T>(bp, io);
     case 4:
