@@ -1,5 +1,182 @@
-// placeholder, replaced below
+// `semfuse segment-scan`: runs one LiDAR range-image segmentation manifest (SalsaNext / RangeNet++
+// contract) on one KITTI-format scan and optionally writes a semantic PLY.
+// `semfuse lidar-stats`: measures the range-image channel statistics (mean / std of range, x, y,
+// z, intensity) of the user's own scans, for the adapted normalisation of the paper (§III-B).
+
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include <chrono>
+#include <fstream>
+#include <memory>
+#include <opencv2/core.hpp>
+
 #include "commands.hpp"
+#include "semfuse/io/model_manifest.hpp"
+#include "semfuse/io/ply.hpp"
+#include "semfuse/io/taxonomy_yaml.hpp"
+#include "semfuse/perception/lidar_segmenter.hpp"
+#include "semfuse/perception/range_projection.hpp"
+
 namespace semfuse::app {
-void add_segment_scan_command(CLI::App& app) { (void)app; }
+
+namespace {
+
+/// A KITTI velodyne .bin: float32 x, y, z, reflectance per point.
+PointCloud read_kitti_bin(const std::string& path) {
+  std::ifstream in(path, std::ios::binary | std::ios::ate);
+  ensure<InputError>(in.good(), "{}: cannot open scan", path);
+  const auto bytes = static_cast<std::size_t>(in.tellg());
+  ensure<InputError>(bytes % 16 == 0,
+                     "{}: size {} B is not a multiple of 16 (KITTI .bin: float32 x, y, z, "
+                     "reflectance per point)",
+                     path, bytes);
+  in.seekg(0);
+  std::vector<float> buf(bytes / 4);
+  in.read(reinterpret_cast<char*>(buf.data()), static_cast<std::streamsize>(bytes));
+  ensure<InputError>(in.good(), "{}: read failed", path);
+  PointCloud cloud;
+  const std::size_t n = bytes / 16;
+  cloud.x.resize(n);
+  cloud.y.resize(n);
+  cloud.z.resize(n);
+  cloud.intensity.resize(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    cloud.x[i] = buf[4 * i];
+    cloud.y[i] = buf[4 * i + 1];
+    cloud.z[i] = buf[4 * i + 2];
+    cloud.intensity[i] = buf[4 * i + 3];
+  }
+  return cloud;
+}
+
+struct SegmentScanOptions {
+  std::string model;
+  std::string scan;
+  std::string lidar;
+  std::string ply_out;
+  std::string models_root;
+  int threads = 1;
+};
+
+void run_segment_scan(const SegmentScanOptions& opt) {
+  const Taxonomy taxonomy = io::default_taxonomy();
+  const io::ModelManifest manifest =
+      io::load_model_manifest(opt.model, io::resolve_models_root(opt.models_root), taxonomy);
+  if (manifest.task != io::ModelTask::kLidarSegmentation) {
+    throw UsageError(
+        fmt::format("{}: task is '{}', 'semfuse segment-scan' needs a "
+                    "lidar_segmentation model",
+                    opt.model, io::task_name(manifest.task)));
+  }
+  perception::LidarSegmenterConfig cfg = manifest.lidar_segmenter;
+  const LidarModel lidar = LidarModel::preset(opt.lidar);
+  if (!manifest.lidar_projection_given) {
+    // The sensor decides the rows (OS0-128 → every 2nd beam pair per row at 64 rows).
+    cfg.projection = perception::projection_for_lidar(lidar, manifest.lidar_input_height,
+                                                      manifest.lidar_input_width);
+  }
+  cv::setNumThreads(opt.threads);  // process-wide: set by the front-end only
+  perception::LidarSegmenter segmenter(cfg);
+  SemanticCloud cloud;
+  cloud.points = read_kitti_bin(opt.scan);
+  const auto t0 = std::chrono::steady_clock::now();
+  cloud.probabilities = segmenter.segment(cloud.points);
+  const double ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  cloud.update_labels();
+  const perception::RangeImage& img = segmenter.last_range_image();
+  fmt::print("{} on {} ({} points, {}): {}x{} range image, {} pixels filled, {:.1f} ms\n",
+             manifest.name, opt.scan, cloud.size(), lidar.name, img.height, img.width, img.filled(),
+             ms);
+  std::vector<std::size_t> counts(taxonomy.size(), 0);
+  for (Label l : cloud.labels) ++counts[l];
+  fmt::print("  {:<14} {:>7}\n", "class", "points");
+  for (std::size_t c = 0; c < taxonomy.size(); ++c) {
+    if (counts[c] == 0) continue;
+    fmt::print("  {:<14} {:>6.1f}%\n", taxonomy[c].name,
+               100.0 * static_cast<double>(counts[c]) / static_cast<double>(cloud.size()));
+  }
+  if (!opt.ply_out.empty()) {
+    io::SemanticPlyOptions ply;
+    ply.with_intensity = true;
+    io::write_semantic_ply(opt.ply_out, cloud, taxonomy, ply);
+    spdlog::info("wrote {}", opt.ply_out);
+  }
+}
+
+struct LidarStatsOptions {
+  std::vector<std::string> scans;
+  std::string lidar;
+  int height = 64;
+  int width = 2048;
+  float intensity_scale = 1.f;
+};
+
+void run_lidar_stats(const LidarStatsOptions& opt) {
+  const LidarModel lidar = LidarModel::preset(opt.lidar);
+  const perception::RangeProjection proj(
+      perception::projection_for_lidar(lidar, opt.height, opt.width));
+  perception::RangeStatisticsAccumulator acc;
+  perception::RangeImage img;
+  for (const std::string& s : opt.scans) {
+    proj.project(read_kitti_bin(s), &img);
+    acc.add(img, opt.intensity_scale);
+  }
+  const perception::RangeChannelStatistics st = acc.result();
+  fmt::print("# {} scans, {} filled pixels of {}x{} range images ({})\n", st.scans, st.pixels,
+             opt.height, opt.width, lidar.name);
+  fmt::print(
+      "# paste into a LiDAR model manifest's 'input' (the paper adapts z and intensity;\n"
+      "# keep the training set's range, x and y statistics):\n");
+  fmt::print("mean: [{:.4f}, {:.4f}, {:.4f}, {:.4f}, {:.4f}]   # range, x, y, z, intensity\n",
+             st.mean[0], st.mean[1], st.mean[2], st.mean[3], st.mean[4]);
+  fmt::print("std: [{:.4f}, {:.4f}, {:.4f}, {:.4f}, {:.4f}]\n", st.std[0], st.std[1], st.std[2],
+             st.std[3], st.std[4]);
+}
+
+}  // namespace
+
+void add_segment_scan_command(CLI::App& app) {
+  auto opt = std::make_shared<SegmentScanOptions>();
+  CLI::App* cmd = app.add_subcommand(
+      "segment-scan",
+      "Run one LiDAR range-image segmentation model (SalsaNext contract) on one KITTI .bin scan");
+  cmd->add_option("--model", opt->model, "LiDAR segmentation manifest (models/*.yaml)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  cmd->add_option("--scan", opt->scan, "KITTI-format scan (.bin, float32 x y z reflectance)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  cmd->add_option("--lidar", opt->lidar, "Sensor preset")
+      ->required()
+      ->check(CLI::IsMember(LidarModel::preset_names()));
+  cmd->add_option("--ply", opt->ply_out, "Write the labelled cloud (binary PLY)");
+  cmd->add_option("--models-root", opt->models_root,
+                  "Folder the manifest's model files are relative to (default: "
+                  "$SEMFUSE_MODELS_ROOT, else ../shared/data next to the repository)");
+  cmd->add_option("--threads", opt->threads, "OpenCV inference threads (default 1)")
+      ->check(CLI::Range(1, 256));
+  cmd->callback([opt] { run_segment_scan(*opt); });
+
+  auto st = std::make_shared<LidarStatsOptions>();
+  CLI::App* stats = app.add_subcommand(
+      "lidar-stats",
+      "Measure range-image channel mean / std of your own scans (adapted normalisation, paper "
+      "III-B)");
+  stats->add_option("--scan", st->scans, "KITTI-format scans (.bin), one or more")
+      ->required()
+      ->check(CLI::ExistingFile);
+  stats->add_option("--lidar", st->lidar, "Sensor preset")
+      ->required()
+      ->check(CLI::IsMember(LidarModel::preset_names()));
+  stats->add_option("--height", st->height, "Range-image rows (default 64)")
+      ->check(CLI::Range(1, 4096));
+  stats->add_option("--width", st->width, "Range-image columns (default 2048)")
+      ->check(CLI::Range(1, 16384));
+  stats->add_option("--intensity-scale", st->intensity_scale,
+                    "Multiply intensity by this first (e.g. 0.00392 for 8-bit reflectivity)");
+  stats->callback([st] { run_lidar_stats(*st); });
+}
+
 }  // namespace semfuse::app
