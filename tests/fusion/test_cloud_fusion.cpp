@@ -707,6 +707,17 @@ TEST(CloudFusion, InvalidArgumentsThrow) {
   EXPECT_THROW(CloudFusion(CloudFusionConfig{}, 300), InputError);
 }
 
+TEST(CloudFusion, EmptyScanGivesAnEmptyCloud) {
+  const ProbabilityImage img = constant_image(640, 480, {0.f, 0.f, 1.f, 0.f});
+  const CameraObservation cams[] = {observation(test_camera(), &img)};
+  CloudFusion fusion(CloudFusionConfig{}, kC);
+  const ClassProbabilities none(0, kC);
+  const CloudFusionResult r = fusion.fuse(PointCloud{}, &none, static_trajectory(), Pose(), cams);
+  EXPECT_EQ(r.cloud.size(), 0u);
+  EXPECT_EQ(r.cloud.probabilities.rows(), 0u);
+  EXPECT_EQ(r.stats.cameras[0].in_view, 0u);
+}
+
 TEST(CloudFusion, ValidationRejectsBadProbabilityValuesWhenAskedTo) {
   const PointCloud pc = cloud_of({{5.f, 0.f, 0.f}});
   ProbabilityImage img = constant_image(640, 480, {0.f, 0.f, 1.f, 0.f});

@@ -331,46 +331,65 @@ void CloudFusion::prepare_points(const PointCloud& points_L, const Trajectory& T
   const float *px = points_L.x.data(), *py = points_L.y.data(), *pz = points_L.z.data();
   const std::int32_t* pt = has_time ? points_L.time_offset_ns.data() : nullptr;
 
-  // Validity (finite, in range) and the time span of the valid points.
-  std::int32_t t_min = std::numeric_limits<std::int32_t>::max();
-  std::int32_t t_max = std::numeric_limits<std::int32_t>::min();
-  std::size_t non_finite = 0, out_of_range = 0;
-  for (std::size_t i = 0; i < n; ++i) {
-    const float r2 = px[i] * px[i] + py[i] * py[i] + pz[i] * pz[i];
-    const bool finite = std::isfinite(r2);
-    const bool in_range = r2 >= min_r2 && r2 <= max_r2;
-    non_finite += !finite;
-    out_of_range += finite && !in_range;
-    bin_of[i] = finite && in_range ? 0 : kInvalidBin;
-    if (pt != nullptr && finite && in_range) {
+  // Time span of the scan (all points: one cheap vectorised pass).
+  std::int32_t t_min = 0, t_max = 0;
+  if (pt != nullptr && n > 0) {
+    t_min = t_max = pt[0];
+    for (std::size_t i = 1; i < n; ++i) {
       t_min = std::min(t_min, pt[i]);
       t_max = std::max(t_max, pt[i]);
     }
   }
-  stats->skipped_non_finite = non_finite;
-  stats->skipped_out_of_range = out_of_range;
-
-  // Time bins of equal width over [t_min, t_max]; count and time sum per bin.
   const bool timed = pt != nullptr && t_max > t_min;
   bins_ = timed ? config_.time_bins_per_scan : 1;
-  bin_count_.assign(static_cast<std::size_t>(bins_), 0);
-  bin_time_sum_.assign(static_cast<std::size_t>(bins_), 0);
-  if (timed) {
-    const double scale = static_cast<double>(bins_) / (static_cast<double>(t_max - t_min) + 1.0);
-    const int last = bins_ - 1;
-    for (std::size_t i = 0; i < n; ++i) {
-      if (bin_of[i] == kInvalidBin) continue;
-      const std::int32_t t = pt[i];
-      const int b = std::min(static_cast<int>(static_cast<double>(t - t_min) * scale), last);
-      bin_of[i] = static_cast<std::uint16_t>(b);
-      ++bin_count_[b];
-      bin_time_sum_[b] += t;
+  const double scale = timed ? bins_ / (static_cast<double>(t_max) - t_min + 1.0) : 0.0;
+  const int last = bins_ - 1;
+
+  // Validity (finite, in range), time bin, count and time sum per bin. Chunks run in parallel
+  // with their own counters.
+  const std::size_t chunks =
+      arena_ ? std::clamp<std::size_t>(n / 32768, 1, static_cast<std::size_t>(config_.threads)) : 1;
+  const auto nb = static_cast<std::size_t>(bins_);
+  chunk_count_.assign(chunks * nb, 0);
+  chunk_time_sum_.assign(chunks * nb, 0);
+  chunk_skipped_.assign(2 * chunks, 0);
+  parallel_for(chunks, 1, [&](std::size_t c0, std::size_t c1) {
+    for (std::size_t ch = c0; ch < c1; ++ch) {
+      std::uint32_t* count = chunk_count_.data() + ch * nb;
+      std::int64_t* sum = chunk_time_sum_.data() + ch * nb;
+      std::size_t non_finite = 0, out_of_range = 0;
+      for (std::size_t i = n * ch / chunks, end = n * (ch + 1) / chunks; i < end; ++i) {
+        const float r2 = px[i] * px[i] + py[i] * py[i] + pz[i] * pz[i];
+        const bool finite = std::isfinite(r2);
+        if (!finite || r2 < min_r2 || r2 > max_r2) {
+          bin_of[i] = kInvalidBin;
+          non_finite += !finite;
+          out_of_range += finite;
+          continue;
+        }
+        const std::int32_t t = pt != nullptr ? pt[i] : 0;
+        const int b =
+            timed ? std::min(static_cast<int>((static_cast<double>(t) - t_min) * scale), last) : 0;
+        bin_of[i] = static_cast<std::uint16_t>(b);
+        ++count[b];
+        sum[b] += t;
+      }
+      chunk_skipped_[2 * ch] = non_finite;
+      chunk_skipped_[2 * ch + 1] = out_of_range;
     }
-  } else {
-    std::uint32_t count = 0;
-    for (std::size_t i = 0; i < n; ++i) count += bin_of[i] != kInvalidBin;
-    bin_count_[0] = count;
-    bin_time_sum_[0] = pt != nullptr && count > 0 ? std::int64_t{t_min} * count : 0;
+  });
+  bin_count_.assign(chunk_count_.begin(), chunk_count_.begin() + static_cast<std::ptrdiff_t>(nb));
+  bin_time_sum_.assign(chunk_time_sum_.begin(),
+                       chunk_time_sum_.begin() + static_cast<std::ptrdiff_t>(nb));
+  stats->skipped_non_finite = chunk_skipped_[0];
+  stats->skipped_out_of_range = chunk_skipped_[1];
+  for (std::size_t ch = 1; ch < chunks; ++ch) {
+    for (std::size_t b = 0; b < nb; ++b) {
+      bin_count_[b] += chunk_count_[ch * nb + b];
+      bin_time_sum_[b] += chunk_time_sum_[ch * nb + b];
+    }
+    stats->skipped_non_finite += chunk_skipped_[2 * ch];
+    stats->skipped_out_of_range += chunk_skipped_[2 * ch + 1];
   }
 
   // Mean capture time and pose T_W_L of each bin.

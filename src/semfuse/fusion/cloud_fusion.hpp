@@ -229,8 +229,11 @@ class CloudFusion {
   std::vector<std::uint16_t> point_bin_;    ///< time bin of each input point (0xFFFF: skipped)
   std::vector<std::uint32_t> bin_count_;    ///< valid points per bin
   std::vector<std::int64_t> bin_time_sum_;  ///< sum of time offsets per bin
-  std::vector<Stamp> bin_stamp_;            ///< mean capture time per bin
-  std::vector<std::uint8_t> bin_valid_;     ///< trajectory covers the bin
+  std::vector<std::uint32_t> chunk_count_;  ///< per-chunk counters of prepare_points
+  std::vector<std::int64_t> chunk_time_sum_;
+  std::vector<std::size_t> chunk_skipped_;
+  std::vector<Stamp> bin_stamp_;         ///< mean capture time per bin
+  std::vector<std::uint8_t> bin_valid_;  ///< trajectory covers the bin
   std::vector<Eigen::Isometry3d> bin_T_W_L_;
   std::vector<float> bin_T_R_L_;  ///< 3×4 row-major per bin: into the reference frame R
   Eigen::Isometry3d T_W_R_ = Eigen::Isometry3d::Identity();
