@@ -120,7 +120,9 @@ enum class CameraSkip : std::uint8_t {
 struct CameraFusionStats {
   std::string name;
   CameraSkip skipped = CameraSkip::kNone;
-  std::size_t in_view = 0;              ///< points projecting into the image (in range, in front)
+  /// Points projecting into the image (in range, in front); for a camera with boxes only, into
+  /// the occlusion cells of its boxes' bounding rectangle (the rest is not projected).
+  std::size_t in_view = 0;
   std::size_t occluded = 0;             ///< of those, hidden behind closer points
   std::size_t sampled = 0;              ///< points that took image probabilities
   std::size_t detections_used = 0;      ///< boxes fused
