@@ -456,7 +456,6 @@ void ImageFusion::fuse(const ImageFusionInput& in, ImageFusionResult* result) {
   bp.alpha = m.alpha.data();
   bp.beta = m.beta.data();
   bp.scale = m.state_scale();
-  bp.depth_tol = cfg.depth_consistency_rel;
   const void* prev_state = nullptr;
   void* cur_state = nullptr;
   switch (cfg.storage) {

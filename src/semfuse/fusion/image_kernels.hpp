@@ -109,7 +109,6 @@ struct BlendParams {
   const float* alpha = nullptr;  ///< α_k, stride values (padding 0)
   const float* beta = nullptr;   ///< (1 − α_k) / state scale, stride values (padding 0)
   float scale = 1.f;             ///< state value = round(p · scale) (1 for float storage)
-  float depth_tol = 0.1f;
 };
 
 /// Occlusion test of the backward warp: the previous frame saw the same surface (or, for a point
@@ -635,6 +634,7 @@ std::size_t fuse_row_avx(const BlendParams& bp, const RowIo& io) {
 }
 #endif
 
+#ifdef SEMFUSE_IMAGE_AVX2
 /// Per-128-bit-lane reduction of 4 vectors with `op`, then across the two lanes: the 4 results
 /// (one per vector) in an xmm. Shared by the sums (renormalisation) and the maxima (arg-max).
 template <typename Op>
@@ -750,6 +750,8 @@ std::size_t fuse_row_avx2_batched(const BlendParams& bp, const RowIo& io) {
   rest.out = out != nullptr ? out + static_cast<std::size_t>(u) * C : nullptr;
   return count + fuse_row_avx<2, T>(bp, rest);
 }
+
+#endif
 
 template <typename T>
 std::size_t fuse_row_typed(const BlendParams& bp, const RowIo& io) {
