@@ -171,20 +171,21 @@ void Detector::check_outputs(const std::vector<cv::Mat>& outputs) const {
   }
 }
 
-std::vector<RawDetection> Detector::decode(const std::vector<cv::Mat>& outputs,
-                                           const BlobGeometry& g) const {
+std::vector<RawDetection> decode_detections(const std::vector<cv::Mat>& outputs,
+                                            const DetectorConfig& config,
+                                            const ImageInputSpec& input, const BlobGeometry& g) {
   std::vector<RawDetection> raw;
-  const int C = static_cast<int>(config_.native_names.size());
-  const float thr = config_.score_threshold;
-  const float W = static_cast<float>(run_input_.width);
-  const float H = static_cast<float>(run_input_.height);
-  const auto mapped = [&](int c) { return config_.mapping.target(static_cast<std::size_t>(c)); };
+  const int C = static_cast<int>(config.native_names.size());
+  const float thr = config.score_threshold;
+  const float W = static_cast<float>(input.width);
+  const float H = static_cast<float>(input.height);
+  const auto mapped = [&](int c) { return config.mapping.target(static_cast<std::size_t>(c)); };
   const auto push = [&](float x0, float y0, float x1, float y1, int c, float score) {
-    if (x1 - x0 < config_.min_box_side_px || y1 - y0 < config_.min_box_side_px) return;
+    if (x1 - x0 < config.min_box_side_px || y1 - y0 < config.min_box_side_px) return;
     raw.push_back({to_image(x0, y0, x1, y1, g), c, score});
   };
 
-  switch (config_.head) {
+  switch (config.head) {
     case DetectorHead::kYoloDarknet:
       // OpenCV's region layer already multiplies class scores by objectness.
       for (const cv::Mat& o : outputs) {
@@ -203,11 +204,11 @@ std::vector<RawDetection> Detector::decode(const std::vector<cv::Mat>& outputs,
       break;
     case DetectorHead::kYoloFastestV2: {
       const Rows r = as_rows(outputs[0]);
-      const int na = static_cast<int>(config_.anchor_levels.front().anchors_px.size());
+      const int na = static_cast<int>(config.anchor_levels.front().anchors_px.size());
       int row_index = 0;
-      for (const AnchorLevel& level : config_.anchor_levels) {
-        const int gw = cells(run_input_.width, level.stride);
-        const int gh = cells(run_input_.height, level.stride);
+      for (const AnchorLevel& level : config.anchor_levels) {
+        const int gw = cells(input.width, level.stride);
+        const int gh = cells(input.height, level.stride);
         const auto s = static_cast<float>(level.stride);
         for (int gy = 0; gy < gh; ++gy) {
           for (int gx = 0; gx < gw; ++gx, ++row_index) {
@@ -234,10 +235,10 @@ std::vector<RawDetection> Detector::decode(const std::vector<cv::Mat>& outputs,
       break;
     }
     case DetectorHead::kNanoDet: {
-      const int bins = config_.reg_max + 1;
+      const int bins = config.reg_max + 1;
       std::vector<float> dist(static_cast<std::size_t>(bins));
-      for (int s : config_.strides) {
-        const int gw = cells(run_input_.width, s), gh = cells(run_input_.height, s);
+      for (int s : config.strides) {
+        const int gw = cells(input.width, s), gh = cells(input.height, s);
         const int n = gw * gh;
         Rows scores, boxes;
         for (const cv::Mat& o : outputs) {
@@ -281,7 +282,7 @@ std::vector<RawDetection> Detector::decode(const std::vector<cv::Mat>& outputs,
       const Rows r = as_rows(outputs[0]);
       for (int i = 0; i < r.rows; ++i) {
         const float* row = r.data + static_cast<std::size_t>(i) * 7;
-        const int c = static_cast<int>(row[1]) - (config_.background_class == 0 ? 1 : 0);
+        const int c = static_cast<int>(row[1]) - (config.background_class == 0 ? 1 : 0);
         if (row[2] < thr || c < 0 || c >= C || !mapped(c)) continue;
         push(row[3] * W, row[4] * H, row[5] * W, row[6] * H, c, row[2]);
       }
@@ -295,7 +296,7 @@ std::vector<RawDetection> Detector::decode(const std::vector<cv::Mat>& outputs,
         const float* b = boxes.data + static_cast<std::size_t>(i) * 4;
         const float* sc = scores.data + static_cast<std::size_t>(i) * C;
         for (int c = 0; c < C; ++c) {
-          if (c == config_.background_class || sc[c] < thr || !mapped(c)) continue;
+          if (c == config.background_class || sc[c] < thr || !mapped(c)) continue;
           push(b[0] * W, b[1] * H, b[2] * W, b[3] * H, c, sc[c]);
         }
       }
@@ -391,7 +392,7 @@ void Detector::detect_region(const cv::Mat& bgr, const cv::Rect& region,
                              std::vector<RawDetection>* raw) {
   const BlobGeometry g = make_image_blob(bgr(region), run_input_, &blob_);
   const std::vector<cv::Mat>& outputs = backend_->forward(blob_);
-  std::vector<RawDetection> part = decode(outputs, g);
+  std::vector<RawDetection> part = decode_detections(outputs, config_, run_input_, g);
   for (RawDetection& r : part) {
     r.box.x0 += static_cast<float>(region.x);
     r.box.x1 += static_cast<float>(region.x);

@@ -36,8 +36,6 @@ class Detector {
 
  private:
   void check_outputs(const std::vector<cv::Mat>& outputs) const;
-  std::vector<RawDetection> decode(const std::vector<cv::Mat>& outputs,
-                                   const BlobGeometry& g) const;
   /// Network input size for an image (adapt_input_to_aspect), else the configured one.
   [[nodiscard]] cv::Size input_size_for(int image_width, int image_height) const;
   void detect_region(const cv::Mat& bgr, const cv::Rect& region, std::vector<RawDetection>* raw);
@@ -47,6 +45,14 @@ class Detector {
   std::unique_ptr<InferenceBackend> backend_;
   cv::Mat blob_;
 };
+
+/// Decodes raw network outputs of `config.head` for a network input `input` (its size may differ
+/// from config.input) into candidate boxes in image pixels (via `geometry`), before NMS.
+/// Candidates of native classes the mapping drops are not produced. Exposed for tests.
+[[nodiscard]] std::vector<RawDetection> decode_detections(const std::vector<cv::Mat>& outputs,
+                                                          const DetectorConfig& config,
+                                                          const ImageInputSpec& input,
+                                                          const BlobGeometry& geometry);
 
 /// Horizontal (or vertical) tiles of `tile_aspect` (w / h) covering an image with the given
 /// overlap; a single full-image rectangle when the aspect ratios are close. Exposed for tests.
