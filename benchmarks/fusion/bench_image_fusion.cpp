@@ -7,6 +7,7 @@
 //                                 warp: the memory-bandwidth floor the issue measured
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <random>
@@ -195,6 +196,9 @@ int main(int argc, char** argv) {
     b->Arg(1);
     if (two) b->Arg(2);
     b->ArgName("threads")->UseRealTime()->Unit(benchmark::kMillisecond);
+    // With --benchmark_repetitions, the fastest repetition is the least disturbed by other load.
+    b->ComputeStatistics(
+        "min", [](const std::vector<double>& v) { return *std::min_element(v.begin(), v.end()); });
   };
   fast("image_fusion/semfuse/u8", ImageStateStorage::kUint8, true, true);
   fast("image_fusion/semfuse/u16", ImageStateStorage::kUint16, true, true);
