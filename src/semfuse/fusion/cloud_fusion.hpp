@@ -162,7 +162,8 @@ struct CloudFusionResult {
 [[nodiscard]] Pose motion_compensated_T_C_L(const Trajectory& T_W_B, const Pose& T_B_C,
                                             const Pose& T_B_L, Stamp t_camera, Stamp t_point);
 
-/// Fuses LiDAR probabilities with camera probabilities and detections (paper §III-C).
+/// Fuses LiDAR probabilities with camera probabilities and detections (paper §III-C). Holds
+/// reusable buffers: one call at a time per object.
 class CloudFusion {
  public:
   /// Throws InputError for an invalid config or num_classes outside [1, 255].
