@@ -47,14 +47,16 @@ TEST(ConfusionMatrix, PredictingTheIgnoredClassIsAFalseNegative) {
   EXPECT_NEAR(r.iou_percent[0], 75.0, 1e-9);
 }
 
-TEST(ConfusionMatrix, AbsentClassesDoNotEnterTheMean) {
+TEST(ConfusionMatrix, ClassesAbsentFromGroundTruthDoNotEnterTheMean) {
   const Taxonomy tax = three_classes_and_unlabeled();
   ConfusionMatrix cm(tax.size());
-  cm.add(Label(1), Label(1), 10);
+  cm.add(Label(1), Label(1), 9);
+  cm.add(Label(1), Label(2), 1);  // a false "c" on a "b" point: c has no GT, so no IoU
   const IouResult r = cm.iou(tax);
   EXPECT_TRUE(std::isnan(r.iou_percent[0]));
   EXPECT_TRUE(std::isnan(r.iou_percent[2]));
-  EXPECT_DOUBLE_EQ(r.miou_percent, 100.0);
+  EXPECT_DOUBLE_EQ(r.iou_percent[1], 90.0);
+  EXPECT_DOUBLE_EQ(r.miou_percent, 90.0);
 }
 
 TEST(ConfusionMatrix, MaskSelectsSamplesAndMergeAdds) {

@@ -61,8 +61,10 @@ IouResult ConfusionMatrix::iou(const Taxonomy& taxonomy) const {
   int n = 0;
   for (std::size_t c = 0; c < C; ++c) {
     if (taxonomy[c].ignore_in_eval) continue;
+    // A class absent from the ground truth is not evaluated (its false positives still count
+    // against the true classes they took points from, as false negatives there).
+    if (tp[c] + fn[c] == 0) continue;
     const std::uint64_t denom = tp[c] + fp[c] + fn[c];
-    if (denom == 0) continue;
     r.iou_percent[c] = 100.0 * static_cast<double>(tp[c]) / static_cast<double>(denom);
     sum += r.iou_percent[c];
     ++n;

@@ -14,7 +14,7 @@ namespace semfuse::eval {
 /// Per-class IoU (percent, 0–100) and their mean.
 struct IouResult {
   /// IoU of each class in percent; NaN where the class is excluded (ignore_in_eval) or absent
-  /// from both ground truth and prediction (so it does not enter the mean).
+  /// from the ground truth (so it does not enter the mean).
   std::vector<double> iou_percent;
   double miou_percent = 0.0;      ///< mean over the classes with a finite IoU (NaN if none)
   std::uint64_t evaluated = 0;    ///< samples counted (ground truth not ignored)

@@ -101,7 +101,12 @@ struct PipelineConfig {
   RuntimeConfig runtime;
   CloudFusionConfig cloud_fusion;
   ImageFusionConfig image_fusion;
-  map::MapConfig map;
+  /// Both horizons by default: the window for change, the infinite estimate for the full map.
+  map::MapConfig map = [] {
+    map::MapConfig m;
+    m.mode = map::HorizonMode::both;
+    return m;
+  }();
   OutputConfig output;
   EvalConfig eval;
 };

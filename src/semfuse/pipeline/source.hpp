@@ -88,3 +88,16 @@ namespace semfuse::pipeline {
     const std::filesystem::path& semantic_kitti_yaml = {});
 
 }  // namespace semfuse::pipeline
+
+namespace semfuse::pipeline {
+
+/// Replays messages held in memory (benchmarks: no rendering or decoding in the timed run).
+[[nodiscard]] std::unique_ptr<Source> make_memory_source(
+    std::shared_ptr<const std::vector<SourceMessage>> messages,
+    std::shared_ptr<const SequenceCalibration> calibration, Trajectory trajectory,
+    std::string description, bool has_ground_truth);
+
+/// Reads every message of `source` into memory.
+[[nodiscard]] std::shared_ptr<const std::vector<SourceMessage>> read_all(Source& source);
+
+}  // namespace semfuse::pipeline

@@ -1,0 +1,205 @@
+// `semfuse demo`: the main command. Simulates the default scene, runs the whole pipeline on it,
+// evaluates against the simulator's ground truth and writes everything to one folder.
+
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include <chrono>
+#include <filesystem>
+#include <opencv2/core.hpp>
+
+#include "commands.hpp"
+#include "semfuse/io/pipeline_config.hpp"
+#include "semfuse/io/taxonomy_yaml.hpp"
+#include "semfuse/pipeline/pipeline.hpp"
+#include "semfuse/pipeline/source.hpp"
+#include "semfuse/sim/simulator.hpp"
+
+namespace semfuse::app {
+namespace fs = std::filesystem;
+
+namespace {
+
+struct DemoOptions {
+  std::string out = "semfuse-demo";
+  double seconds = 20.0;
+  std::uint64_t seed = 7;
+  std::string perception = "simulated";
+  std::string config;
+  std::string models_root;
+  std::string modules;
+  int threads = 2;
+  int render_threads = 1;
+  bool realtime = false;
+  bool no_progress = false;
+};
+
+io::PipelineConfig demo_config(const DemoOptions& o) {
+  io::PipelineConfig cfg;
+  if (!o.config.empty()) {
+    cfg = io::load_pipeline_config(o.config);
+  } else {
+    // A few clouds and images as examples; the metrics cover every frame.
+    cfg.output.clouds_every = 10;
+    cfg.output.images_every = 15;
+  }
+  if (!o.modules.empty()) {
+    try {
+      cfg.modules = io::parse_modules(o.modules);
+    } catch (const InputError& e) {
+      throw UsageError(std::string("--modules: ") + e.what());
+    }
+  }
+  cfg.runtime.threads = o.threads;
+  if (o.realtime) cfg.runtime.realtime = true;
+  if (!o.models_root.empty()) cfg.models.models_root = o.models_root;
+  return cfg;
+}
+
+io::PipelineConfig with_models(io::PipelineConfig cfg) {
+  cfg.perception = io::PerceptionKind::kModels;
+  const fs::path models = io::config_dir().parent_path() / "models";
+  if (cfg.models.image_segmenter.empty()) {
+    cfg.models.image_segmenter = (models / "enet-cityscapes.yaml").string();
+  }
+  if (cfg.models.rgb_detector.empty()) {
+    cfg.models.rgb_detector = (models / "yolo-fastest-1.1.yaml").string();
+  }
+  if (cfg.models.thermal_detector.empty() &&
+      fs::exists(models / "yolo-fastest-1.1-xl-thermal.yaml")) {
+    cfg.models.thermal_detector = (models / "yolo-fastest-1.1-xl-thermal.yaml").string();
+  }
+  if (cfg.models.lidar_segmenter.empty() && cfg.modules.lidar_segmentation) {
+    spdlog::warn(
+        "no LiDAR segmentation network is shipped for the OS0-128: with --perception models the "
+        "scans are labelled from the cameras only (no lidar_only rows)");
+  }
+  return cfg;
+}
+
+pipeline::RunSummary run_one(const sim::Simulator& simulator, const io::PipelineConfig& cfg,
+                             const Taxonomy& tax, const DemoOptions& o, const fs::path& out) {
+  auto models = pipeline::make_perception_models(cfg, tax, 0);
+  spdlog::info("perception: {}", models.description);
+  pipeline::SimulatorSourceOptions so;
+  so.render_threads = o.render_threads;
+  auto source = pipeline::make_simulator_source(simulator, so);
+  pipeline::Pipeline p(cfg, tax, std::move(models));
+  p.set_progress(!o.no_progress);
+  return p.run(*source, out);
+}
+
+std::string comparison_md(
+    const std::vector<std::pair<std::string, const pipeline::RunSummary*>>& runs) {
+  std::string md = "## Simulated vs real perception on the same scene (mIoU %)\n\n| |";
+  for (const auto& [name, r] : runs) md += fmt::format(" {} |", name);
+  md += "\n|---|";
+  for (std::size_t i = 0; i < runs.size(); ++i) md += "---:|";
+  md += "\n";
+  const auto cell = [](double v) { return std::isfinite(v) ? fmt::format("{:.1f}", v) : "–"; };
+  const auto row = [&](const std::string& label, auto get) {
+    md += fmt::format("| {} |", label);
+    for (const auto& [name, r] : runs) md += fmt::format(" {} |", cell(get(*r)));
+    md += "\n";
+  };
+  const char* names[] = {"lidar_only", "lidar_only_fov", "fused", "fused_fov", "image_overlay_fov"};
+  for (std::size_t k = 0; k < 5; ++k) {
+    row(std::string("cloud ") + names[k],
+        [k](const pipeline::RunSummary& r) { return r.cloud_rows[k].result.miou_percent; });
+  }
+  row("map infinite",
+      [](const pipeline::RunSummary& r) { return r.map_rows[0].result.miou_percent; });
+  row("map window",
+      [](const pipeline::RunSummary& r) { return r.map_rows[1].result.miou_percent; });
+  row("image raw",
+      [](const pipeline::RunSummary& r) { return r.image_rows[0].result.miou_percent; });
+  row("image fused",
+      [](const pipeline::RunSummary& r) { return r.image_rows[1].result.miou_percent; });
+  row("wall time (s)", [](const pipeline::RunSummary& r) { return r.wall_seconds; });
+  return md;
+}
+
+void run_demo(const DemoOptions& o) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const Taxonomy tax = io::default_taxonomy();
+  cv::setNumThreads(1);
+  sim::SimConfig sc;
+  sc.seed = o.seed;
+  sc.seconds = o.seconds;
+  spdlog::info("simulating the default scene: seed {}, {:.0f} s of flight", o.seed, o.seconds);
+  const sim::Simulator simulator(sc, tax);
+  const fs::path out(o.out);
+  io::PipelineConfig base = demo_config(o);
+
+  std::vector<std::pair<std::string, pipeline::RunSummary>> runs;
+  if (o.perception == "simulated" || o.perception == "both") {
+    io::PipelineConfig cfg = base;
+    cfg.perception = io::PerceptionKind::kSimulated;
+    runs.emplace_back("simulated perception", run_one(simulator, cfg, tax, o, out));
+  }
+  if (o.perception == "models" || o.perception == "both") {
+    const fs::path mout = o.perception == "both" ? out / "models" : out;
+    runs.emplace_back("real networks", run_one(simulator, with_models(base), tax, o, mout));
+    if (o.perception == "both") {
+      pipeline::write_report(mout, runs.back().second, tax, "semfuse demo — real networks");
+    }
+  }
+  const pipeline::RunSummary& main_run = runs.front().second;
+  std::string extra;
+  if (runs.size() > 1) {
+    extra = comparison_md({{runs[0].first, &runs[0].second}, {runs[1].first, &runs[1].second}}) +
+            "\nThe real-network run's full report: [models/report.md](models/report.md).\n";
+  }
+  const std::string note =
+      main_run.perception.rfind("SIMULATED", 0) == 0
+          ? "> **Perception in this run is simulated**: the simulator's documented error models "
+            "applied to ground truth stand in for the networks (`--perception models` runs the "
+            "real ones).\n\n"
+          : "";
+  pipeline::write_report(out, main_run, tax, "semfuse demo", note + extra);
+  const double total = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  for (const auto& [name, r] : runs) {
+    fmt::print("== {} ==\n{}\n", name, pipeline::summary_text(r));
+  }
+  fmt::print(
+      "Demo finished in {:.0f} s. Open {}/report.md (metrics.json, timing.png, "
+      "map_topdown.png, clouds/, images/).\n",
+      total, out.string());
+}
+
+}  // namespace
+
+void add_demo_command(CLI::App& app) {
+  auto opt = std::make_shared<DemoOptions>();
+  CLI::App* cmd = app.add_subcommand(
+      "demo",
+      "Simulate the default scene, run the full pipeline, evaluate against ground truth and "
+      "write clouds, images, the map, metrics.json and report.md");
+  cmd->add_option("--out", opt->out, "Output folder")->capture_default_str();
+  cmd->add_option("--seconds", opt->seconds, "Length of the simulated flight (s)")
+      ->check(CLI::Range(1.0, 600.0))
+      ->capture_default_str();
+  cmd->add_option("--seed", opt->seed, "Scene / flight / noise seed")->capture_default_str();
+  cmd->add_option("--perception", opt->perception,
+                  "simulated (the simulator's error models), models (the real networks from "
+                  "models/*.yaml on the same scene) or both (one comparison table)")
+      ->check(CLI::IsMember({"simulated", "models", "both"}))
+      ->capture_default_str();
+  cmd->add_option("--config", opt->config, "Pipeline config YAML (default: built-in defaults)")
+      ->check(CLI::ExistingFile);
+  cmd->add_option("--modules", opt->modules,
+                  "Enabled modules: lidar,image,detect,thermal,cloud,imagefusion,map (or all)");
+  cmd->add_option("--models-root", opt->models_root, "Folder with the model files");
+  cmd->add_option("--threads", opt->threads, "Pipeline threads (1 = stages in turn)")
+      ->check(CLI::Range(1, 64))
+      ->capture_default_str();
+  cmd->add_option("--render-threads", opt->render_threads,
+                  "Simulator threads rendering frames ahead of the pipeline")
+      ->check(CLI::Range(1, 64))
+      ->capture_default_str();
+  cmd->add_flag("--realtime", opt->realtime, "Pace by the data's timestamps (drops when behind)");
+  cmd->add_flag("--no-progress", opt->no_progress, "No progress output");
+  cmd->callback([opt] { run_demo(*opt); });
+}
+
+}  // namespace semfuse::app

@@ -1,0 +1,49 @@
+#include "semfuse/pipeline/source.hpp"
+
+namespace semfuse::pipeline {
+
+namespace {
+
+class MemorySource final : public Source {
+ public:
+  MemorySource(std::shared_ptr<const std::vector<SourceMessage>> m,
+               std::shared_ptr<const SequenceCalibration> c, Trajectory t, std::string d, bool gt)
+      : messages_(std::move(m)),
+        calib_(std::move(c)),
+        trajectory_(std::move(t)),
+        description_(std::move(d)),
+        gt_(gt) {}
+  std::optional<SourceMessage> next() override {
+    if (next_ >= messages_->size()) return std::nullopt;
+    return (*messages_)[next_++];
+  }
+  std::shared_ptr<const SequenceCalibration> calibration() const override { return calib_; }
+  const Trajectory& trajectory() const override { return trajectory_; }
+  std::size_t size_hint() const override { return messages_->size(); }
+  bool has_ground_truth() const override { return gt_; }
+  std::string description() const override { return description_; }
+
+ private:
+  std::shared_ptr<const std::vector<SourceMessage>> messages_;
+  std::shared_ptr<const SequenceCalibration> calib_;
+  Trajectory trajectory_;
+  std::string description_;
+  bool gt_;
+  std::size_t next_ = 0;
+};
+
+}  // namespace
+
+std::unique_ptr<Source> make_memory_source(std::shared_ptr<const std::vector<SourceMessage>> m,
+                                           std::shared_ptr<const SequenceCalibration> c,
+                                           Trajectory t, std::string d, bool gt) {
+  return std::make_unique<MemorySource>(std::move(m), std::move(c), std::move(t), std::move(d), gt);
+}
+
+std::shared_ptr<const std::vector<SourceMessage>> read_all(Source& source) {
+  auto v = std::make_shared<std::vector<SourceMessage>>();
+  while (auto m = source.next()) v->push_back(std::move(*m));
+  return v;
+}
+
+}  // namespace semfuse::pipeline
