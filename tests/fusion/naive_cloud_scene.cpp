@@ -43,7 +43,7 @@ std::unique_ptr<CloudScene> make_cloud_scene(const CloudSceneOptions& o) {
       const int sector = c * 32 / o.columns;
       if (sector % 5 == 0) range = std::min(range, 6.0 + 0.5 * (sector % 3));
       if (sector % 7 == 3 && elev < -0.05 && elev > -0.35) range = std::min(range, 4.5);
-      if (unit(rng) < 0.01f) range *= 0.3 + 0.6 * unit(rng);  // sparse clutter
+      if (unit(rng) < 0.01f) range *= 0.3 + 0.6 * unit(rng);          // sparse clutter
       if (elev > 0.5) range = std::min(range, 4.0 / std::sin(elev));  // a roof
       const auto t_ns = static_cast<std::int32_t>(o.sweep_s * 1e9 * c / o.columns);
       pc.push_back(static_cast<float>(range * std::cos(elev) * std::cos(az)),
