@@ -259,10 +259,6 @@ void CloudFusion::fuse_into(const PointCloud& points_L,
                             CloudFusionResult* result) {
   check_arguments(points_L, lidar_probabilities, T_W_B, cameras, result);
   run(points_L, lidar_probabilities, T_W_B, T_B_L, cameras, /*in_place=*/false, result);
-  const auto t = std::chrono::steady_clock::now();
-  result->cloud.points = points_L;
-  result->stats.timings.copy_ms =
-      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count();
 }
 
 void CloudFusion::fuse_in_place(PointCloud&& points_L, ClassProbabilities&& lidar_probabilities,
@@ -299,13 +295,23 @@ void CloudFusion::run(const PointCloud& points_L, const ClassProbabilities* lida
   t = Clock::now();
 
   // 2. Per camera: project (eq. 1), occlusion test, bilinear sampling, foreground selection.
+  //    Copying the points into the result is one more task (it overlaps with threads > 1).
   while (work_.size() < cameras.size()) work_.push_back(std::make_unique<CameraWork>());
-  parallel_for(cameras.size(), 1, [&](std::size_t begin, std::size_t end) {
+  double copy_ms = 0;
+  const std::size_t tasks = cameras.size() + (in_place ? 0 : 1);
+  parallel_for(tasks, 1, [&](std::size_t begin, std::size_t end) {
     for (std::size_t k = begin; k < end; ++k) {
-      process_camera(k, cameras[k], points_L, T_W_B, T_B_L);
+      if (k < cameras.size()) {
+        process_camera(k, cameras[k], points_L, T_W_B, T_B_L);
+      } else {
+        const auto t_copy = Clock::now();
+        result->cloud.points = points_L;
+        copy_ms = ms_since(t_copy);
+      }
     }
   });
-  stats.timings.cameras_ms = ms_since(t);
+  stats.timings.cameras_ms = ms_since(t);  // includes the copy
+  stats.timings.copy_ms = copy_ms;
   t = Clock::now();
 
   // 3. Eq. 2 (image probabilities), eq. 3 (detections), labels and source bits.

@@ -133,9 +133,9 @@ struct CameraFusionStats {
 /// Wall time of the stages of one fuse() call.
 struct CloudFusionTimings {
   double prepare_ms = 0;  ///< validity, time bins, bin poses
-  double cameras_ms = 0;  ///< projection, occlusion, sampling, foreground selection
+  double cameras_ms = 0;  ///< projection, occlusion, sampling, foreground selection (+ copy)
   double combine_ms = 0;  ///< eq. 2, eq. 3, output rows and labels
-  double copy_ms = 0;     ///< copy of the points into the result
+  double copy_ms = 0;     ///< copy of the points into the result (a task of the camera stage)
 };
 
 /// Counters of one fuse() call.
