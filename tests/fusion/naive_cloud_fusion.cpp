@@ -94,7 +94,9 @@ CloudFusionResult naive_cloud_fusion(const CloudFusionConfig& config, std::size_
         const bool ok = std::isfinite(det.box.x0) && std::isfinite(det.box.x1) &&
                         std::isfinite(det.box.y0) && std::isfinite(det.box.y1) &&
                         det.box.x1 > det.box.x0 && det.box.y1 > det.box.y0 && det.label < C &&
-                        det.score >= 0.f && det.score <= 1.f;
+                        det.score >= 0.f && det.score <= 1.f && det.box.x1 > -0.5f &&
+                        det.box.y1 > -0.5f && det.box.x0 < cam.camera.width() - 0.5f &&
+                        det.box.y0 < cam.camera.height() - 0.5f;
         if (ok) {
           boxes.push_back(d);
         } else {

@@ -609,7 +609,7 @@ TEST(CloudFusion, BadCamerasAreSkippedTheRestStillFuses) {
   const ProbabilityImage empty(0, 0, kC);
   ProbabilityImage ragged(640, 480, kC);
   ragged.storage().resize(100);
-  std::vector<Detection> bad_boxes(5);
+  std::vector<Detection> bad_boxes(6);
   bad_boxes[0].box = {10, 10, 5, 50};  // x1 < x0
   bad_boxes[1].box = {10, 10, 50, 50};
   bad_boxes[1].label = 9;  // no such class
@@ -618,6 +618,8 @@ TEST(CloudFusion, BadCamerasAreSkippedTheRestStillFuses) {
   bad_boxes[3].box = {std::nanf(""), 10, 50, 50};
   bad_boxes[4].box = {10, 10, 50, 50};  // usable (far from the point)
   bad_boxes[4].score = 0.5f;
+  bad_boxes[5].box = {900, 10, 1000, 50};  // outside the 640×480 image
+  bad_boxes[5].score = 0.5f;
   std::vector<CameraObservation> cams = {
       observation(test_camera(), &wrong_classes),
       observation(test_camera(), &empty),
@@ -642,7 +644,7 @@ TEST(CloudFusion, BadCamerasAreSkippedTheRestStillFuses) {
     EXPECT_EQ(r.stats.cameras[k].skipped, expected[k])
         << k << ": " << to_string(r.stats.cameras[k].skipped);
   }
-  EXPECT_EQ(r.stats.cameras[6].detections_rejected, 4u);
+  EXPECT_EQ(r.stats.cameras[6].detections_rejected, 5u);
   EXPECT_EQ(r.stats.cameras[6].detections_used, 0u);  // the usable box holds no point
   // The good camera still fused; the point it does not see keeps the LiDAR result.
   EXPECT_NEAR(r.cloud.probabilities(0, 2), 0.55f, 1e-6f);

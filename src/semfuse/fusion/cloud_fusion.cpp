@@ -93,11 +93,15 @@ void stream_fence() {
 #endif
 }
 
-bool detection_usable(const Detection& d, std::size_t classes) {
+/// Finite, non-empty, overlapping the image (a box outside it is from another resolution or
+/// camera), a taxonomy label and a score in [0, 1].
+bool detection_usable(const Detection& d, std::size_t classes, const PinholeCamera& camera) {
   const Box2f& b = d.box;
   return std::isfinite(b.x0) && std::isfinite(b.y0) && std::isfinite(b.x1) && std::isfinite(b.y1) &&
-         b.x1 > b.x0 && b.y1 > b.y0 && d.label < classes && std::isfinite(d.score) &&
-         d.score >= 0.f && d.score <= 1.f;
+         b.x1 > b.x0 && b.y1 > b.y0 && b.x1 > -0.5f && b.y1 > -0.5f &&
+         b.x0 < static_cast<float>(camera.width()) - 0.5f &&
+         b.y0 < static_cast<float>(camera.height()) - 0.5f && d.label < classes &&
+         std::isfinite(d.score) && d.score >= 0.f && d.score <= 1.f;
 }
 
 }  // namespace
@@ -492,7 +496,7 @@ void CloudFusion::process_camera(std::size_t k, const CameraObservation& cam,
   if (config_.fuse_detections && cam.detections != nullptr) {
     const std::vector<Detection>& dets = *cam.detections;
     for (std::size_t d = 0; d < dets.size(); ++d) {
-      if (detection_usable(dets[d], classes_)) {
+      if (detection_usable(dets[d], classes_, cam.camera)) {
         w.boxes.push_back(static_cast<std::uint32_t>(d));
       } else {
         ++w.stats.detections_rejected;
