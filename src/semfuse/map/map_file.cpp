@@ -250,10 +250,11 @@ void SemanticMap::load(const std::filesystem::path& path, std::uint64_t taxonomy
         ensure<InputError>(rec.head() < s.layout.window && rec.size() <= s.layout.window,
                            "map file '{}': malformed (window of a voxel in block {})", name, i);
         for (std::uint32_t e = 0; e < rec.size(); ++e) {
-          ensure<InputError>(rec.seq(rec.slot(e)) < s.scans.size(),
-                             "map file '{}': malformed (window entry of block {} names an "
-                             "unknown scan)",
-                             name, i);
+          ensure<InputError>(
+              rec.newest_seq() < s.scans.size() && rec.seq(rec.slot(e)) <= rec.newest_seq(),
+              "map file '{}': malformed (window entry of block {} names an "
+              "unknown scan)",
+              name, i);
         }
       }
     }

@@ -315,7 +315,7 @@ void update_blocks_lanes(MapStore& s, const std::uint32_t* order, std::uint32_t 
       if (size == layout.window) pop_front();
       std::uint32_t slot = head + size;
       if (slot >= layout.window) slot -= layout.window;
-      r.set_seq(slot, seq);
+      r.push_seq(slot, seq);
       std::uint8_t* e = r.entry(slot);
       for (std::uint32_t i = 0; i < C; ++i) {
         e[i] = static_cast<std::uint8_t>(std::min(w[i], kEntryMax));

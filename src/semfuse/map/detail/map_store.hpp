@@ -67,7 +67,8 @@ struct Layout {
   bool has_window = false;
   // offsets: count u32 @0, mean u16[3] @4, head/size u8 @10 (window modes)
   std::uint32_t off_base = 0;     // u16[C]
-  std::uint32_t off_seq = 0;      // u32[n]
+  std::uint32_t off_newest = 0;   // u32: sequence number of the newest window entry
+  std::uint32_t off_delta = 0;    // u16[n]: newest − entry sequence number (saturating)
   std::uint32_t off_entries = 0;  // u8[n][C]
   std::uint32_t stride = 0;
 
@@ -84,8 +85,10 @@ struct Layout {
     }
     if (l.has_window) {
       off = (off + 3) & ~3u;
-      l.off_seq = off;
-      off += 4 * l.window;
+      l.off_newest = off;
+      off += 4;
+      l.off_delta = off;
+      off += 2 * l.window;
       l.off_entries = off;
       off += l.window * classes;
     }
@@ -110,11 +113,26 @@ struct Record {
   [[nodiscard]] std::uint16_t* base() const {
     return reinterpret_cast<std::uint16_t*>(p + l->off_base);
   }
+  /// Sequence number of the newest window entry (size() > 0).
+  [[nodiscard]] std::uint32_t newest_seq() const { return load<std::uint32_t>(l->off_newest); }
+  /// Sequence number of the entry in a used slot (exact while it is < 65535 scans older than
+  /// the voxel's newest entry; older ones read as exactly 65535 scans older).
   [[nodiscard]] std::uint32_t seq(std::uint32_t slot) const {
-    return load<std::uint32_t>(l->off_seq + 4 * slot);
+    return newest_seq() - load<std::uint16_t>(l->off_delta + 2 * slot);
   }
-  void set_seq(std::uint32_t slot, std::uint32_t s) const {
-    store<std::uint32_t>(l->off_seq + 4 * slot, s);
+  /// Marks `slot` as the newest entry, of scan s (>= every stored one); call before set_size.
+  void push_seq(std::uint32_t slot, std::uint32_t s) const {
+    const std::uint32_t n = size();
+    if (n > 0) {
+      const std::uint32_t d = s - newest_seq();
+      for (std::uint32_t i = 0; i < n; ++i) {
+        const std::uint32_t off = l->off_delta + 2 * this->slot(i);
+        const std::uint32_t v = std::min<std::uint32_t>(load<std::uint16_t>(off) + d, 65535u);
+        store<std::uint16_t>(off, static_cast<std::uint16_t>(v));
+      }
+    }
+    store<std::uint16_t>(l->off_delta + 2 * slot, 0);
+    store<std::uint32_t>(l->off_newest, s);
   }
   [[nodiscard]] std::uint8_t* entry(std::uint32_t slot) const {
     return reinterpret_cast<std::uint8_t*>(p + l->off_entries + slot * l->classes);
@@ -124,8 +142,6 @@ struct Record {
     const std::uint32_t s = head() + i;
     return s >= l->window ? s - l->window : s;
   }
-  /// Sequence number of the newest window entry (size() > 0).
-  [[nodiscard]] std::uint32_t newest_seq() const { return seq(slot(size() - 1u)); }
 
  private:
   template <typename T>
