@@ -28,6 +28,12 @@ TEST(JsonWriter, EscapesQuotesBackslashesAndControlCharacters) {
   EXPECT_EQ(json_quote("caf\xc3\xa9"), "\"caf\xc3\xa9\"");  // UTF-8 passes through
 }
 
+TEST(JsonWriter, FixedDecimalsTrimTrailingZerosAndNegativeZero) {
+  JsonWriter w;
+  w.begin_array().value_fixed(0.5, 3).value_fixed(-0.0001, 2).value_fixed(12.0, 2).end_array();
+  EXPECT_EQ(w.str(), "[0.5, 0, 12]");
+}
+
 TEST(JsonWriter, NonFiniteNumbersBecomeNull) {
   JsonWriter w;
   w.begin_array().value(std::nan("")).value_fixed(1.0 / 0.0, 2).end_array();

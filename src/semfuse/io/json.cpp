@@ -141,8 +141,7 @@ JsonWriter& JsonWriter::value_fixed(double v, int decimals) {
     while (s.back() == '0') s.pop_back();
     if (s.back() == '.') s.pop_back();
   }
-  if (s == "-0") s = "0";
-  raw(s);
+  raw(s == "-0" ? std::string_view("0") : std::string_view(s));
   return *this;
 }
 

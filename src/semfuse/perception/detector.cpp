@@ -96,6 +96,7 @@ void Detector::set_input_size(int width, int height) {
                      height);
   config_.input.width = width;
   config_.input.height = height;
+  config_.adapt_input_to_aspect = false;  // an explicit size is used as given
 }
 
 void Detector::check_outputs(const std::vector<cv::Mat>& outputs) const {

@@ -30,8 +30,9 @@ class Detector {
   [[nodiscard]] std::vector<Detection> detect(const cv::Mat& image);
 
   [[nodiscard]] const DetectorConfig& config() const { return config_; }
-  /// Changes the network input size (fully convolutional heads only: Darknet YOLO); the next
-  /// detect() uses it. Throws InputError for sizes that are not positive multiples of 32.
+  /// Fixes the network input size (fully convolutional heads only: Darknet YOLO; turns off
+  /// adapt_input_to_aspect); the next detect() uses it. Throws InputError for sizes that are not
+  /// positive multiples of 32.
   void set_input_size(int width, int height);
 
  private:
