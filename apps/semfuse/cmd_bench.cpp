@@ -66,6 +66,7 @@ void run_bench(const BenchOptions& o) {
   so.render_threads = 2;
   auto sim_source = pipeline::make_simulator_source(simulator, so);
   const auto messages = pipeline::read_all(*sim_source);
+  const auto gt_map = std::make_shared<GtVoxelMap>(*sim_source->gt_map());
   const double render_s = ms_since(tr) * 1e-3;
   spdlog::info("pre-rendered {} messages ({:.0f} s of data) in {:.1f} s", messages->size(),
                o.seconds, render_s);
@@ -109,8 +110,9 @@ void run_bench(const BenchOptions& o) {
     for (const int t : o.threads) {
       cfg.runtime.threads = t;
       auto models = pipeline::make_perception_models(cfg, tax, 0);
-      auto src = pipeline::make_memory_source(messages, sim_source->calibration(),
-                                              simulator.trajectory(), "pre-rendered scene", true);
+      auto src =
+          pipeline::make_memory_source(messages, sim_source->calibration(), simulator.trajectory(),
+                                       "pre-rendered scene", true, gt_map);
       pipeline::Pipeline p(cfg, tax, std::move(models));
       p.set_progress(false);
       const pipeline::RunSummary s = p.run(*src, {});

@@ -22,7 +22,8 @@ namespace {
 
 struct DemoOptions {
   std::string out = "semfuse-demo";
-  double seconds = 20.0;
+  // 15 s of flight: ≈ 150 scans and 600 camera frames, about a minute of CPU on 2 cores.
+  double seconds = 15.0;
   std::uint64_t seed = 7;
   std::string perception = "simulated";
   std::string config;

@@ -78,7 +78,7 @@ cv::Mat render_timing_chart(const std::vector<StageTiming>& stages) {
   const int W = label_w + 2 * bar_w + 3 * gap;
   const int H = top + row_h * static_cast<int>(std::max<std::size_t>(stages.size(), 1)) + 30;
   cv::Mat img(H, W, CV_8UC3, cv::Scalar(255, 255, 255));
-  double max_ms = 1.0, max_cpu = 100.0;
+  double max_ms = 1.0, max_cpu = 10.0;
   for (const auto& s : stages) {
     max_ms = std::max(max_ms, s.latency_ms_p95);
     max_cpu = std::max(max_cpu, s.cpu_percent);
@@ -87,21 +87,22 @@ cv::Mat render_timing_chart(const std::vector<StageTiming>& stages) {
   const int x_lat = label_w + gap, x_cpu = label_w + bar_w + 2 * gap;
   cv::putText(img, fmt::format("latency per input (ms), median / p95 (max {:.1f})", max_ms),
               {x_lat, 25}, font, 0.45, {0, 0, 0}, 1, cv::LINE_AA);
-  cv::putText(img, fmt::format("CPU load (%, 100 = one core)"), {x_cpu, 25}, font, 0.45, {0, 0, 0},
+  cv::putText(img, fmt::format("CPU load (%, 100 = one core), output rate"), {x_cpu, 25}, font, 0.45, {0, 0, 0},
               1, cv::LINE_AA);
   for (std::size_t k = 0; k < stages.size(); ++k) {
     const auto& s = stages[k];
     const int y = top + static_cast<int>(k) * row_h;
     cv::putText(img, s.name, {8, y + 20}, font, 0.5, {0, 0, 0}, 1, cv::LINE_AA);
-    const int p95 = static_cast<int>(bar_w * s.latency_ms_p95 / max_ms);
-    const int med = static_cast<int>(bar_w * s.latency_ms_median / max_ms);
+    const int span = bar_w - 120;  // room for the value labels
+    const int p95 = static_cast<int>(span * s.latency_ms_p95 / max_ms);
+    const int med = static_cast<int>(span * s.latency_ms_median / max_ms);
     cv::rectangle(img, {x_lat, y + 4}, {x_lat + std::max(p95, 1), y + row_h - 8}, {230, 200, 160},
                   cv::FILLED);
     cv::rectangle(img, {x_lat, y + 4}, {x_lat + std::max(med, 1), y + row_h - 8}, {180, 110, 40},
                   cv::FILLED);
     cv::putText(img, fmt::format("{:.1f} / {:.1f}", s.latency_ms_median, s.latency_ms_p95),
                 {x_lat + std::max(p95, 1) + 4, y + 20}, font, 0.4, {0, 0, 0}, 1, cv::LINE_AA);
-    const int cpu = static_cast<int>(bar_w * s.cpu_percent / max_cpu);
+    const int cpu = static_cast<int>(span * s.cpu_percent / max_cpu);
     cv::rectangle(img, {x_cpu, y + 4}, {x_cpu + std::max(cpu, 1), y + row_h - 8}, {60, 160, 60},
                   cv::FILLED);
     cv::putText(img, fmt::format("{:.1f}%  {:.1f} Hz", s.cpu_percent, s.rate_hz),

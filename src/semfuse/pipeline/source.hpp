@@ -95,7 +95,8 @@ namespace semfuse::pipeline {
 [[nodiscard]] std::unique_ptr<Source> make_memory_source(
     std::shared_ptr<const std::vector<SourceMessage>> messages,
     std::shared_ptr<const SequenceCalibration> calibration, Trajectory trajectory,
-    std::string description, bool has_ground_truth);
+    std::string description, bool has_ground_truth,
+    std::shared_ptr<const GtVoxelMap> gt_map = nullptr);
 
 /// Reads every message of `source` into memory.
 [[nodiscard]] std::shared_ptr<const std::vector<SourceMessage>> read_all(Source& source);

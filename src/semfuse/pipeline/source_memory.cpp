@@ -7,12 +7,14 @@ namespace {
 class MemorySource final : public Source {
  public:
   MemorySource(std::shared_ptr<const std::vector<SourceMessage>> m,
-               std::shared_ptr<const SequenceCalibration> c, Trajectory t, std::string d, bool gt)
+               std::shared_ptr<const SequenceCalibration> c, Trajectory t, std::string d, bool gt,
+               std::shared_ptr<const GtVoxelMap> map)
       : messages_(std::move(m)),
         calib_(std::move(c)),
         trajectory_(std::move(t)),
         description_(std::move(d)),
-        gt_(gt) {}
+        gt_(gt),
+        map_(std::move(map)) {}
   std::optional<SourceMessage> next() override {
     if (next_ >= messages_->size()) return std::nullopt;
     return (*messages_)[next_++];
@@ -21,6 +23,7 @@ class MemorySource final : public Source {
   const Trajectory& trajectory() const override { return trajectory_; }
   std::size_t size_hint() const override { return messages_->size(); }
   bool has_ground_truth() const override { return gt_; }
+  const GtVoxelMap* gt_map() const override { return map_.get(); }
   std::string description() const override { return description_; }
 
  private:
@@ -29,6 +32,7 @@ class MemorySource final : public Source {
   Trajectory trajectory_;
   std::string description_;
   bool gt_;
+  std::shared_ptr<const GtVoxelMap> map_;
   std::size_t next_ = 0;
 };
 
@@ -36,8 +40,10 @@ class MemorySource final : public Source {
 
 std::unique_ptr<Source> make_memory_source(std::shared_ptr<const std::vector<SourceMessage>> m,
                                            std::shared_ptr<const SequenceCalibration> c,
-                                           Trajectory t, std::string d, bool gt) {
-  return std::make_unique<MemorySource>(std::move(m), std::move(c), std::move(t), std::move(d), gt);
+                                           Trajectory t, std::string d, bool gt,
+                                           std::shared_ptr<const GtVoxelMap> map) {
+  return std::make_unique<MemorySource>(std::move(m), std::move(c), std::move(t), std::move(d), gt,
+                                        std::move(map));
 }
 
 std::shared_ptr<const std::vector<SourceMessage>> read_all(Source& source) {

@@ -1,0 +1,78 @@
+#include <gtest/gtest.h>
+
+#include <thread>
+
+#include "semfuse/pipeline/bounded_queue.hpp"
+#include "semfuse/pipeline/progress.hpp"
+#include "semfuse/pipeline/stage_stats.hpp"
+
+namespace semfuse::pipeline {
+namespace {
+
+TEST(BoundedQueue, DropOldestKeepsTheNewestAndReportsTheDropped) {
+  BoundedQueue<int> q(2);
+  std::vector<int> dropped;
+  const auto on_drop = [&](int v) { dropped.push_back(v); };
+  EXPECT_EQ(q.push_drop_oldest(1, on_drop), 0u);
+  EXPECT_EQ(q.push_drop_oldest(2, on_drop), 0u);
+  EXPECT_EQ(q.push_drop_oldest(3, on_drop), 1u);
+  EXPECT_EQ(dropped, std::vector<int>{1});
+  EXPECT_EQ(*q.pop(), 2);
+  EXPECT_EQ(*q.pop(), 3);
+}
+
+TEST(BoundedQueue, BlockingPushWaitsForTheConsumerAndCloseDrains) {
+  BoundedQueue<int> q(1);
+  std::vector<int> got;
+  std::thread consumer([&] {
+    while (auto v = q.pop()) got.push_back(*v);
+  });
+  for (int i = 0; i < 100; ++i) ASSERT_TRUE(q.push_blocking(i));
+  q.close();
+  consumer.join();
+  ASSERT_EQ(got.size(), 100u);  // nothing lost, in order
+  for (int i = 0; i < 100; ++i) EXPECT_EQ(got[static_cast<std::size_t>(i)], i);
+  EXPECT_FALSE(q.push_blocking(5));
+}
+
+TEST(StageStats, ThreadCpuTimeCountsWorkNotSleep) {
+  StageStats st("x");
+  {
+    StageTimer t(st);
+    std::this_thread::sleep_for(std::chrono::milliseconds(30));
+    t.finish();
+  }
+  {
+    StageTimer t(st);
+    volatile double s = 0;
+    for (int i = 0; i < 20'000'000; ++i) s = s + i * 1e-9;
+    t.finish();
+  }
+  const auto sum = st.summary(1.0);
+  EXPECT_EQ(sum.processed, 2u);
+  EXPECT_GE(sum.latency_ms_p95, 25.0);
+  // The sleep costs no CPU: the CPU time is about the busy loop's, well below the wall total.
+  EXPECT_LT(sum.cpu_ms_per_item * 2, 30.0 + sum.latency_ms_median * 4);
+  EXPECT_GT(sum.cpu_percent, 0.0);
+}
+
+TEST(Progress, PlainLinesWhenNotATerminal) {
+  std::FILE* f = std::tmpfile();
+  ASSERT_NE(f, nullptr);
+  {
+    Progress p("work", 10, true, f);
+    for (std::size_t i = 1; i <= 10; ++i) p.update(i);
+    p.finish();
+  }
+  std::rewind(f);
+  char buf[4096] = {};
+  const std::size_t n = std::fread(buf, 1, sizeof(buf) - 1, f);
+  std::fclose(f);
+  const std::string s(buf, n);
+  EXPECT_EQ(s.find('\r'), std::string::npos);
+  EXPECT_NE(s.find("work: 10 done"), std::string::npos);
+  EXPECT_NE(s.find("ETA"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace semfuse::pipeline
