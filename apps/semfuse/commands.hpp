@@ -20,6 +20,7 @@ void add_segment_command(CLI::App& app);
 void add_segment_scan_command(CLI::App& app);
 void add_run_command(CLI::App& app);
 void add_eval_command(CLI::App& app);
+void add_sim_command(CLI::App& app);
 void add_demo_command(CLI::App& app);
 void add_bench_command(CLI::App& app);
 // @@ more commands @@

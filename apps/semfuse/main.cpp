@@ -44,6 +44,7 @@ int main(int argc, char** argv) {
   semfuse::app::add_segment_scan_command(app);
   semfuse::app::add_run_command(app);
   semfuse::app::add_eval_command(app);
+  semfuse::app::add_sim_command(app);
   semfuse::app::add_demo_command(app);
   semfuse::app::add_bench_command(app);
   // @@ more commands @@

@@ -1,0 +1,1 @@
+semfuse_benchmark(bench_sim SOURCES bench_sim.cpp DEPS semfuse::sim semfuse::io)
