@@ -107,6 +107,7 @@ int main(int argc, char** argv) {
     {
       auto m = io::load_model_manifest(models / "yolo-fastest-1.1.yaml", root, tax);
       m.detector.adapt_input_to_aspect = false;
+      m.detector.tile_wide_images = false;  // one 320×320 pass on the stretched frame
       m.detector.input.width = m.detector.input.height = 320;
       auto det = std::make_shared<perception::Detector>(m.detector);
       benchmark::RegisterBenchmark("detect/yolo-fastest-1.1/native_320x320",
