@@ -191,14 +191,4 @@ RayHit RayCaster::View::intersect1(const Eigen::Vector3f& origin, const Eigen::V
   return out;
 }
 
-Eigen::Vector3f RayCaster::View::normal_world(const RayPacket16& p, int i,
-                                              const Eigen::Vector3f& d) const {
-  const std::uint32_t k = p.object(i);
-  Eigen::Vector3f n = p.normal_object(i);
-  if (k != 0) n = rotation_[k] * n;
-  const float len2 = n.squaredNorm();
-  n *= len2 > 0 ? 1.f / std::sqrt(len2) : 0.f;
-  return n.dot(d) > 0 ? Eigen::Vector3f(-n) : n;
-}
-
 }  // namespace semfuse::sim

@@ -7,6 +7,7 @@
 #include <embree3/rtcore.h>
 
 #include <Eigen/Core>
+#include <cmath>
 #include <cstdint>
 #include <memory>
 #include <vector>
@@ -79,7 +80,14 @@ class RayCaster {
     }
     /// Unit world normal of lane i's hit, facing against the ray direction d.
     [[nodiscard]] Eigen::Vector3f normal_world(const RayPacket16& p, int i,
-                                               const Eigen::Vector3f& d) const;
+                                               const Eigen::Vector3f& d) const {
+      const std::uint32_t k = p.object(i);
+      Eigen::Vector3f n = p.normal_object(i);
+      if (k != 0) n = rotation_[k] * n;
+      const float len2 = n.squaredNorm();
+      n *= len2 > 0 ? 1.f / std::sqrt(len2) : 0.f;
+      return n.dot(d) > 0 ? Eigen::Vector3f(-n) : n;
+    }
 
    private:
     friend class RayCaster;

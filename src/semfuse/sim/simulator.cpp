@@ -43,6 +43,10 @@ PinholeCamera camera_model(const CameraSimConfig& c) {
   return {c.width, c.height, f, f, 0.5 * (c.width - 1), 0.5 * (c.height - 1), c.distortion};
 }
 
+/// Clamp that compiles to min/max instructions (std::clamp on floats becomes branches, which
+/// mispredict on noisy pixel values).
+inline float clampf(float x, float lo, float hi) { return std::min(std::max(x, lo), hi); }
+
 /// Triangular noise with unit variance from 32 random bits (sum of two 16-bit uniforms).
 inline float tri_noise(std::uint32_t bits) {
   const float a = static_cast<float>(bits & 0xffff), b = static_cast<float>(bits >> 16);
@@ -282,14 +286,14 @@ SequenceScan Simulator::render_scan(std::size_t i) const {
           const Eigen::Vector3f n_O =
               k == 0 ? n : Eigen::Vector3f(view.rotation(k).transpose() * n);
           const float refl =
-              std::clamp(m.reflectivity * detail::pattern_factor(*noise_, m, p_O, n_O), 0.f, 1.f);
+              clampf(m.reflectivity * detail::pattern_factor(*noise_, m, p_O, n_O), 0.f, 1.f);
           // Weak echoes are lost: dark surfaces far away at a grazing angle.
           const float rel = range / max_r;
           if (refl * cos_inc < 0.04f * rel * rel) continue;
           const std::uint64_t h2 = mix64(h);
           const float noisy = range + sigma * normal_float(h2);
-          const float intensity = std::clamp(
-              refl * (0.35f + 0.65f * cos_inc) + inoise * normal_float(mix64(h2)), 0.f, 1.f);
+          const float intensity =
+              clampf(refl * (0.35f + 0.65f * cos_inc) + inoise * normal_float(mix64(h2)), 0.f, 1.f);
           const Eigen::Vector3f& dl = beam_dirs_L_[static_cast<std::size_t>(c) * rings + r];
           cloud.push_back(dl.x() * noisy, dl.y() * noisy, dl.z() * noisy, intensity, offset_ns,
                           static_cast<std::uint16_t>(r), static_cast<std::uint16_t>(c));
@@ -413,7 +417,7 @@ SequenceImage Simulator::render_image(std::size_t camera, std::size_t i) const {
             colour += fog * (horizon - colour);
           }
         } else {
-          const float e = std::clamp(d.z() / d.norm(), 0.f, 1.f);
+          const float e = clampf(d.z() / d.norm(), 0.f, 1.f);
           if (thermal) {
             temperature_c = sc.sky_temperature_c + 20.f * (1.f - e) * (1.f - e) * (1.f - e);
           } else {
@@ -432,9 +436,9 @@ SequenceImage Simulator::render_image(std::size_t camera, std::size_t i) const {
                                          static_cast<std::uint32_t>(h >> 32),
                                          static_cast<std::uint32_t>(h1)};
           for (int ch = 0; ch < 3; ++ch) {
-            const int g = static_cast<int>(std::clamp(c[ch], 0.f, 1.f) * 1023.f + 0.5f);
+            const int g = static_cast<int>(clampf(c[ch], 0.f, 1.f) * 1023.f + 0.5f);
             const float val = gamma_lut_[g] + rgb_sigma * tri_noise(bits[ch]);
-            bgr[ch] = static_cast<std::uint8_t>(std::clamp(val + 0.5f, 0.f, 255.f));
+            bgr[ch] = static_cast<std::uint8_t>(clampf(val + 0.5f, 0.f, 255.f));
           }
           pixel_random[pix] = static_cast<std::uint32_t>(h1 >> 32);
         }
@@ -444,14 +448,15 @@ SequenceImage Simulator::render_image(std::size_t camera, std::size_t i) const {
 
   if (thermal) {
     // Raw 16-bit in centi-Kelvin (FLIR TLinear), then AGC: percentiles → 0 / 255.
+    auto* raw_px = out.thermal_raw.ptr<std::uint16_t>();  // freshly created: continuous
+    auto* agc_px = out.image.ptr<std::uint8_t>();
     float lo = 1e9f, hi = -1e9f;
     for (std::size_t p = 0; p < N; ++p) {
-      const float kelvin100 = std::clamp((temp[p] + 273.15f) * 100.f, 0.f, 65535.f);
+      const float kelvin100 = clampf((temp[p] + 273.15f) * 100.f, 0.f, 65535.f);
       temp[p] = kelvin100;
       lo = std::min(lo, kelvin100);
       hi = std::max(hi, kelvin100);
-      out.thermal_raw.at<std::uint16_t>(static_cast<int>(p / W), static_cast<int>(p % W)) =
-          static_cast<std::uint16_t>(kelvin100 + 0.5f);
+      raw_px[p] = static_cast<std::uint16_t>(kelvin100 + 0.5f);
     }
     constexpr int kBins = 4096;
     std::vector<std::uint32_t> hist(kBins, 0);
@@ -470,8 +475,7 @@ SequenceImage Simulator::render_image(std::size_t camera, std::size_t i) const {
     const float b = std::max(percentile(cfg.agc_high_percentile), a + 10.f);  // ≥ 0.1 K span
     const float g = 255.f / (b - a);
     for (std::size_t p = 0; p < N; ++p) {
-      out.image.at<std::uint8_t>(static_cast<int>(p / W), static_cast<int>(p % W)) =
-          static_cast<std::uint8_t>(std::clamp((temp[p] - a) * g + 0.5f, 0.f, 255.f));
+      agc_px[p] = static_cast<std::uint8_t>(clampf((temp[p] - a) * g + 0.5f, 0.f, 255.f));
     }
   } else if (cal.has_depth) {
     // Depth: noise growing with z², random holes, holes at depth discontinuities, max range.
@@ -498,7 +502,7 @@ SequenceImage Simulator::render_image(std::size_t camera, std::size_t i) const {
           continue;
         }
         const float zn = z + coeff * z * z * normal_float(hash2(key ^ 0xde9, p));
-        row[u] = static_cast<std::uint16_t>(std::clamp(zn * 1000.f + 0.5f, 1.f, 65535.f));
+        row[u] = static_cast<std::uint16_t>(clampf(zn * 1000.f + 0.5f, 1.f, 65535.f));
       }
     }
   }

@@ -11,13 +11,13 @@
 
 namespace semfuse::sim::detail {
 
-/// Lattice of random values for value noise: 256×256 bytes (fits L2), periodic. Looking values up
+/// Lattice of random values for value noise: 256×256 bytes, periodic. Looking values up
 /// is several times cheaper than hashing each lattice corner.
 class NoiseTable {
  public:
   explicit NoiseTable(std::uint64_t seed) {
     for (std::size_t i = 0; i < values_.size(); ++i) {
-      values_[i] = static_cast<float>(mix64(seed + i) >> 56) * (1.f / 256.f);
+      values_[i] = static_cast<std::uint8_t>(mix64(seed + i) >> 56);
     }
   }
   /// Smooth value noise in [0, 1) on a lattice of unit spacing; `salt` decorrelates uses.
@@ -28,14 +28,16 @@ class NoiseTable {
     float tx = x - fx, ty = y - fy;
     tx = tx * tx * (3.f - 2.f * tx);
     ty = ty * ty * (3.f - 2.f * ty);
-    auto at = [&](unsigned a, unsigned b) { return values_[((b & 255u) << 8) | (a & 255u)]; };
+    auto at = [&](unsigned a, unsigned b) {
+      return static_cast<float>(values_[((b & 255u) << 8) | (a & 255u)]) * (1.f / 256.f);
+    };
     const float v00 = at(ix, iy), v10 = at(ix + 1, iy), v01 = at(ix, iy + 1),
                 v11 = at(ix + 1, iy + 1);
     return (v00 * (1 - tx) + v10 * tx) * (1 - ty) + (v01 * (1 - tx) + v11 * tx) * ty;
   }
 
  private:
-  std::array<float, 65536> values_{};
+  std::array<std::uint8_t, 65536> values_{};  // 64 KB: stays in L1/L2 next to the frame data
 };
 
 /// Brightness factor (≈ 1 ± contrast) of a material's pattern at p_O with unit normal n_O.
