@@ -105,6 +105,9 @@ TEST_F(PipelineOnSim, WritesEveryOutputAndFusionBeatsLidarOnlyInTheFov) {
   }
   // The paper's direction: inside the camera FoV, fusion beats LiDAR-only segmentation.
   EXPECT_GT(num(m["cloud"]["fused_fov"]["miou"]), num(m["cloud"]["lidar_only_fov"]["miou"]) + 3.0);
+  // The simulated LiDAR net without adapted normalisation is worse (the paper's observation).
+  ASSERT_TRUE(m["cloud"]["lidar_only_unadapted"].IsMap());
+  EXPECT_LT(num(m["cloud"]["lidar_only_unadapted"]["miou"]), num(m["cloud"]["lidar_only"]["miou"]));
   EXPECT_GT(num(m["map"]["infinite"]["miou"]), 10.0);
   EXPECT_GT(num(m["map"]["window"]["miou"]), 10.0);
   EXPECT_GT(num(m["cloud_voxel"]["fused_fov"]["miou"]), 10.0);  // GT map known up front

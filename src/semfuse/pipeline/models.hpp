@@ -48,6 +48,9 @@ struct PerceptionModels {
   std::unique_ptr<ImageSegmentationModel> image;
   std::unique_ptr<DetectionModel> rgb_detector;
   std::unique_ptr<DetectionModel> thermal_detector;
+  /// Evaluation only: a variant of the LiDAR model to compare against (the simulated net without
+  /// the paper's adapted normalisation); scored as cloud.lidar_only_unadapted*, never fused.
+  std::unique_ptr<LidarSegmentationModel> lidar_reference;
   /// "simulated (sim::Simulated*, from ground truth)" or the model names.
   std::string description;
 };

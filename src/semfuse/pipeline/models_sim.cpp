@@ -10,7 +10,10 @@ namespace {
 
 class SimLidar final : public LidarSegmentationModel {
  public:
-  SimLidar(sim::SimulatedLidarSegmenterConfig c, const Taxonomy& t) : m_(std::move(c), t) {}
+  SimLidar(sim::SimulatedLidarSegmenterConfig c, const Taxonomy& t)
+      : name_(c.adapted_normalisation ? "simulated LiDAR net (adapted normalisation)"
+                                      : "simulated LiDAR net (unadapted normalisation)"),
+        m_(std::move(c), t) {}
   ClassProbabilities segment(const SequenceScan& scan, const SequenceCalibration&) override {
     ensure<InputError>(scan.gt_labels.size() == scan.cloud.size(),
                        "simulated LiDAR segmentation needs ground-truth point labels (scan {} has "
@@ -18,9 +21,10 @@ class SimLidar final : public LidarSegmentationModel {
                        scan.index);
     return m_.segment(scan.cloud, scan.gt_labels);
   }
-  std::string name() const override { return "simulated LiDAR net"; }
+  std::string name() const override { return name_; }
 
  private:
+  std::string name_;
   sim::SimulatedLidarSegmenter m_;
 };
 
@@ -73,7 +77,14 @@ PerceptionModels make_simulated_models(const io::PipelineConfig& config, const T
   }
   PerceptionModels m;
   const auto& mod = config.modules;
-  if (mod.lidar_segmentation) m.lidar = std::make_unique<SimLidar>(pc.lidar_segmenter, taxonomy);
+  if (mod.lidar_segmentation) {
+    m.lidar = std::make_unique<SimLidar>(pc.lidar_segmenter, taxonomy);
+    // The paper's observation: without normalisation adapted to the OS0's 90° field of view the
+    // net mislabels the upper part of the scan. Evaluated alongside, never fused.
+    sim::SimulatedLidarSegmenterConfig other = pc.lidar_segmenter;
+    other.adapted_normalisation = !other.adapted_normalisation;
+    m.lidar_reference = std::make_unique<SimLidar>(other, taxonomy);
+  }
   if (mod.image_segmentation) m.image = std::make_unique<SimImage>(pc.image_segmenter, taxonomy);
   if (mod.rgb_detection) {
     m.rgb_detector = std::make_unique<SimDetector>(pc.rgb_detector, taxonomy, "simulated detector");

@@ -175,7 +175,8 @@ struct Pipeline::Impl {
   std::deque<FramePtr> serial_frames;
 
   // Evaluation (sink thread only).
-  eval::ConfusionMatrix cm_lidar, cm_lidar_fov, cm_fused, cm_fused_fov, cm_overlay_fov;
+  eval::ConfusionMatrix cm_ref, cm_ref_fov, cm_lidar, cm_lidar_fov, cm_fused, cm_fused_fov,
+      cm_overlay_fov;
   eval::ConfusionMatrix vx_lidar, vx_lidar_fov, vx_fused, vx_fused_fov, vx_overlay_fov;
   eval::ConfusionMatrix cm_img_raw, cm_img_fused;
   std::vector<CameraEval> cam_eval;
@@ -201,6 +202,8 @@ struct Pipeline::Impl {
         threaded(c.runtime.threads > 1),
         realtime(c.runtime.realtime),
         tolerance_ns(from_seconds(c.runtime.image_tolerance_s)),
+        cm_ref(C),
+        cm_ref_fov(C),
         cm_lidar(C),
         cm_lidar_fov(C),
         cm_fused(C),
@@ -700,6 +703,12 @@ struct Pipeline::Impl {
       }
       cm_fused.add(gt, cloud.labels);
       cm_fused_fov.add(gt, cloud.labels, fov);
+      if (models.lidar_reference && lidar_on()) {
+        const std::vector<Label> ref =
+            models.lidar_reference->segment(scan, *o.scan->calib).argmax();
+        cm_ref.add(gt, ref);
+        cm_ref_fov.add(gt, ref, fov);
+      }
       if (!rgb_obs.empty()) cm_overlay_fov.add(gt, overlay.cloud.labels, fov);
       // Against the GT voxel map: every point takes the label of the GT voxel it falls in.
       if (!gt_voxels.empty() && o.have_points_W) {
@@ -1007,6 +1016,13 @@ struct Pipeline::Impl {
                     {"fused", cm_fused.iou(tax)},
                     {"fused_fov", cm_fused_fov.iou(tax)},
                     {"image_overlay_fov", cm_overlay_fov.iou(tax)}};
+    if (models.lidar_reference && lidar_on() && cm_ref.total() > 0) {
+      const bool adapted_main =
+          models.lidar_reference->name().find("unadapted") != std::string::npos;
+      const std::string n = adapted_main ? "lidar_only_unadapted" : "lidar_only_adapted";
+      r.cloud_rows.push_back({n, cm_ref.iou(tax)});
+      r.cloud_rows.push_back({n + "_fov", cm_ref_fov.iou(tax)});
+    }
     r.cloud_voxel_rows = {{"lidar_only", vx_lidar.iou(tax)},
                           {"lidar_only_fov", vx_lidar_fov.iou(tax)},
                           {"fused", vx_fused.iou(tax)},
