@@ -92,6 +92,7 @@ cameras:                         # a camera named like a default one starts from
     thermal_noise_sigma_k: 0.06  # NETD
     agc_low_percentile: 0.5      # automatic gain control: these percentiles map to 0 / 255
     agc_high_percentile: 99.5
+    agc_equalization: 0.5        # blend with plateau histogram equalisation (FLIR-like AGC)
 gt:
   voxel_size_m: 0.25
   box_classes: [person, bicycle, car, truck]

@@ -70,7 +70,8 @@ void parse_camera(const YAML::Node& n, const std::string& src, sim::CameraSimCon
           "depth_edge_threshold",
           "thermal_noise_sigma_k",
           "agc_low_percentile",
-          "agc_high_percentile"});
+          "agc_high_percentile",
+          "agc_equalization"});
   f.text("name", c.name);
   std::string kind = c.kind == SensorKind::kThermal ? "thermal" : "rgb";
   f.text("kind", kind);
@@ -111,6 +112,7 @@ void parse_camera(const YAML::Node& n, const std::string& src, sim::CameraSimCon
   f.num("thermal_noise_sigma_k", c.thermal_noise_sigma_k, 0.0, 10.0);
   f.num("agc_low_percentile", c.agc_low_percentile, 0.0, 100.0);
   f.num("agc_high_percentile", c.agc_high_percentile, 0.0, 100.0);
+  f.num("agc_equalization", c.agc_equalization, 0.0, 1.0);
 }
 
 /// `classes: {person: {accuracy: 0.1, confusions: {vegetation: 0.5}}, ...}` merged over defaults.

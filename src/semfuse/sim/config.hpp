@@ -95,6 +95,7 @@ struct CameraSimConfig {
   double thermal_noise_sigma_k = 0.06;  ///< NETD-like Gaussian noise in Kelvin
   double agc_low_percentile = 0.5;      ///< automatic gain control: percentiles mapped to 0/255
   double agc_high_percentile = 99.5;
+  double agc_equalization = 0.5;  ///< share of plateau histogram equalisation (FLIR-like)
 };
 
 /// The default rig: rgb0 (forward, 15° down), rgb1 (stacked below, 70° down), thermal

@@ -447,7 +447,8 @@ SequenceImage Simulator::render_image(std::size_t camera, std::size_t i) const {
   }
 
   if (thermal) {
-    // Raw 16-bit in centi-Kelvin (FLIR TLinear), then AGC: percentiles → 0 / 255.
+    // Raw 16-bit in centi-Kelvin (FLIR TLinear), then AGC: percentiles → 0 / 255 blended with
+    // plateau histogram equalisation.
     auto* raw_px = out.thermal_raw.ptr<std::uint16_t>();  // freshly created: continuous
     auto* agc_px = out.image.ptr<std::uint8_t>();
     float lo = 1e9f, hi = -1e9f;
@@ -474,8 +475,26 @@ SequenceImage Simulator::render_image(std::size_t camera, std::size_t i) const {
     const float a = percentile(cfg.agc_low_percentile);
     const float b = std::max(percentile(cfg.agc_high_percentile), a + 10.f);  // ≥ 0.1 K span
     const float g = 255.f / (b - a);
+    // FLIR-like plateau histogram equalisation, blended with the linear stretch: large uniform
+    // areas (sun-warmed asphalt) get contrast without saturating warm bodies.
+    std::size_t nonzero = 0;
+    for (const std::uint32_t c : hist) nonzero += c > 0;
+    const std::uint32_t plateau = std::max<std::uint32_t>(
+        1, static_cast<std::uint32_t>(4 * N / std::max<std::size_t>(nonzero, 1)));
+    std::vector<float> lut(kBins);
+    double total = 0;
+    for (const std::uint32_t c : hist) total += std::min(c, plateau);
+    double acc = 0;
+    for (int k = 0; k < kBins; ++k) {
+      acc += std::min(hist[k], plateau);
+      lut[k] = static_cast<float>(255.0 * acc / std::max(total, 1.0));
+    }
+    const float w = static_cast<float>(cfg.agc_equalization);
     for (std::size_t p = 0; p < N; ++p) {
-      agc_px[p] = static_cast<std::uint8_t>(clampf((temp[p] - a) * g + 0.5f, 0.f, 255.f));
+      const float linear = clampf((temp[p] - a) * g, 0.f, 255.f);
+      const float equalised = lut[static_cast<int>((temp[p] - lo) * scale)];
+      agc_px[p] =
+          static_cast<std::uint8_t>(clampf((1.f - w) * linear + w * equalised + 0.5f, 0.f, 255.f));
     }
   } else if (cal.has_depth) {
     // Depth: noise growing with z², random holes, holes at depth discontinuities, max range.
