@@ -5,6 +5,7 @@
 #include <spdlog/spdlog.h>
 
 #include <chrono>
+#include <cmath>
 #include <memory>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -13,7 +14,7 @@
 #include "commands.hpp"
 #include "semfuse/core/atomic_file.hpp"
 #include "semfuse/io/image_io.hpp"
-#include "semfuse/io/json.hpp"
+#include "semfuse/io/json_writer.hpp"
 #include "semfuse/io/model_manifest.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
 #include "semfuse/perception/detector.hpp"
@@ -77,26 +78,25 @@ void run_detect(const DetectOptions& opt) {
   }
 
   if (!opt.json_out.empty()) {
-    io::JsonWriter w;
-    w.begin_object();
-    w.key("image").value(opt.image);
-    w.key("width").value(image.cols);
-    w.key("height").value(image.rows);
-    w.key("detections").begin_array();
+    // Scores to 4 decimals and boxes to 1/100 px: enough for any check, and stable diffs.
+    const auto rounded = [](double v, double scale) { return std::round(v * scale) / scale; };
+    io::Json doc = io::Json::object();
+    doc["image"] = opt.image;
+    doc["width"] = image.cols;
+    doc["height"] = image.rows;
+    io::Json list = io::Json::array();
     for (const Detection& d : dets) {
-      w.begin_object();
-      w.key("label").value(taxonomy[d.label].name);
-      w.key("native_label").value(d.native_name);
-      w.key("score").value_fixed(d.score, 4);
-      w.key("box").begin_array();
-      w.value_fixed(d.box.x0, 2).value_fixed(d.box.y0, 2);
-      w.value_fixed(d.box.x1, 2).value_fixed(d.box.y1, 2);
-      w.end_array();
-      w.end_object();
+      io::Json det = io::Json::object();
+      det["label"] = taxonomy[d.label].name;
+      det["native_label"] = d.native_name;
+      det["score"] = rounded(d.score, 1e4);
+      io::Json box = io::Json::array();
+      for (float v : {d.box.x0, d.box.y0, d.box.x1, d.box.y1}) box.push_back(rounded(v, 1e2));
+      det["box"] = std::move(box);
+      list.push_back(std::move(det));
     }
-    w.end_array();
-    w.end_object();
-    write_file_atomic(opt.json_out, w.str() + "\n");
+    doc["detections"] = std::move(list);
+    write_file_atomic(opt.json_out, doc.dump(-1) + "\n");
     spdlog::info("wrote {}", opt.json_out);
   }
   if (!opt.overlay_out.empty()) {

@@ -1,3 +1,3 @@
 semfuse_test(test_io
-  SOURCES test_taxonomy_yaml.cpp test_ply.cpp test_atomic_file.cpp
+  SOURCES test_taxonomy_yaml.cpp test_ply.cpp test_atomic_file.cpp test_json.cpp
   DEPS semfuse::io)

@@ -33,7 +33,8 @@ class PinholeCamera {
   [[nodiscard]] double cx() const { return cx_; }
   [[nodiscard]] double cy() const { return cy_; }
   [[nodiscard]] const Distortion& distortion() const { return dist_; }
-  /// Largest normalised radius² (x² + y² at z = 1) that project() accepts (1e12 without distortion).
+  /// Largest normalised radius² (x² + y² at z = 1) that project() accepts (1e12 without
+  /// distortion).
   [[nodiscard]] double max_normalized_radius2() const { return max_r2_; }
   /// 3×3 intrinsic matrix K.
   [[nodiscard]] Eigen::Matrix3d K() const;

@@ -87,8 +87,8 @@ cv::Mat render_timing_chart(const std::vector<StageTiming>& stages) {
   const int x_lat = label_w + gap, x_cpu = label_w + bar_w + 2 * gap;
   cv::putText(img, fmt::format("latency per input (ms), median / p95 (max {:.1f})", max_ms),
               {x_lat, 25}, font, 0.45, {0, 0, 0}, 1, cv::LINE_AA);
-  cv::putText(img, fmt::format("CPU load (%, 100 = one core), output rate"), {x_cpu, 25}, font, 0.45, {0, 0, 0},
-              1, cv::LINE_AA);
+  cv::putText(img, fmt::format("CPU load (%, 100 = one core), output rate"), {x_cpu, 25}, font,
+              0.45, {0, 0, 0}, 1, cv::LINE_AA);
   for (std::size_t k = 0; k < stages.size(); ++k) {
     const auto& s = stages[k];
     const int y = top + static_cast<int>(k) * row_h;
