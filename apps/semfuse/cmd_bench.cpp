@@ -64,6 +64,8 @@ void run_bench(const BenchOptions& o) {
   const auto tr = std::chrono::steady_clock::now();
   pipeline::SimulatorSourceOptions so;
   so.render_threads = 2;
+  so.precompute_gt_map =
+      false;  // read_all() renders every scan anyway and builds the map on the way
   auto sim_source = pipeline::make_simulator_source(simulator, so);
   const auto messages = pipeline::read_all(*sim_source);
   const auto gt_map = std::make_shared<GtVoxelMap>(*sim_source->gt_map());

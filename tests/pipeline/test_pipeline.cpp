@@ -175,6 +175,33 @@ TEST_F(PipelineOnSim, RealtimeModeDropsOldestWhenBehindAndCompletes) {
   EXPECT_GT(s.cloud_rows[2].result.evaluated, 0u);
 }
 
+TEST_F(PipelineOnSim, GtVoxelMapIsKnownBeforeTheFirstScanAndEqualsTheOneBuiltOnTheWay) {
+  // Scans are scored against the GT voxel map while the run goes on (paper Table III), so the
+  // simulator source must know the map up front; it must be the same map as the one built from
+  // the delivered scans.
+  SimulatorSourceOptions so;
+  so.render_threads = 2;
+  auto up_front = make_simulator_source(*sim_, so);
+  const GtVoxelMap* before = up_front->gt_map();
+  ASSERT_NE(before, nullptr);
+  const GtVoxelMap& built = **gt_map_;  // precompute on, read to the end in SetUpTestSuite
+  so.precompute_gt_map = false;
+  auto on_the_way = make_simulator_source(*sim_, so);
+  EXPECT_EQ(on_the_way->gt_map(), nullptr);
+  while (on_the_way->next()) {
+  }
+  ASSERT_NE(on_the_way->gt_map(), nullptr);
+  const GtVoxelMap& later = *on_the_way->gt_map();
+  ASSERT_GT(later.voxels.size(), 1000u);
+  ASSERT_EQ(before->voxels.size(), later.voxels.size());
+  ASSERT_EQ(built.voxels.size(), later.voxels.size());
+  for (std::size_t i = 0; i < later.voxels.size(); ++i) {
+    const GtVoxel& a = before->voxels[i];
+    const GtVoxel& b = later.voxels[i];
+    ASSERT_TRUE(a.ix == b.ix && a.iy == b.iy && a.iz == b.iz && a.label == b.label) << i;
+  }
+}
+
 TEST(PipelineKitti, DamagedFileIsReportedAndSkippedWithoutLosingTheRest) {
   const fs::path data = fs::path(SEMFUSE_TEST_DATA_DIR) / "kitti_object_samples";
   if (!fs::exists(data)) GTEST_SKIP() << "test data " << data.string() << " is absent";

@@ -60,10 +60,14 @@ struct SimulatorSourceOptions {
   int render_threads =
       1;  ///< frames rendered ahead in parallel (1 = on the pipeline's source thread)
   double seconds = 0.0;  ///< stop after this much data time (0 = the whole simulation)
+  /// Build the GT voxel map from every scan before the first message (renders each sweep once
+  /// more, ≈ 10 ms a scan), so that scans can be scored against it while the run goes on, as the
+  /// paper evaluates. false: the map is built from the delivered scans and known only at the end.
+  bool precompute_gt_map = true;
 };
 
 /// Renders the simulator's frames in stamp order (scans delivered at the end of their sweep, as
-/// a real LiDAR sends them) and builds the GT voxel map from the scans on the way.
+/// a real LiDAR sends them); the GT voxel map comes from the same scans (see precompute_gt_map).
 [[nodiscard]] std::unique_ptr<Source> make_simulator_source(const sim::Simulator& simulator,
                                                             SimulatorSourceOptions options = {});
 

@@ -41,6 +41,7 @@ class SimulatorSource final : public Source {
     std::stable_sort(entries_.begin(), entries_.end(), [](const Entry& a, const Entry& b) {
       return a.arrival != b.arrival ? a.arrival < b.arrival : a.camera < b.camera;
     });
+    if (opt_.precompute_gt_map) precompute_gt_map();
   }
 
   ~SimulatorSource() override {
@@ -61,7 +62,7 @@ class SimulatorSource final : public Source {
     SourceMessage m = inflight_.front().get();
     inflight_.pop_front();
     fill();
-    if (m.scan) gt_.add(*m.scan, sim_.trajectory(), calib_->T_B_L);
+    if (m.scan && !gt_done_) gt_.add(*m.scan, sim_.trajectory(), calib_->T_B_L);
     return m;
   }
 
@@ -78,6 +79,28 @@ class SimulatorSource final : public Source {
   }
 
  private:
+  // Renders the delivered scans once (in parallel, render_threads at a time) into the GT map.
+  // The accumulator is order-independent (counts per voxel and label), so the map equals the one
+  // built on the way.
+  void precompute_gt_map() {
+    std::vector<std::size_t> scans;
+    for (const Entry& e : entries_) {
+      if (e.camera < 0) scans.push_back(e.index);
+    }
+    const std::size_t batch = static_cast<std::size_t>(std::max(1, opt_.render_threads));
+    for (std::size_t i = 0; i < scans.size(); i += batch) {
+      std::vector<std::future<void>> jobs;
+      for (std::size_t k = i; k < std::min(scans.size(), i + batch); ++k) {
+        jobs.push_back(std::async(batch > 1 ? std::launch::async : std::launch::deferred, [&, k] {
+          gt_.add(sim_.render_scan(scans[k]), sim_.trajectory(), calib_->T_B_L);
+        }));
+      }
+      for (auto& j : jobs) j.get();
+    }
+    gt_map_ = gt_.result();
+    gt_done_ = true;
+  }
+
   void fill() {
     const std::size_t ahead = static_cast<std::size_t>(std::max(1, opt_.render_threads));
     while (inflight_.size() < ahead && next_ < entries_.size()) {
