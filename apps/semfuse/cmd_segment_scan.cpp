@@ -12,6 +12,7 @@
 #include <opencv2/core.hpp>
 
 #include "commands.hpp"
+#include "semfuse/io/kitti.hpp"
 #include "semfuse/io/model_manifest.hpp"
 #include "semfuse/io/ply.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
@@ -21,34 +22,6 @@
 namespace semfuse::app {
 
 namespace {
-
-/// A KITTI velodyne .bin: float32 x, y, z, reflectance per point.
-PointCloud read_kitti_bin(const std::string& path) {
-  std::ifstream in(path, std::ios::binary | std::ios::ate);
-  ensure<InputError>(in.good(), "{}: cannot open scan", path);
-  const auto bytes = static_cast<std::size_t>(in.tellg());
-  ensure<InputError>(bytes % 16 == 0,
-                     "{}: size {} B is not a multiple of 16 (KITTI .bin: float32 x, y, z, "
-                     "reflectance per point)",
-                     path, bytes);
-  in.seekg(0);
-  std::vector<float> buf(bytes / 4);
-  in.read(reinterpret_cast<char*>(buf.data()), static_cast<std::streamsize>(bytes));
-  ensure<InputError>(in.good(), "{}: read failed", path);
-  PointCloud cloud;
-  const std::size_t n = bytes / 16;
-  cloud.x.resize(n);
-  cloud.y.resize(n);
-  cloud.z.resize(n);
-  cloud.intensity.resize(n);
-  for (std::size_t i = 0; i < n; ++i) {
-    cloud.x[i] = buf[4 * i];
-    cloud.y[i] = buf[4 * i + 1];
-    cloud.z[i] = buf[4 * i + 2];
-    cloud.intensity[i] = buf[4 * i + 3];
-  }
-  return cloud;
-}
 
 struct SegmentScanOptions {
   std::string model;
@@ -79,7 +52,7 @@ void run_segment_scan(const SegmentScanOptions& opt) {
   cv::setNumThreads(opt.threads);  // process-wide: set by the front-end only
   perception::LidarSegmenter segmenter(cfg);
   SemanticCloud cloud;
-  cloud.points = read_kitti_bin(opt.scan);
+  cloud.points = io::read_kitti_velodyne(opt.scan);
   const auto t0 = std::chrono::steady_clock::now();
   cloud.probabilities = segmenter.segment(cloud.points);
   const double ms =
@@ -120,7 +93,7 @@ void run_lidar_stats(const LidarStatsOptions& opt) {
   perception::RangeStatisticsAccumulator acc;
   perception::RangeImage img;
   for (const std::string& s : opt.scans) {
-    proj.project(read_kitti_bin(s), &img);
+    proj.project(io::read_kitti_velodyne(s), &img);
     acc.add(img, opt.intensity_scale);
   }
   const perception::RangeChannelStatistics st = acc.result();

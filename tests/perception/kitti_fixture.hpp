@@ -15,6 +15,7 @@
 
 #include "semfuse/core/detection.hpp"
 #include "semfuse/core/point_cloud.hpp"
+#include "semfuse/io/kitti.hpp"
 
 namespace semfuse::testing {
 
@@ -89,27 +90,9 @@ inline KittiCalib read_kitti_calib(const std::filesystem::path& p) {
   return c;
 }
 
-/// A KITTI velodyne .bin (float32 x, y, z, reflectance).
+/// A KITTI velodyne .bin (float32 x, y, z, reflectance), read by the project's own reader.
 inline PointCloud read_kitti_scan(const std::filesystem::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  PointCloud cloud;
-  in.seekg(0, std::ios::end);
-  const auto bytes = static_cast<std::size_t>(in.tellg());
-  in.seekg(0);
-  std::vector<float> buf(bytes / sizeof(float));
-  in.read(reinterpret_cast<char*>(buf.data()), static_cast<std::streamsize>(buf.size() * 4));
-  const std::size_t n = buf.size() / 4;
-  cloud.x.resize(n);
-  cloud.y.resize(n);
-  cloud.z.resize(n);
-  cloud.intensity.resize(n);
-  for (std::size_t i = 0; i < n; ++i) {
-    cloud.x[i] = buf[4 * i];
-    cloud.y[i] = buf[4 * i + 1];
-    cloud.z[i] = buf[4 * i + 2];
-    cloud.intensity[i] = buf[4 * i + 3];
-  }
-  return cloud;
+  return io::read_kitti_velodyne(p);
 }
 
 /// True when a rectified-camera point lies inside the object's 3D box (shrunk by `margin_m`).
