@@ -11,8 +11,10 @@ BUILD := build/$(PRESET)
 deps:
 	@bash scripts/install-deps.sh
 
+# SEMFUSE_WERROR=ON (set by .ci/run) is passed only when given, so that a later build without it
+# keeps the cached value instead of reconfiguring and rebuilding everything.
 build: deps
-	cmake --preset $(PRESET)
+	cmake --preset $(PRESET) $(if $(SEMFUSE_WERROR),-DSEMFUSE_WERROR=$(SEMFUSE_WERROR))
 	cmake --build --preset $(PRESET) -j $(JOBS)
 
 demo: build
