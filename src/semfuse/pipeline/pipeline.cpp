@@ -556,7 +556,8 @@ struct Pipeline::Impl {
     for (std::size_t i = 0; i < p.size(); ++i) {
       int b = 0;
       if (p.has_time()) {
-        b = static_cast<int>(std::clamp<Stamp>(p.time_offset_ns[i] * kBins / sweep, 0, kBins - 1));
+        b = static_cast<int>(
+            std::clamp<Stamp>(Stamp{p.time_offset_ns[i]} * kBins / sweep, 0, kBins - 1));
       }
       if (!have[static_cast<std::size_t>(b)]) {
         const Stamp t = p.has_time() ? p.stamp + (2 * b + 1) * sweep / (2 * kBins) : p.stamp;
