@@ -10,16 +10,18 @@
 #include <opencv2/core.hpp>
 
 #include "commands.hpp"
-#include "semfuse/core/atomic_file.hpp"
+#include "semfuse/io/atomic_file.hpp"
 #include "semfuse/eval/timing.hpp"
 #include "semfuse/io/json_writer.hpp"
-#include "semfuse/io/model_manifest.hpp"
-#include "semfuse/io/pipeline_config.hpp"
+#include "semfuse/config/model_manifest.hpp"
+#include "semfuse/config/pipeline_config.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
-#include "semfuse/pipeline/models_sim.hpp"
+#include "semfuse/pipeline/simulated.hpp"
 #include "semfuse/pipeline/pipeline.hpp"
-#include "semfuse/pipeline/source.hpp"
+#include "semfuse/io/sources.hpp"
+#include "semfuse/pipeline/models.hpp"
 #include "semfuse/sim/simulator.hpp"
+#include "semfuse/sim/simulator_source.hpp"
 
 namespace semfuse::app {
 namespace fs = std::filesystem;
@@ -62,13 +64,10 @@ void run_bench(const BenchOptions& o) {
   sc.seconds = o.seconds;
   const sim::Simulator simulator(sc, tax);
   const auto tr = std::chrono::steady_clock::now();
-  pipeline::SimulatorSourceOptions so;
+  sim::SimulatorSourceOptions so;
   so.render_threads = 2;
-  so.precompute_gt_map =
-      false;  // read_all() renders every scan anyway and builds the map on the way
-  auto sim_source = pipeline::make_simulator_source(simulator, so);
-  const auto messages = pipeline::read_all(*sim_source);
-  const auto gt_map = std::make_shared<GtVoxelMap>(*sim_source->gt_map());
+  auto sim_source = sim::make_simulator_source(simulator, so);
+  const auto messages = io::read_all(*sim_source);
   const double render_s = ms_since(tr) * 1e-3;
   spdlog::info("pre-rendered {} messages ({:.0f} s of data) in {:.1f} s", messages->size(),
                o.seconds, render_s);
@@ -100,9 +99,9 @@ void run_bench(const BenchOptions& o) {
   fmt::print("{:<36} {:>7} {:>10} {:>8} {:>8}\n", "modules", "threads", "rate Hz", "CPU %",
              "wall s");
   for (const auto& combo : o.combinations) {
-    io::PipelineConfig cfg;
+    config::PipelineConfig cfg;
     try {
-      cfg.modules = io::parse_modules(combo);
+      cfg.modules = config::parse_modules(combo);
     } catch (const InputError& e) {
       throw UsageError(std::string("--combinations: ") + e.what());
     }
@@ -113,25 +112,27 @@ void run_bench(const BenchOptions& o) {
       cfg.runtime.threads = t;
       auto models = pipeline::make_perception_models(cfg, tax, 0);
       auto src =
-          pipeline::make_memory_source(messages, sim_source->calibration(), simulator.trajectory(),
-                                       "pre-rendered scene", true, gt_map);
+          io::make_memory_source(messages, sim_source->calibration(), simulator.trajectory(),
+                                 "pre-rendered scene", true);
       pipeline::Pipeline p(cfg, tax, std::move(models));
-      p.set_progress(false);
-      const pipeline::RunSummary s = p.run(*src, {});
+      pipeline::RunOptions ro;
+      ro.progress = false;
+      const pipeline::RunSummary run = p.run(*src, {}, ro);
+      const eval::RunReport& s = run.report;
       const bool scan_stage =
           cfg.modules.lidar_segmentation || cfg.modules.cloud_fusion || cfg.modules.map;
-      const double outputs = static_cast<double>(scan_stage ? s.scans : rgb);
-      const double rate = s.wall_seconds > 0 ? outputs / s.wall_seconds : 0.0;
+      const double outputs = static_cast<double>(scan_stage ? s.counts.scans : rgb);
+      const double rate = s.timing.wall_s > 0 ? outputs / s.timing.wall_s : 0.0;
       io::Json& tj = cj["threads"][std::to_string(t)];
       tj["rate_hz"] = rate;
-      tj["cpu_percent"] = s.process_cpu_percent;
-      tj["wall_s"] = s.wall_seconds;
+      tj["cpu_percent"] = s.timing.process_cpu_percent;
+      tj["wall_s"] = s.timing.wall_s;
       tj["rate_unit"] = scan_stage ? "scans/s" : "rgb frames/s";
-      tj["stages"] = eval::timing_to_json(s.stages);
+      tj["stages"] = eval::timing_to_json(s.timing.stages);
       fmt::print("{:<36} {:>7} {:>10.2f} {:>8.1f} {:>8.2f}\n", combo, t, rate,
-                 s.process_cpu_percent, s.wall_seconds);
+                 s.timing.process_cpu_percent, s.timing.wall_s);
       md += fmt::format("| {} | {} | {:.2f} | {:.1f} | {:.2f} |\n", combo, t, rate,
-                        s.process_cpu_percent, s.wall_seconds);
+                        s.timing.process_cpu_percent, s.timing.wall_s);
     }
   }
 
@@ -153,7 +154,7 @@ void run_bench(const BenchOptions& o) {
     md += fmt::format("| {} | {} | {} | {:.2f} | {:.2f} |\n", name, task, input,
                       eval::quantile(ms, 0.5), eval::quantile(ms, 0.95));
   };
-  std::vector<const pipeline::SourceMessage*> scan_msgs, rgb_msgs, thermal_msgs;
+  std::vector<const data::SourceMessage*> scan_msgs, rgb_msgs, thermal_msgs;
   const auto& cal = *sim_source->calibration();
   for (const auto& m : *messages) {
     if (m.scan) scan_msgs.push_back(&m);
@@ -163,12 +164,12 @@ void run_bench(const BenchOptions& o) {
     }
   }
   const int n = o.model_repeats;
-  const auto cam_of = [&](const pipeline::SourceMessage* m) -> const CameraCalibration& {
+  const auto cam_of = [&](const data::SourceMessage* m) -> const data::CameraCalibration& {
     return cal.cameras[*cal.find_camera(m->image->camera)];
   };
   {
-    io::PipelineConfig cfg;
-    auto sm = pipeline::make_simulated_models(cfg, tax, 0);
+    config::PipelineConfig cfg;
+    auto sm = pipeline::make_simulated_perception(cfg, tax, 0);
     if (!scan_msgs.empty()) {
       record("simulated-lidar-segmenter", "lidar_segmentation", "OS0-128 scan",
              time_calls(n, [&](int i) {
@@ -202,19 +203,19 @@ void run_bench(const BenchOptions& o) {
     std::sort(manifests.begin(), manifests.end());
     for (const auto& path : manifests) {
       try {
-        io::PipelineConfig cfg;
-        cfg.perception = io::PerceptionKind::kModels;
+        config::PipelineConfig cfg;
+        cfg.perception = config::PerceptionKind::kModels;
         cfg.models.models_root = root.string();
-        const io::ModelManifest mf = io::load_model_manifest(path, root, tax);
+        const config::ModelManifest mf = config::load_model_manifest(path, root, tax);
         const bool thermal = mf.name.find("thermal") != std::string::npos;
         const auto& frames = thermal && !thermal_msgs.empty() ? thermal_msgs : rgb_msgs;
         if (frames.empty()) continue;
         const auto* m0 = frames.front();
         const std::string input_img =
             fmt::format("{}x{} image", m0->image->image.cols, m0->image->image.rows);
-        if (mf.task == io::ModelTask::kDetection) {
+        if (mf.task == config::ModelTask::kDetection) {
           cfg.models.rgb_detector = path.string();
-          cfg.modules = io::parse_modules("detect");
+          cfg.modules = config::parse_modules("detect");
           auto pm = pipeline::make_perception_models(cfg, tax, 0);
           (void)pm.rgb_detector->detect(*m0->image, cam_of(m0));  // warm-up
           record(mf.name, "detection",
@@ -224,9 +225,9 @@ void run_bench(const BenchOptions& o) {
                    const auto* m = frames[static_cast<std::size_t>(i) % frames.size()];
                    (void)pm.rgb_detector->detect(*m->image, cam_of(m));
                  }));
-        } else if (mf.task == io::ModelTask::kImageSegmentation) {
+        } else if (mf.task == config::ModelTask::kImageSegmentation) {
           cfg.models.image_segmenter = path.string();
-          cfg.modules = io::parse_modules("image");
+          cfg.modules = config::parse_modules("image");
           auto pm = pipeline::make_perception_models(cfg, tax, 0);
           record(mf.name, "image_segmentation",
                  fmt::format("{} at {}x{}", input_img, mf.image_segmenter.input.width,
@@ -242,8 +243,8 @@ void run_bench(const BenchOptions& o) {
     }
   }
   const fs::path out(o.out);
-  write_file_atomic(out / "bench.json", j.dump());
-  write_file_atomic(out / "bench.md", md);
+  io::write_file_atomic(out / "bench.json", j.dump());
+  io::write_file_atomic(out / "bench.md", md);
   fmt::print("\nWrote {}/bench.json and bench.md\n", out.string());
 }
 

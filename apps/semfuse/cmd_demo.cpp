@@ -9,11 +9,12 @@
 #include <opencv2/core.hpp>
 
 #include "commands.hpp"
-#include "semfuse/io/pipeline_config.hpp"
+#include "semfuse/config/pipeline_config.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
+#include "semfuse/pipeline/models.hpp"
 #include "semfuse/pipeline/pipeline.hpp"
-#include "semfuse/pipeline/source.hpp"
 #include "semfuse/sim/simulator.hpp"
+#include "semfuse/sim/simulator_source.hpp"
 
 namespace semfuse::app {
 namespace fs = std::filesystem;
@@ -35,10 +36,10 @@ struct DemoOptions {
   bool no_progress = false;
 };
 
-io::PipelineConfig demo_config(const DemoOptions& o) {
-  io::PipelineConfig cfg;
+config::PipelineConfig demo_config(const DemoOptions& o) {
+  config::PipelineConfig cfg;
   if (!o.config.empty()) {
-    cfg = io::load_pipeline_config(o.config);
+    cfg = config::load_pipeline_config(o.config);
   } else {
     // A few clouds and images as examples; the metrics cover every frame.
     cfg.output.clouds_every = 10;
@@ -46,7 +47,7 @@ io::PipelineConfig demo_config(const DemoOptions& o) {
   }
   if (!o.modules.empty()) {
     try {
-      cfg.modules = io::parse_modules(o.modules);
+      cfg.modules = config::parse_modules(o.modules);
     } catch (const InputError& e) {
       throw UsageError(std::string("--modules: ") + e.what());
     }
@@ -57,8 +58,8 @@ io::PipelineConfig demo_config(const DemoOptions& o) {
   return cfg;
 }
 
-io::PipelineConfig with_models(io::PipelineConfig cfg) {
-  cfg.perception = io::PerceptionKind::kModels;
+config::PipelineConfig with_models(config::PipelineConfig cfg) {
+  cfg.perception = config::PerceptionKind::kModels;
   const fs::path models = io::config_dir().parent_path() / "models";
   if (cfg.models.image_segmenter.empty()) {
     cfg.models.image_segmenter = (models / "enet-cityscapes.yaml").string();
@@ -78,16 +79,17 @@ io::PipelineConfig with_models(io::PipelineConfig cfg) {
   return cfg;
 }
 
-pipeline::RunSummary run_one(const sim::Simulator& simulator, const io::PipelineConfig& cfg,
+pipeline::RunSummary run_one(const sim::Simulator& simulator, const config::PipelineConfig& cfg,
                              const Taxonomy& tax, const DemoOptions& o, const fs::path& out) {
   auto models = pipeline::make_perception_models(cfg, tax, 0);
   spdlog::info("perception: {}", models.description);
-  pipeline::SimulatorSourceOptions so;
+  sim::SimulatorSourceOptions so;
   so.render_threads = o.render_threads;
-  auto source = pipeline::make_simulator_source(simulator, so);
+  auto source = sim::make_simulator_source(simulator, so);
   pipeline::Pipeline p(cfg, tax, std::move(models));
-  p.set_progress(!o.no_progress);
-  return p.run(*source, out);
+  pipeline::RunOptions ro;
+  ro.progress = !o.no_progress;
+  return p.run(*source, out, ro);
 }
 
 std::string comparison_md(
@@ -103,20 +105,16 @@ std::string comparison_md(
     for (const auto& [name, r] : runs) md += fmt::format(" {} |", cell(get(*r)));
     md += "\n";
   };
-  const char* names[] = {"lidar_only", "lidar_only_fov", "fused", "fused_fov", "image_overlay_fov"};
   for (std::size_t k = 0; k < 5; ++k) {
-    row(std::string("cloud ") + names[k],
-        [k](const pipeline::RunSummary& r) { return r.cloud_rows[k].result.miou_percent; });
+    row("cloud " + runs.front().second->report.cloud.rows()[k].name,
+        [k](const pipeline::RunSummary& r) { return r.report.cloud.rows()[k].result.miou_percent; });
   }
-  row("map infinite",
-      [](const pipeline::RunSummary& r) { return r.map_rows[0].result.miou_percent; });
-  row("map window",
-      [](const pipeline::RunSummary& r) { return r.map_rows[1].result.miou_percent; });
-  row("image raw",
-      [](const pipeline::RunSummary& r) { return r.image_rows[0].result.miou_percent; });
-  row("image fused",
-      [](const pipeline::RunSummary& r) { return r.image_rows[1].result.miou_percent; });
-  row("wall time (s)", [](const pipeline::RunSummary& r) { return r.wall_seconds; });
+  using S = const pipeline::RunSummary&;
+  row("map infinite", [](S r) { return r.report.map.infinite.miou_percent; });
+  row("map window", [](S r) { return r.report.map.window.miou_percent; });
+  row("image raw", [](S r) { return r.report.image.raw.miou_percent; });
+  row("image fused", [](S r) { return r.report.image.fused.miou_percent; });
+  row("wall time (s)", [](S r) { return r.report.timing.wall_s; });
   return md;
 }
 
@@ -130,12 +128,12 @@ void run_demo(const DemoOptions& o) {
   spdlog::info("simulating the default scene: seed {}, {:.0f} s of flight", o.seed, o.seconds);
   const sim::Simulator simulator(sc, tax);
   const fs::path out(o.out);
-  io::PipelineConfig base = demo_config(o);
+  config::PipelineConfig base = demo_config(o);
 
   std::vector<std::pair<std::string, pipeline::RunSummary>> runs;
   if (o.perception == "simulated" || o.perception == "both") {
-    io::PipelineConfig cfg = base;
-    cfg.perception = io::PerceptionKind::kSimulated;
+    config::PipelineConfig cfg = base;
+    cfg.perception = config::PerceptionKind::kSimulated;
     runs.emplace_back("simulated perception", run_one(simulator, cfg, tax, o, out));
   }
   if (o.perception == "models" || o.perception == "both") {
@@ -152,7 +150,7 @@ void run_demo(const DemoOptions& o) {
             "\nThe real-network run's full report: [models/report.md](models/report.md).\n";
   }
   const std::string note =
-      main_run.perception.rfind("SIMULATED", 0) == 0
+      main_run.report.perception.rfind("SIMULATED", 0) == 0
           ? "> **Perception in this run is simulated**: the simulator's documented error models "
             "applied to ground truth stand in for the networks (`--perception models` runs the "
             "real ones).\n\n"
@@ -160,7 +158,7 @@ void run_demo(const DemoOptions& o) {
   pipeline::write_report(out, main_run, tax, "semfuse demo", note + extra);
   const double total = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   for (const auto& [name, r] : runs) {
-    fmt::print("== {} ==\n{}\n", name, pipeline::summary_text(r));
+    fmt::print("== {} ==\n{}\n", name, r.report.to_text());
   }
   fmt::print(
       "Demo finished in {:.0f} s. Open {}/report.md (metrics.json, timing.png, "

@@ -12,10 +12,10 @@
 #include <opencv2/imgproc.hpp>
 
 #include "commands.hpp"
-#include "semfuse/core/atomic_file.hpp"
+#include "semfuse/io/atomic_file.hpp"
 #include "semfuse/io/image_io.hpp"
 #include "semfuse/io/json_writer.hpp"
-#include "semfuse/io/model_manifest.hpp"
+#include "semfuse/config/model_manifest.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
 #include "semfuse/perception/detector.hpp"
 
@@ -36,11 +36,11 @@ struct DetectOptions {
 
 void run_detect(const DetectOptions& opt) {
   const Taxonomy taxonomy = io::default_taxonomy();
-  io::ModelManifest manifest =
-      io::load_model_manifest(opt.model, io::resolve_models_root(opt.models_root), taxonomy);
-  if (manifest.task != io::ModelTask::kDetection) {
+  config::ModelManifest manifest =
+      config::load_model_manifest(opt.model, io::resolve_models_root(opt.models_root), taxonomy);
+  if (manifest.task != config::ModelTask::kDetection) {
     throw UsageError(fmt::format("{}: task is '{}', 'semfuse detect' needs a detection model",
-                                 opt.model, io::task_name(manifest.task)));
+                                 opt.model, config::task_name(manifest.task)));
   }
   perception::DetectorConfig cfg = manifest.detector;
   if (opt.score_threshold > 0.f) cfg.score_threshold = opt.score_threshold;
@@ -96,7 +96,7 @@ void run_detect(const DetectOptions& opt) {
       list.push_back(std::move(det));
     }
     doc["detections"] = std::move(list);
-    write_file_atomic(opt.json_out, doc.dump(-1) + "\n");
+    io::write_file_atomic(opt.json_out, doc.dump(-1) + "\n");
     spdlog::info("wrote {}", opt.json_out);
   }
   if (!opt.overlay_out.empty()) {

@@ -9,14 +9,14 @@
 #include <filesystem>
 
 #include "commands.hpp"
-#include "semfuse/core/atomic_file.hpp"
+#include "semfuse/io/atomic_file.hpp"
 #include "semfuse/eval/kitti_boxes.hpp"
 #include "semfuse/io/image_io.hpp"
 #include "semfuse/io/json_writer.hpp"
 #include "semfuse/io/kitti.hpp"
 #include "semfuse/io/ply.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
-#include "semfuse/io/yaml_util.hpp"
+#include "semfuse/core/yaml_util.hpp"
 
 namespace semfuse::app {
 namespace fs = std::filesystem;
@@ -81,7 +81,7 @@ void eval_kitti(const EvalOptions& o) {
   j["away_car_percent"] = 100 * total.away_car_fraction();
   j["in_car_box_points"] = total.in_car_box;
   j["away_points"] = total.away;
-  if (!o.json_out.empty()) write_file_atomic(o.json_out, j.dump());
+  if (!o.json_out.empty()) io::write_file_atomic(o.json_out, j.dump());
 }
 
 double get(const YAML::Node& n, std::initializer_list<const char*> path) {
@@ -99,7 +99,7 @@ double get(const YAML::Node& n, std::initializer_list<const char*> path) {
 
 void eval_metrics(const EvalOptions& o) {
   std::vector<YAML::Node> docs;
-  for (const auto& m : o.metrics) docs.push_back(io::parse_yaml(io::read_text_file(m), m).root);
+  for (const auto& m : o.metrics) docs.push_back(yaml::parse_yaml(yaml::read_text_file(m), m).root);
   const auto cell = [](double v) {
     return std::isfinite(v) ? fmt::format("{:8.1f}", v) : std::string("     n/a");
   };

@@ -8,10 +8,11 @@
 #include <opencv2/core.hpp>
 
 #include "commands.hpp"
-#include "semfuse/io/pipeline_config.hpp"
+#include "semfuse/config/pipeline_config.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
+#include "semfuse/io/sources.hpp"
+#include "semfuse/pipeline/models.hpp"
 #include "semfuse/pipeline/pipeline.hpp"
-#include "semfuse/pipeline/source.hpp"
 
 namespace semfuse::app {
 
@@ -33,19 +34,19 @@ struct RunOptions {
 };
 
 void run_run(const RunOptions& o) {
-  io::PipelineConfig cfg;
-  if (!o.config.empty()) cfg = io::load_pipeline_config(o.config);
+  config::PipelineConfig cfg;
+  if (!o.config.empty()) cfg = config::load_pipeline_config(o.config);
   if (!o.format.empty()) cfg.format = o.format;
   if (!o.modules.empty()) {
     try {
-      cfg.modules = io::parse_modules(o.modules);
+      cfg.modules = config::parse_modules(o.modules);
     } catch (const InputError& e) {
       throw UsageError(std::string("--modules: ") + e.what());
     }
   }
   if (!o.perception.empty()) {
     cfg.perception =
-        o.perception == "models" ? io::PerceptionKind::kModels : io::PerceptionKind::kSimulated;
+        o.perception == "models" ? config::PerceptionKind::kModels : config::PerceptionKind::kSimulated;
   }
   if (!o.models_root.empty()) cfg.models.models_root = o.models_root;
   if (o.realtime) cfg.runtime.realtime = true;
@@ -56,18 +57,19 @@ void run_run(const RunOptions& o) {
   // OpenCV's thread pool is process-wide: the front-end sets it once.
   cv::setNumThreads(cfg.models.threads);
 
-  auto source = pipeline::open_source(o.data, cfg.format, taxonomy, o.semantic_kitti_yaml);
+  auto source = io::open_source(o.data, cfg.format, taxonomy, o.semantic_kitti_yaml);
   spdlog::info("data: {}", source->description());
   auto models = pipeline::make_perception_models(cfg, taxonomy, 0);
   spdlog::info("perception: {}", models.description);
   pipeline::Pipeline p(cfg, taxonomy, std::move(models));
-  p.set_progress(!o.no_progress);
-  const pipeline::RunSummary s = p.run(*source, o.out);
+  pipeline::RunOptions ro;
+  ro.progress = !o.no_progress;
+  const pipeline::RunSummary s = p.run(*source, o.out, ro);
   if (cfg.output.report) {
     pipeline::write_report(o.out, s, taxonomy, "semfuse run");
   }
   fmt::print("{}\nOutputs in {} (report.md, metrics.json, clouds/, images/)\n",
-             pipeline::summary_text(s), o.out);
+             s.report.to_text(), o.out);
 }
 
 }  // namespace

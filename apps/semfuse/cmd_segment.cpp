@@ -12,7 +12,7 @@
 
 #include "commands.hpp"
 #include "semfuse/io/image_io.hpp"
-#include "semfuse/io/model_manifest.hpp"
+#include "semfuse/config/model_manifest.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
 #include "semfuse/perception/image_segmenter.hpp"
 
@@ -31,13 +31,13 @@ struct SegmentOptions {
 
 void run_segment(const SegmentOptions& opt) {
   const Taxonomy taxonomy = io::default_taxonomy();
-  const io::ModelManifest manifest =
-      io::load_model_manifest(opt.model, io::resolve_models_root(opt.models_root), taxonomy);
-  if (manifest.task != io::ModelTask::kImageSegmentation) {
+  const config::ModelManifest manifest =
+      config::load_model_manifest(opt.model, io::resolve_models_root(opt.models_root), taxonomy);
+  if (manifest.task != config::ModelTask::kImageSegmentation) {
     throw UsageError(
         fmt::format("{}: task is '{}', 'semfuse segment' needs an image_segmentation "
                     "model",
-                    opt.model, io::task_name(manifest.task)));
+                    opt.model, config::task_name(manifest.task)));
   }
   // OpenCV's thread pool is process-wide: the front-end sets it (the library never does).
   cv::setNumThreads(opt.threads);

@@ -13,7 +13,7 @@
 
 #include "commands.hpp"
 #include "semfuse/io/kitti.hpp"
-#include "semfuse/io/model_manifest.hpp"
+#include "semfuse/config/model_manifest.hpp"
 #include "semfuse/io/ply.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
 #include "semfuse/perception/lidar_segmenter.hpp"
@@ -34,13 +34,13 @@ struct SegmentScanOptions {
 
 void run_segment_scan(const SegmentScanOptions& opt) {
   const Taxonomy taxonomy = io::default_taxonomy();
-  const io::ModelManifest manifest =
-      io::load_model_manifest(opt.model, io::resolve_models_root(opt.models_root), taxonomy);
-  if (manifest.task != io::ModelTask::kLidarSegmentation) {
+  const config::ModelManifest manifest =
+      config::load_model_manifest(opt.model, io::resolve_models_root(opt.models_root), taxonomy);
+  if (manifest.task != config::ModelTask::kLidarSegmentation) {
     throw UsageError(
         fmt::format("{}: task is '{}', 'semfuse segment-scan' needs a "
                     "lidar_segmentation model",
-                    opt.model, io::task_name(manifest.task)));
+                    opt.model, config::task_name(manifest.task)));
   }
   perception::LidarSegmenterConfig cfg = manifest.lidar_segmenter;
   const LidarModel lidar = LidarModel::preset(opt.lidar);

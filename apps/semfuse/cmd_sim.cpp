@@ -10,8 +10,9 @@
 #include <string>
 
 #include "commands.hpp"
+#include "semfuse/eval/gt_voxel_map.hpp"
 #include "semfuse/io/sequence.hpp"
-#include "semfuse/io/sim_config.hpp"
+#include "semfuse/sim/config_yaml.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
 #include "semfuse/sim/simulator.hpp"
 
@@ -30,16 +31,27 @@ struct SimOptions {
 };
 
 /// Forwards the simulator's frames to the sequence writer (both are thread-safe).
+/// Writes each frame into the sequence folder and adds each scan to the GT voxel map.
 class WriterSink : public sim::SequenceSink {
  public:
-  explicit WriterSink(io::SequenceWriter& writer) : writer_(writer) {}
-  void write_scan(const SequenceScan& scan) override { writer_.write_scan(scan); }
-  void write_image(std::size_t camera, const SequenceImage& image) override {
+  WriterSink(io::SequenceWriter& writer, const sim::Simulator& simulator)
+      : writer_(writer),
+        simulator_(simulator),
+        gt_(simulator.config().gt_voxel_size_m, simulator.taxonomy().size()) {}
+  void write_scan(const data::LidarScan& scan) override {
+    gt_.add(scan, simulator_.trajectory(), simulator_.calibration().T_B_L);
+    writer_.write_scan(scan);
+  }
+  void write_image(std::size_t camera, const data::CameraFrame& image) override {
     writer_.write_image(camera, image);
   }
 
+ [[nodiscard]] data::GtVoxelMap gt_map() const { return gt_.result(); }
+
  private:
   io::SequenceWriter& writer_;
+  const sim::Simulator& simulator_;
+  eval::GtVoxelAccumulator gt_;  // thread-safe add()
 };
 
 /// Progress on stderr: a self-updating line with rate and ETA on a terminal, plain lines every
@@ -74,7 +86,7 @@ class Progress {
 
 void run_sim(const SimOptions& opt, bool seed_given, bool seconds_given) {
   sim::SimConfig config;
-  if (!opt.config_file.empty()) config = io::load_sim_config(opt.config_file);
+  if (!opt.config_file.empty()) config = sim::load_sim_config(opt.config_file);
   if (seed_given || opt.config_file.empty()) config.seed = opt.seed;
   if (seconds_given || opt.config_file.empty()) config.seconds = opt.seconds;
   const Taxonomy taxonomy =
@@ -105,18 +117,19 @@ void run_sim(const SimOptions& opt, bool seed_given, bool seconds_given) {
       }(),
       simulator.ray_caster().triangle_count(), simulator.scene().objects.size());
 
-  WriterSink sink(writer);
+  WriterSink sink(writer, simulator);
   Progress progress(!opt.no_progress);
   sim::GenerateOptions gen;
   gen.threads = opt.threads;
   gen.on_progress = [&](const sim::GenerateProgress& p) { progress.update(p); };
   const sim::GenerateResult result = sim::generate_sequence(simulator, sink, gen);
-  writer.finish(&result.gt_voxel_map);
+  const data::GtVoxelMap gt_map = sink.gt_map();
+  writer.finish(&gt_map);
   const double total_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   spdlog::info("sim: wrote {} ({} scans, {} images, {:.1f} M points, GT map {} voxels) in {:.1f} s",
                opt.out, result.scans, result.images,
-               static_cast<double>(result.lidar_points) * 1e-6, result.gt_voxel_map.voxels.size(),
+               static_cast<double>(result.lidar_points) * 1e-6, gt_map.voxels.size(),
                total_s);
 }
 

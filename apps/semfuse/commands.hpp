@@ -23,6 +23,5 @@ void add_eval_command(CLI::App& app);
 void add_sim_command(CLI::App& app);
 void add_demo_command(CLI::App& app);
 void add_bench_command(CLI::App& app);
-// @@ more commands @@
 
 }  // namespace semfuse::app

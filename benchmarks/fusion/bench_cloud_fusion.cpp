@@ -19,10 +19,10 @@
 
 namespace {
 
-using semfuse::CloudFusion;
-using semfuse::CloudFusionConfig;
-using semfuse::CloudFusionResult;
-using semfuse::testing::CloudScene;
+using semfuse::fusion::CloudFusion;
+using semfuse::fusion::CloudFusionConfig;
+using semfuse::fusion::CloudFusionResult;
+using semfuse::fusion::testing::CloudScene;
 
 void set_counters(benchmark::State& state, const CloudScene& scene, const CloudFusionResult& r) {
   state.counters["points"] = static_cast<double>(scene.points_L.size());
@@ -42,7 +42,7 @@ void fast(benchmark::State& state, const CloudScene& scene, int threads, bool in
   config.threads = threads;
   CloudFusion fusion(config, scene.lidar.classes());
   CloudFusionResult result;
-  semfuse::CloudFusionTimings sum;
+  semfuse::fusion::CloudFusionTimings sum;
   semfuse::PointCloud points;
   semfuse::ClassProbabilities lidar;
   for (auto _ : state) {
@@ -79,7 +79,7 @@ void fast(benchmark::State& state, const CloudScene& scene, int threads, bool in
 void naive(benchmark::State& state, const CloudScene& scene) {
   CloudFusionResult result;
   for (auto _ : state) {
-    result = semfuse::testing::naive_cloud_fusion(CloudFusionConfig{}, scene.lidar.classes(),
+    result = semfuse::fusion::testing::naive_cloud_fusion(CloudFusionConfig{}, scene.lidar.classes(),
                                                   scene.points_L, &scene.lidar, scene.T_W_B,
                                                   scene.T_B_L, scene.cameras);
     benchmark::DoNotOptimize(result.cloud.labels.data());
@@ -92,13 +92,13 @@ void naive(benchmark::State& state, const CloudScene& scene) {
 int main(int argc, char** argv) {
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
-  const auto full = semfuse::testing::make_cloud_scene({});
-  semfuse::testing::CloudSceneOptions netres_options;
+  const auto full = semfuse::fusion::testing::make_cloud_scene({});
+  semfuse::fusion::testing::CloudSceneOptions netres_options;
   netres_options.probability_downscale = 2;
-  const auto netres = semfuse::testing::make_cloud_scene(netres_options);
-  semfuse::testing::CloudSceneOptions compact_options;
+  const auto netres = semfuse::fusion::testing::make_cloud_scene(netres_options);
+  semfuse::fusion::testing::CloudSceneOptions compact_options;
   compact_options.compact_images = true;
-  const auto compact = semfuse::testing::make_cloud_scene(compact_options);
+  const auto compact = semfuse::fusion::testing::make_cloud_scene(compact_options);
   for (const int threads : {1, 2}) {
     benchmark::RegisterBenchmark(
         fmt::format("cloud_fusion/semfuse/threads:{}", threads).c_str(),

@@ -18,7 +18,7 @@
 #include "fusion/naive_image_scene.hpp"
 #include "semfuse/fusion/image_fusion.hpp"
 
-namespace semfuse {
+namespace semfuse::fusion {
 namespace {
 
 constexpr int kWidth = 848, kHeight = 480;
@@ -182,16 +182,16 @@ void bench_limit(benchmark::State& state) {
 }
 
 }  // namespace
-}  // namespace semfuse
+}  // namespace semfuse::fusion
 
 int main(int argc, char** argv) {
-  using semfuse::ImageStateStorage;
+  using semfuse::fusion::ImageStateStorage;
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
-  const semfuse::BenchScene scene;
+  const semfuse::fusion::BenchScene scene;
   const auto fast = [&](const char* name, ImageStateStorage storage, bool probs, bool two) {
     auto* b = benchmark::RegisterBenchmark(name, [&scene, storage, probs](benchmark::State& s) {
-      semfuse::bench_semfuse(s, scene, storage, probs);
+      semfuse::fusion::bench_semfuse(s, scene, storage, probs);
     });
     b->Arg(1);
     if (two) b->Arg(2);
@@ -205,16 +205,16 @@ int main(int argc, char** argv) {
   fast("image_fusion/semfuse/f32", ImageStateStorage::kFloat32, true, false);
   fast("image_fusion/semfuse/u8_labels_only", ImageStateStorage::kUint8, false, true);
   benchmark::RegisterBenchmark("image_fusion/naive",
-                               [&scene](benchmark::State& s) { semfuse::bench_naive(s, scene); })
+                               [&scene](benchmark::State& s) { semfuse::fusion::bench_naive(s, scene); })
       ->Arg(1)
       ->ArgName("threads")
       ->UseRealTime()
       ->Unit(benchmark::kMillisecond);
-  benchmark::RegisterBenchmark("image_fusion/limit/f32", semfuse::bench_limit<float>)
+  benchmark::RegisterBenchmark("image_fusion/limit/f32", semfuse::fusion::bench_limit<float>)
       ->Unit(benchmark::kMillisecond);
-  benchmark::RegisterBenchmark("image_fusion/limit/u16", semfuse::bench_limit<std::uint16_t>)
+  benchmark::RegisterBenchmark("image_fusion/limit/u16", semfuse::fusion::bench_limit<std::uint16_t>)
       ->Unit(benchmark::kMillisecond);
-  benchmark::RegisterBenchmark("image_fusion/limit/u8", semfuse::bench_limit<std::uint8_t>)
+  benchmark::RegisterBenchmark("image_fusion/limit/u8", semfuse::fusion::bench_limit<std::uint8_t>)
       ->Unit(benchmark::kMillisecond);
   benchmark::RunSpecifiedBenchmarks();
   benchmark::Shutdown();

@@ -17,7 +17,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "semfuse/io/model_manifest.hpp"
+#include "semfuse/config/model_manifest.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
 #include "semfuse/perception/detector.hpp"
 #include "semfuse/perception/image_segmenter.hpp"
@@ -51,7 +51,7 @@ PointCloud read_kitti_bin(const fs::path& p) {
 
 void register_detector(const std::string& label, const fs::path& manifest, const fs::path& root,
                        const Taxonomy& tax, const cv::Mat& image) {
-  auto m = io::load_model_manifest(manifest, root, tax);
+  auto m = config::load_model_manifest(manifest, root, tax);
   auto det = std::make_shared<perception::Detector>(m.detector);
   const cv::Mat img = image;
   benchmark::RegisterBenchmark(label.c_str(), [det, img](benchmark::State& state) {
@@ -105,7 +105,7 @@ int main(int argc, char** argv) {
     }
     // The native 320x320 input of the Darknet models (as in the paper's Table I comparison).
     {
-      auto m = io::load_model_manifest(models / "yolo-fastest-1.1.yaml", root, tax);
+      auto m = config::load_model_manifest(models / "yolo-fastest-1.1.yaml", root, tax);
       m.detector.adapt_input_to_aspect = false;
       m.detector.tile_wide_images = false;  // one 320×320 pass on the stretched frame
       m.detector.input.width = m.detector.input.height = 320;
@@ -118,7 +118,7 @@ int main(int argc, char** argv) {
           ->Unit(benchmark::kMillisecond);
     }
     {
-      auto m = io::load_model_manifest(models / "enet-cityscapes.yaml", root, tax);
+      auto m = config::load_model_manifest(models / "enet-cityscapes.yaml", root, tax);
       auto seg = std::make_shared<perception::ImageSegmenter>(m.image_segmenter);
       benchmark::RegisterBenchmark("segment/enet-cityscapes/1024x512_kitti",
                                    [seg, rgb](benchmark::State& state) {
@@ -138,7 +138,7 @@ int main(int argc, char** argv) {
                      {1, 5, 64, 512});
     if (fs::exists(kitti)) {  // whole stage on a real HDL-64 scan: projection + net + kNN
       auto m =
-          io::load_model_manifest(models / "salsanext-timing-random.yaml", t.parent_path(), tax);
+          config::load_model_manifest(models / "salsanext-timing-random.yaml", t.parent_path(), tax);
       m.lidar_segmenter.projection =
           perception::projection_for_lidar(LidarModel::velodyne_hdl64(), 64, 512);
       auto seg = std::make_shared<perception::LidarSegmenter>(m.lidar_segmenter);

@@ -6,7 +6,7 @@
 #include <tuple>
 #include <vector>
 
-namespace semfuse::testing {
+namespace semfuse::fusion::testing {
 
 namespace {
 
@@ -281,4 +281,4 @@ CloudFusionResult naive_cloud_fusion(const CloudFusionConfig& config, std::size_
   return result;
 }
 
-}  // namespace semfuse::testing
+}  // namespace semfuse::fusion::testing

@@ -7,7 +7,7 @@
 
 #include "semfuse/fusion/cloud_fusion.hpp"
 
-namespace semfuse::testing {
+namespace semfuse::fusion::testing {
 
 /// Per-point reference of CloudFusion::fuse with the same config and the same result layout.
 /// Camera stats `in_view` count all in-image points (the fast path counts only the box region
@@ -19,4 +19,4 @@ namespace semfuse::testing {
                                                    const Trajectory& T_W_B, const Pose& T_B_L,
                                                    std::span<const CameraObservation> cameras);
 
-}  // namespace semfuse::testing
+}  // namespace semfuse::fusion::testing

@@ -6,7 +6,7 @@
 
 #include "semfuse/core/lidar_model.hpp"
 
-namespace semfuse::testing {
+namespace semfuse::fusion::testing {
 
 Pose camera_looking(double yaw, double pitch, const Eigen::Vector3d& t_B) {
   // Camera axes (x right, y down, z forward) for a camera looking along base +x.
@@ -121,4 +121,4 @@ std::unique_ptr<CloudScene> make_cloud_scene(const CloudSceneOptions& o) {
   return scene;
 }
 
-}  // namespace semfuse::testing
+}  // namespace semfuse::fusion::testing

@@ -9,7 +9,7 @@
 
 #include "semfuse/fusion/cloud_fusion.hpp"
 
-namespace semfuse::testing {
+namespace semfuse::fusion::testing {
 
 /// Size and motion of a synthetic workload.
 struct CloudSceneOptions {
@@ -44,4 +44,4 @@ struct CloudScene {
 /// Builds the workload (deterministic for a seed).
 [[nodiscard]] std::unique_ptr<CloudScene> make_cloud_scene(const CloudSceneOptions& options);
 
-}  // namespace semfuse::testing
+}  // namespace semfuse::fusion::testing

@@ -5,7 +5,7 @@
 #include "semfuse/core/error.hpp"
 #include "semfuse/fusion/detection_weight.hpp"
 
-namespace semfuse::testing {
+namespace semfuse::fusion::testing {
 
 NaiveImageFusion::NaiveImageFusion(ImageFusionConfig config, std::size_t num_classes)
     : config_(std::move(config)), classes_(num_classes) {
@@ -171,4 +171,4 @@ NaiveImageFusionResult NaiveImageFusion::fuse(const ImageFusionInput& in) {
   return out;
 }
 
-}  // namespace semfuse::testing
+}  // namespace semfuse::fusion::testing

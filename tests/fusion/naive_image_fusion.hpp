@@ -7,7 +7,7 @@
 
 #include "semfuse/fusion/image_fusion.hpp"
 
-namespace semfuse::testing {
+namespace semfuse::fusion::testing {
 
 /// Output of NaiveImageFusion::fuse().
 struct NaiveImageFusionResult {
@@ -36,4 +36,4 @@ class NaiveImageFusion {
   Pose prev_T_B_C_;
 };
 
-}  // namespace semfuse::testing
+}  // namespace semfuse::fusion::testing

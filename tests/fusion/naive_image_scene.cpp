@@ -4,7 +4,7 @@
 #include <cmath>
 #include <limits>
 
-namespace semfuse::testing {
+namespace semfuse::fusion::testing {
 
 SceneView render(const PlaneScene& scene, const PinholeCamera& cam, const Pose& T_W_C) {
   SceneView view;
@@ -106,4 +106,4 @@ std::vector<Detection> project_objects(const PlaneScene& scene, const PinholeCam
   return out;
 }
 
-}  // namespace semfuse::testing
+}  // namespace semfuse::fusion::testing

@@ -11,7 +11,7 @@
 #include "semfuse/core/pose.hpp"
 #include "semfuse/core/probabilities.hpp"
 
-namespace semfuse::testing {
+namespace semfuse::fusion::testing {
 
 /// An axis-aligned box in the world with a class.
 struct SceneObject {
@@ -51,4 +51,4 @@ struct SceneView {
                                                      const PinholeCamera& cam, const Pose& T_W_C,
                                                      float score);
 
-}  // namespace semfuse::testing
+}  // namespace semfuse::fusion::testing

@@ -11,7 +11,7 @@
 #include "semfuse/fusion/cloud_fusion.hpp"
 #include "semfuse/fusion/depth_cluster.hpp"
 
-namespace semfuse {
+namespace semfuse::fusion {
 namespace {
 
 using testing::camera_looking;
@@ -865,4 +865,4 @@ TEST(CloudFusion, ReusedBuffersAndThreadCountGiveTheSameResult) {
 }
 
 }  // namespace
-}  // namespace semfuse
+}  // namespace semfuse::fusion

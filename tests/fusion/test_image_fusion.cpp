@@ -9,7 +9,7 @@
 #include "semfuse/fusion/detection_weight.hpp"
 #include "semfuse/fusion/image_fusion.hpp"
 
-namespace semfuse {
+namespace semfuse::fusion {
 namespace {
 
 using testing::NaiveImageFusion;
@@ -676,4 +676,4 @@ TEST(ImageFusion, BadInputIsReportedClearly) {
 }
 
 }  // namespace
-}  // namespace semfuse
+}  // namespace semfuse::fusion

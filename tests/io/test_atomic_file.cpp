@@ -4,7 +4,7 @@
 #include <fstream>
 #include <sstream>
 
-#include "semfuse/core/atomic_file.hpp"
+#include "semfuse/io/atomic_file.hpp"
 #include "semfuse/core/error.hpp"
 
 namespace semfuse {
@@ -23,9 +23,9 @@ TEST(AtomicFile, FailedWriterLeavesOldFileAndNoTemporaries) {
   const fs::path dir = fs::temp_directory_path() / ("semfuse_atomic_" + std::to_string(::getpid()));
   fs::remove_all(dir);
   const fs::path p = dir / "sub" / "map.bin";
-  write_file_atomic(p, "old contents");
+  io::write_file_atomic(p, "old contents");
   EXPECT_EQ(slurp(p), "old contents");
-  EXPECT_THROW(write_file_atomic(p,
+  EXPECT_THROW(io::write_file_atomic(p,
                                  [](std::ostream& out) {
                                    out << "half of the new";
                                    throw Error("interrupted");
@@ -35,14 +35,14 @@ TEST(AtomicFile, FailedWriterLeavesOldFileAndNoTemporaries) {
   int files = 0;
   for ([[maybe_unused]] const auto& e : fs::directory_iterator(dir / "sub")) ++files;
   EXPECT_EQ(files, 1);
-  write_file_atomic(p, "new");
+  io::write_file_atomic(p, "new");
   EXPECT_EQ(slurp(p), "new");
   fs::remove_all(dir);
 }
 
 TEST(AtomicFile, UnwritableFolderNamesThePath) {
   try {
-    write_file_atomic("/proc/semfuse_cannot/x.bin", "x");
+    io::write_file_atomic("/proc/semfuse_cannot/x.bin", "x");
     FAIL();
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("/proc/semfuse_cannot"), std::string::npos) << e.what();

@@ -18,6 +18,19 @@
 namespace semfuse::map {
 namespace {
 
+void save_file(const semfuse::map::SemanticMap& map, const std::filesystem::path& path,
+               std::uint64_t fingerprint) {
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  map.save(out, fingerprint);
+}
+
+void load_file(semfuse::map::SemanticMap& map, const std::filesystem::path& path,
+               std::uint64_t fingerprint) {
+  std::ifstream in(path, std::ios::binary);
+  map.load(in, fingerprint, path.string());
+}
+
+
 namespace fs = std::filesystem;
 constexpr std::size_t kC = 15;
 
@@ -433,8 +446,8 @@ TEST(SemanticMap, ThreadedIntegrationGivesTheSameMap) {
     (void)two.integrate(s.points, s.probs, k, k);
   }
   const fs::path a = temp_file("t1.map"), b = temp_file("t2.map");
-  one.save(a, 1);
-  two.save(b, 1);
+  save_file(one, a, 1);
+  save_file(two, b, 1);
   EXPECT_EQ(read_bytes(a), read_bytes(b));
   fs::remove(a);
   fs::remove(b);
@@ -523,14 +536,14 @@ TEST(SemanticMap, SaveLoadRoundTripIsBitExact) {
   for (HorizonMode mode : {HorizonMode::infinite, HorizonMode::window, HorizonMode::both}) {
     const SemanticMap map = sample_map(mode);
     const fs::path a = temp_file("a.map"), b = temp_file("b.map");
-    map.save(a, 42);
+    save_file(map, a, 42);
     SemanticMap loaded(MapConfig{}, 3);  // different config: the file's replaces it
-    loaded.load(a, 42);
+    load_file(loaded, a, 42);
     EXPECT_EQ(loaded.config().mode, mode);
     EXPECT_EQ(loaded.num_classes(), kC);
     EXPECT_EQ(loaded.size(), map.size());
     EXPECT_EQ(loaded.scans_integrated(), map.scans_integrated());
-    loaded.save(b, 42);
+    save_file(loaded, b, 42);
     EXPECT_EQ(read_bytes(a), read_bytes(b));
     const Horizon h = mode == HorizonMode::window ? Horizon::window : Horizon::infinite;
     const SemanticCloud ca = map.extract(h), cb = loaded.extract(h);
@@ -544,7 +557,7 @@ TEST(SemanticMap, SaveLoadRoundTripIsBitExact) {
 TEST(SemanticMap, LoadingABadFileFailsClearlyAndLeavesTheMapUntouched) {
   const SemanticMap source = sample_map(HorizonMode::both);
   const fs::path good = temp_file("good.map"), bad = temp_file("bad.map");
-  source.save(good, 42);
+  save_file(source, good, 42);
   const std::string bytes = read_bytes(good);
 
   SemanticMap target = sample_map(HorizonMode::infinite);
@@ -554,7 +567,7 @@ TEST(SemanticMap, LoadingABadFileFailsClearlyAndLeavesTheMapUntouched) {
                                const std::string& phrase) {
     write_bytes(bad, contents);
     try {
-      target.load(bad, fp);
+      load_file(target, bad, fp);
       ADD_FAILURE() << "expected InputError containing '" << phrase << "'";
     } catch (const InputError& e) {
       EXPECT_NE(std::string(e.what()).find(phrase), std::string::npos) << e.what();
@@ -576,7 +589,7 @@ TEST(SemanticMap, LoadingABadFileFailsClearlyAndLeavesTheMapUntouched) {
   expect_fail(bytes, 43, "another taxonomy");
   expect_fail("PLY junk", 42, "not a semfuse map");
   try {
-    target.load(temp_file("missing.map"), 42);
+    load_file(target, temp_file("missing.map"), 42);
     ADD_FAILURE();
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("cannot open"), std::string::npos);

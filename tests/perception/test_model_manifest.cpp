@@ -6,7 +6,7 @@
 #include <filesystem>
 
 #include "semfuse/core/error.hpp"
-#include "semfuse/io/model_manifest.hpp"
+#include "semfuse/config/model_manifest.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
 #include "semfuse/perception/detector.hpp"
 #include "semfuse/perception/image_segmenter.hpp"
@@ -19,7 +19,7 @@ std::filesystem::path models_dir() { return std::filesystem::path(SEMFUSE_SOURCE
 
 std::string error_of(const std::filesystem::path& manifest, const std::filesystem::path& root) {
   try {
-    (void)load_model_manifest(manifest, root, default_taxonomy());
+    (void)config::load_model_manifest(manifest, root, default_taxonomy());
   } catch (const InputError& e) {
     return e.what();
   }
@@ -98,7 +98,7 @@ input: {width: 64, height: 32}
 classes: {mapping: {native_classes: [person], mapping: {person: person}}}
 detector: {head: nanodet}
 )");
-  const ModelManifest m = load_model_manifest(path, testing::fixture_dir(), default_taxonomy());
+  const config::ModelManifest m = config::load_model_manifest(path, testing::fixture_dir(), default_taxonomy());
   try {
     perception::Detector d(m.detector);
     FAIL() << "expected an InputError";
@@ -118,12 +118,12 @@ TEST(ModelManifest, ShippedManifestsLoadAndTheirModelsStart) {
     SCOPED_TRACE(e.path().string());
     // Manifests for generated timing-only models need the script's output: skip those here.
     if (e.path().filename().string().find("timing") != std::string::npos) continue;
-    const ModelManifest m = load_model_manifest(e.path(), data, tax);
-    if (m.task == ModelTask::kDetection) {
+    const config::ModelManifest m = config::load_model_manifest(e.path(), data, tax);
+    if (m.task == config::ModelTask::kDetection) {
       perception::Detector d(m.detector);  // runs the start-up shape check
       EXPECT_GE(d.config().native_names.size(), 1u);
       ++detectors;
-    } else if (m.task == ModelTask::kImageSegmentation) {
+    } else if (m.task == config::ModelTask::kImageSegmentation) {
       perception::ImageSegmenter s(m.image_segmenter);
       ++segmenters;
     }

@@ -8,7 +8,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "kitti_fixture.hpp"
-#include "semfuse/io/model_manifest.hpp"
+#include "semfuse/config/model_manifest.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
 #include "semfuse/perception/detector.hpp"
 #include "semfuse/perception/image_segmenter.hpp"
@@ -44,7 +44,7 @@ struct Recall {
 };
 
 Recall kitti_recall(const std::string& model, const fs::path& data, const Taxonomy& tax) {
-  const io::ModelManifest m = io::load_model_manifest(manifest(model), data, tax);
+  const config::ModelManifest m = config::load_model_manifest(manifest(model), data, tax);
   Detector det(m.detector);
   Recall r;
   for (const char* frame : {"000000", "000001", "000002"}) {
@@ -87,7 +87,7 @@ TEST(RealModels, KittiDetectionFindsThePedestrianCarsAndTruck) {
 TEST(RealModels, EnetLabelsMostLidarPointsInsideCarBoxesCar) {
   REQUIRE_SHARED_DATA();
   const Taxonomy tax = io::default_taxonomy();
-  const io::ModelManifest m = io::load_model_manifest(manifest("enet-cityscapes"), data, tax);
+  const config::ModelManifest m = config::load_model_manifest(manifest("enet-cityscapes"), data, tax);
   ImageSegmenter seg(m.image_segmenter);
   const Label car = tax.index_of("car");
   int in_box = 0, labelled_car = 0;
@@ -137,8 +137,8 @@ TEST(RealModels, ThermalPeopleAreDetectedInGrayAndThreeChannelImages) {
       {"FLIR_05005.jpg", {{320, 143, 367, 219}}},
   };
   const Taxonomy tax = io::default_taxonomy();
-  const io::ModelManifest m =
-      io::load_model_manifest(manifest("yolo-fastest-1.1-xl-thermal"), data, tax);
+  const config::ModelManifest m =
+      config::load_model_manifest(manifest("yolo-fastest-1.1-xl-thermal"), data, tax);
   Detector det(m.detector);
   const Label person = tax.index_of("person");
   for (const bool three_channels : {false, true}) {

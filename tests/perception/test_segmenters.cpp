@@ -6,7 +6,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "semfuse/core/error.hpp"
-#include "semfuse/io/model_manifest.hpp"
+#include "semfuse/config/model_manifest.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
 #include "semfuse/perception/image_segmenter.hpp"
 #include "semfuse/perception/lidar_segmenter.hpp"
@@ -32,8 +32,8 @@ classes:
 TEST(LidarSegmenter, GivesEveryPointTaxonomyProbabilitiesFromTheNetwork) {
   const Taxonomy tax = io::default_taxonomy();
   const auto path = testing::write_temp("range.yaml", kRangeManifest);
-  const io::ModelManifest m = io::load_model_manifest(path, testing::fixture_dir(), tax);
-  ASSERT_EQ(m.task, io::ModelTask::kLidarSegmentation);
+  const config::ModelManifest m = config::load_model_manifest(path, testing::fixture_dir(), tax);
+  ASSERT_EQ(m.task, config::ModelTask::kLidarSegmentation);
   LidarSegmenter seg(m.lidar_segmenter);
   // A ring of points 10 m away: high ones (z = +0.3 m → z_norm > 0) and low ones (z = −1.7 m).
   PointCloud cloud;
@@ -65,7 +65,7 @@ TEST(LidarSegmenter, RejectsAModelWhoseClassCountDiffersFromTheManifest) {
   text.replace(text.find("[high, low, nothing]"), 20, "[high, low, nothing, extra]");
   text.replace(text.find("nothing: unlabeled"), 18, "nothing: unlabeled, extra: road");
   const auto path = testing::write_temp("range4.yaml", text);
-  const io::ModelManifest m = io::load_model_manifest(path, testing::fixture_dir(), tax);
+  const config::ModelManifest m = config::load_model_manifest(path, testing::fixture_dir(), tax);
   try {
     LidarSegmenter seg(m.lidar_segmenter);
     FAIL() << "expected an InputError";
@@ -98,7 +98,7 @@ cv::Mat red_blue_image(int w, int h) {
 TEST(ImageSegmenter, OutputsTaxonomyProbabilitiesAtCameraResolution) {
   const Taxonomy tax = io::default_taxonomy();
   const auto path = testing::write_temp("image.yaml", kImageManifest);
-  io::ModelManifest m = io::load_model_manifest(path, testing::fixture_dir(), tax);
+  config::ModelManifest m = config::load_model_manifest(path, testing::fixture_dir(), tax);
   ImageSegmenter seg(m.image_segmenter);
   const cv::Mat img = red_blue_image(200, 100);
   const ProbabilityImage p = seg.segment(img);

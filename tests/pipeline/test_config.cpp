@@ -1,9 +1,9 @@
 #include <gtest/gtest.h>
 
 #include "semfuse/core/error.hpp"
-#include "semfuse/io/pipeline_config.hpp"
+#include "semfuse/config/pipeline_config.hpp"
 
-namespace semfuse::io {
+namespace semfuse::config {
 namespace {
 
 std::string error_of(const std::string& yaml) {
@@ -59,4 +59,4 @@ TEST(PipelineConfig, ModulesListParses) {
 }
 
 }  // namespace
-}  // namespace semfuse::io
+}  // namespace semfuse::config

@@ -7,13 +7,16 @@
 #include <filesystem>
 #include <fstream>
 
+#include "semfuse/core/yaml_util.hpp"
+#include "semfuse/eval/gt_voxel_map.hpp"
 #include "semfuse/io/image_io.hpp"
 #include "semfuse/io/ply.hpp"
+#include "semfuse/io/sources.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
-#include "semfuse/io/yaml_util.hpp"
+#include "semfuse/pipeline/models.hpp"
 #include "semfuse/pipeline/pipeline.hpp"
-#include "semfuse/pipeline/source.hpp"
-#include "semfuse/sim/simulator.hpp"
+#include "semfuse/pipeline/runtime.hpp"
+#include "semfuse/pipeline/simulated.hpp"
 
 namespace semfuse::pipeline {
 namespace {
@@ -23,17 +26,15 @@ class PipelineOnSim : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     tax_ = new Taxonomy(io::default_taxonomy());
-    sim::SimConfig sc;
-    sc.seed = 7;
-    sc.seconds = 1.6;
-    sim_ = new sim::Simulator(sc, *tax_);
-    SimulatorSourceOptions so;
-    so.render_threads = 2;
-    auto src = make_simulator_source(*sim_, so);
-    messages_ = new std::shared_ptr<const std::vector<SourceMessage>>(read_all(*src));
-    calib_ = new std::shared_ptr<const SequenceCalibration>(src->calibration());
-    (void)src->next();  // exhausted: the GT voxel map is complete now
-    gt_map_ = new std::shared_ptr<const GtVoxelMap>(std::make_shared<GtVoxelMap>(*src->gt_map()));
+    SimulatedSceneOptions so;
+    so.seed = 7;
+    so.seconds = 1.6;
+    sim_ = new SimulatedScene(so, *tax_);
+    auto src = sim_->source(2);
+    messages_ = new std::shared_ptr<const std::vector<data::SourceMessage>>(io::read_all(*src));
+    calib_ = new std::shared_ptr<const data::RigCalibration>(src->calibration());
+    gt_map_ = new std::shared_ptr<const data::GtVoxelMap>(std::make_shared<data::GtVoxelMap>(
+        eval::accumulate_gt_voxel_map(*src->scan_pass(), sim_->gt_voxel_size_m(), tax_->size())));
   }
   static void TearDownTestSuite() {
     delete messages_;
@@ -43,30 +44,32 @@ class PipelineOnSim : public ::testing::Test {
     delete tax_;
   }
 
-  static std::unique_ptr<Source> replay(
-      const std::function<bool(const SourceMessage&)>& keep = nullptr) {
+  static std::unique_ptr<data::Source> replay(
+      const std::function<bool(const data::SourceMessage&)>& keep = nullptr) {
     auto msgs = *messages_;
     if (keep) {
-      auto filtered = std::make_shared<std::vector<SourceMessage>>();
+      auto filtered = std::make_shared<std::vector<data::SourceMessage>>();
       for (const auto& m : **messages_) {
         if (keep(m)) filtered->push_back(m);
       }
       msgs = filtered;
     }
-    return make_memory_source(msgs, *calib_, sim_->trajectory(), "test scene", true, *gt_map_);
+    return io::make_memory_source(msgs, *calib_, sim_->trajectory(), "test scene", true,
+                                  *gt_map_);
   }
 
-  static RunSummary run(io::PipelineConfig cfg, const fs::path& out = {},
-                        std::unique_ptr<Source> src = nullptr) {
+  static RunSummary run(config::PipelineConfig cfg, const fs::path& out = {},
+                        std::unique_ptr<data::Source> src = nullptr) {
     if (!src) src = replay();
     auto models = make_perception_models(cfg, *tax_, 0);
     Pipeline p(cfg, *tax_, std::move(models));
-    p.set_progress(false);
-    return p.run(*src, out);
+    RunOptions ro;
+    ro.progress = false;
+    return p.run(*src, out, ro);
   }
 
-  static io::PipelineConfig config(int threads) {
-    io::PipelineConfig c;
+  static config::PipelineConfig config(int threads) {
+    config::PipelineConfig c;
     c.runtime.threads = threads;
     c.output.images_every = 10;
     c.output.clouds_every = 5;
@@ -74,16 +77,16 @@ class PipelineOnSim : public ::testing::Test {
   }
 
   static Taxonomy* tax_;
-  static sim::Simulator* sim_;
-  static std::shared_ptr<const std::vector<SourceMessage>>* messages_;
-  static std::shared_ptr<const SequenceCalibration>* calib_;
-  static std::shared_ptr<const GtVoxelMap>* gt_map_;
+  static SimulatedScene* sim_;
+  static std::shared_ptr<const std::vector<data::SourceMessage>>* messages_;
+  static std::shared_ptr<const data::RigCalibration>* calib_;
+  static std::shared_ptr<const data::GtVoxelMap>* gt_map_;
 };
-std::shared_ptr<const GtVoxelMap>* PipelineOnSim::gt_map_ = nullptr;
+std::shared_ptr<const data::GtVoxelMap>* PipelineOnSim::gt_map_ = nullptr;
 Taxonomy* PipelineOnSim::tax_ = nullptr;
-sim::Simulator* PipelineOnSim::sim_ = nullptr;
-std::shared_ptr<const std::vector<SourceMessage>>* PipelineOnSim::messages_ = nullptr;
-std::shared_ptr<const SequenceCalibration>* PipelineOnSim::calib_ = nullptr;
+SimulatedScene* PipelineOnSim::sim_ = nullptr;
+std::shared_ptr<const std::vector<data::SourceMessage>>* PipelineOnSim::messages_ = nullptr;
+std::shared_ptr<const data::RigCalibration>* PipelineOnSim::calib_ = nullptr;
 
 double num(const YAML::Node& n) { return n.IsNull() ? std::nan("") : n.as<double>(); }
 
@@ -92,10 +95,10 @@ TEST_F(PipelineOnSim, WritesEveryOutputAndFusionBeatsLidarOnlyInTheFov) {
   fs::remove_all(out);
   const RunSummary s = run(config(2), out);
   write_report(out, s, *tax_, "test");
-  ASSERT_GT(s.scans, 10u);
-  ASSERT_GT(s.images, 30u);
+  ASSERT_GT(s.report.counts.scans, 10u);
+  ASSERT_GT(s.report.counts.images, 30u);
   // metrics.json parses and has the documented keys, IoU in percent.
-  const YAML::Node m = YAML::Load(io::read_text_file(out / "metrics.json"));
+  const YAML::Node m = YAML::Load(yaml::read_text_file(out / "metrics.json"));
   for (const char* row :
        {"lidar_only", "lidar_only_fov", "fused", "fused_fov", "image_overlay_fov"}) {
     const double miou = num(m["cloud"][row]["miou"]);
@@ -133,7 +136,7 @@ TEST_F(PipelineOnSim, WritesEveryOutputAndFusionBeatsLidarOnlyInTheFov) {
   EXPECT_FALSE(io::read_image(out / "map_topdown.png").empty());
   EXPECT_FALSE(io::read_image(out / "timing.png").empty());
   EXPECT_TRUE(fs::exists(out / "map.semfuse-map"));
-  const std::string md = io::read_text_file(out / "report.md");
+  const std::string md = yaml::read_text_file(out / "report.md");
   EXPECT_NE(md.find("![timing](timing.png)"), std::string::npos);
   EXPECT_NE(md.find("![map](map_topdown.png)"), std::string::npos);
   fs::remove_all(out);
@@ -145,61 +148,133 @@ TEST_F(PipelineOnSim, OfflineModeIsDeterministicAndPipeliningChangesNothing) {
   const RunSummary serial = run(config(1));
   EXPECT_EQ(a.label_digest, b.label_digest);
   EXPECT_EQ(a.label_digest, serial.label_digest);
-  EXPECT_DOUBLE_EQ(a.cloud_rows[2].result.miou_percent, serial.cloud_rows[2].result.miou_percent);
-  EXPECT_DOUBLE_EQ(a.map_rows[0].result.miou_percent, b.map_rows[0].result.miou_percent);
+  EXPECT_DOUBLE_EQ(a.report.cloud.fused.miou_percent, serial.report.cloud.fused.miou_percent);
+  EXPECT_DOUBLE_EQ(a.report.map.infinite.miou_percent, b.report.map.infinite.miou_percent);
 }
 
 TEST_F(PipelineOnSim, ThermalDropoutDegradesWithAWarningAndDoesNotStall) {
   // The thermal camera stops sending after 0.4 s of data.
   const Stamp cut = sim_->trajectory().start() + from_seconds(0.9);
-  io::PipelineConfig c = config(2);
+  config::PipelineConfig c = config(2);
   c.runtime.sensor_timeout_s = 0.3;
-  const RunSummary s = run(c, {}, replay([&](const SourceMessage& m) {
+  const RunSummary s = run(c, {}, replay([&](const data::SourceMessage& m) {
                              return !(m.image && m.image->camera == "thermal" && m.stamp > cut);
                            }));
-  EXPECT_GT(s.scans, 10u);
+  EXPECT_GT(s.report.counts.scans, 10u);
   bool warned = false;
-  for (const auto& w : s.warnings) warned = warned || w.find("'thermal'") != std::string::npos;
+  for (const auto& w : s.report.warnings) warned = warned || w.find("'thermal'") != std::string::npos;
   EXPECT_TRUE(warned);
-  EXPECT_GT(s.cloud_rows[2].result.evaluated, 0u);
+  EXPECT_GT(s.report.cloud.fused.evaluated, 0u);
 }
 
 TEST_F(PipelineOnSim, RealtimeModeDropsOldestWhenBehindAndCompletes) {
-  io::PipelineConfig c = config(2);
+  config::PipelineConfig c = config(2);
   c.runtime.realtime = true;
   c.runtime.realtime_speed = 50.0;  // far faster than the stages can go
   const RunSummary s = run(c);
   std::uint64_t drops = 0;
-  for (const auto& st : s.stages) drops += st.drops;
+  for (const auto& st : s.report.timing.stages) drops += st.drops;
   EXPECT_GT(drops, 0u);
-  EXPECT_GT(s.cloud_rows[2].result.evaluated, 0u);
+  EXPECT_GT(s.report.cloud.fused.evaluated, 0u);
 }
 
-TEST_F(PipelineOnSim, GtVoxelMapIsKnownBeforeTheFirstScanAndEqualsTheOneBuiltOnTheWay) {
-  // Scans are scored against the GT voxel map while the run goes on (paper Table III), so the
-  // simulator source must know the map up front; it must be the same map as the one built from
-  // the delivered scans.
-  SimulatorSourceOptions so;
-  so.render_threads = 2;
-  auto up_front = make_simulator_source(*sim_, so);
-  const GtVoxelMap* before = up_front->gt_map();
-  ASSERT_NE(before, nullptr);
-  const GtVoxelMap& built = **gt_map_;  // precompute on, read to the end in SetUpTestSuite
-  so.precompute_gt_map = false;
-  auto on_the_way = make_simulator_source(*sim_, so);
-  EXPECT_EQ(on_the_way->gt_map(), nullptr);
-  while (on_the_way->next()) {
+TEST_F(PipelineOnSim, GtVoxelMapBuiltBeforeTheRunEqualsTheOneBuiltOnTheWay) {
+  // Scans are scored against the GT voxel map while the run goes on (paper Table III), so the map
+  // is built from a scan-only pass before the run; it must equal the map built from the scans
+  // the full source delivers.
+  const data::GtVoxelMap& before = **gt_map_;
+  eval::GtVoxelAccumulator acc(sim_->gt_voxel_size_m(), tax_->size());
+  for (const auto& m : **messages_) {
+    if (m.scan) acc.add(*m.scan, sim_->trajectory(), (*calib_)->T_B_L);
   }
-  ASSERT_NE(on_the_way->gt_map(), nullptr);
-  const GtVoxelMap& later = *on_the_way->gt_map();
+  const data::GtVoxelMap later = acc.result();
   ASSERT_GT(later.voxels.size(), 1000u);
-  ASSERT_EQ(before->voxels.size(), later.voxels.size());
-  ASSERT_EQ(built.voxels.size(), later.voxels.size());
+  ASSERT_EQ(before.voxels.size(), later.voxels.size());
   for (std::size_t i = 0; i < later.voxels.size(); ++i) {
-    const GtVoxel& a = before->voxels[i];
-    const GtVoxel& b = later.voxels[i];
+    const data::GtVoxel& a = before.voxels[i];
+    const data::GtVoxel& b = later.voxels[i];
     ASSERT_TRUE(a.ix == b.ix && a.iy == b.iy && a.iz == b.iz && a.label == b.label) << i;
   }
+  // Without the pre-pass the map rows are still scored (map built on the way), the per-scan
+  // voxel rows are not.
+  auto src = io::make_memory_source(*messages_, *calib_, sim_->trajectory(), "no gt map", true);
+  config::PipelineConfig cfg = config(1);
+  Pipeline p(cfg, *tax_, make_perception_models(cfg, *tax_, 0));
+  RunOptions ro;
+  ro.progress = false;
+  ro.gt_map_before_run = false;
+  const RunSummary r = p.run(*src, {}, ro);
+  EXPECT_GT(r.report.map.infinite.evaluated, 0u);
+  EXPECT_EQ(r.report.cloud_voxel.fused.evaluated, 0u);
+}
+
+/// Records what the runtime delivers.
+class RecordingSink final : public Sink {
+ public:
+  void on_scan(const FusedScan& s) override {
+    ++scans;
+    points += s.cloud->size();
+    ids.push_back(s.id);
+  }
+  void on_frame(const FusedFrame& f) override { frames += f.labels != nullptr ? 1 : 0; }
+  void on_map(const MapUpdate& u) override {
+    ++map_updates;
+    changed += u.changed != nullptr ? u.changed->size() : 0;
+  }
+  void on_stats(const StageTable& t) override { stats += t.stages.empty() ? 0 : 1; }
+  void on_finish(const RunEnd& e) override {
+    finished = true;
+    map_voxels = e.map != nullptr ? e.map->size() : 0;
+  }
+  std::size_t scans = 0, frames = 0, points = 0, map_updates = 0, changed = 0, stats = 0;
+  std::size_t map_voxels = 0;
+  bool finished = false;
+  std::vector<std::string> ids;
+};
+
+TEST_F(PipelineOnSim, PushedMessagesReachEverySinkAndMatchTheReplay) {
+  const config::PipelineConfig cfg = config(2);
+  const RunSummary replayed = run(cfg);
+  data::PerceptionModels models = make_perception_models(cfg, *tax_, 0);
+  RuntimeOptions opt;
+  opt.map_updates = true;
+  Runtime rt(cfg, *tax_, models, opt);
+  RecordingSink a, b;
+  rt.add_sink(a);
+  rt.add_sink(b);
+  rt.start(*calib_);
+  // Poses one at a time, each message after the poses that cover it.
+  const auto& poses = sim_->trajectory().poses();
+  std::size_t next_pose = 0;
+  for (const auto& m : **messages_) {
+    const Stamp horizon = m.stamp + from_millis(200);
+    while (next_pose < poses.size() && poses[next_pose].stamp <= horizon) {
+      rt.push_pose(poses[next_pose].stamp, poses[next_pose].T_W_B);
+      ++next_pose;
+    }
+    rt.push(m);
+  }
+  const RuntimeTotals t = rt.finish();
+  EXPECT_EQ(t.label_digest, replayed.label_digest);
+  EXPECT_EQ(t.scans, replayed.report.counts.scans);
+  for (const RecordingSink* s : {&a, &b}) {
+    EXPECT_EQ(s->scans, t.scans);
+    EXPECT_GT(s->frames, 10u);
+    EXPECT_EQ(s->map_updates, t.scans);
+    EXPECT_GT(s->changed, 1000u);
+    EXPECT_GE(s->stats, 1u);
+    EXPECT_TRUE(s->finished);
+    EXPECT_EQ(s->map_voxels, replayed.report.map.voxels);
+  }
+  EXPECT_EQ(a.ids, b.ids);
+}
+
+TEST_F(PipelineOnSim, PushBeforeStartIsAnError) {
+  const config::PipelineConfig cfg = config(1);
+  data::PerceptionModels models = make_perception_models(cfg, *tax_, 0);
+  Runtime rt(cfg, *tax_, models);
+  EXPECT_THROW(rt.push((**messages_).front()), Error);
+  EXPECT_THROW((void)rt.finish(), Error);
 }
 
 TEST(PipelineKitti, DamagedFileIsReportedAndSkippedWithoutLosingTheRest) {
@@ -217,21 +292,22 @@ TEST(PipelineKitti, DamagedFileIsReportedAndSkippedWithoutLosingTheRest) {
   }
   fs::resize_file(dir / "velodyne" / "000001.bin", 1000);  // not a multiple of 16 bytes
   const Taxonomy tax = io::default_taxonomy();
-  auto src = open_source(dir, "", tax);
-  io::PipelineConfig cfg;
-  cfg.perception = io::PerceptionKind::kModels;  // no manifests: geometry only, fast
-  cfg.modules = io::parse_modules("cloud");
+  auto src = io::open_source(dir, "", tax);
+  config::PipelineConfig cfg;
+  cfg.perception = config::PerceptionKind::kModels;  // no manifests: geometry only, fast
+  cfg.modules = config::parse_modules("cloud");
   Pipeline p(cfg, tax, make_perception_models(cfg, tax, 0));
-  p.set_progress(false);
+  RunOptions ro;
+  ro.progress = false;
   const fs::path out = dir / "out";
-  const RunSummary s = p.run(*src, out);
-  EXPECT_EQ(s.scans, 2u);
-  EXPECT_EQ(s.skipped_inputs, 1u);
+  const RunSummary s = p.run(*src, out, ro);
+  EXPECT_EQ(s.report.counts.scans, 2u);
+  EXPECT_EQ(s.report.counts.skipped_inputs, 1u);
   EXPECT_TRUE(fs::exists(out / "clouds" / "000000.ply"));
   EXPECT_TRUE(fs::exists(out / "clouds" / "000002.ply"));
   EXPECT_FALSE(fs::exists(out / "clouds" / "000001.ply"));
   bool named = false;
-  for (const auto& w : s.warnings) named = named || w.find("damaged") != std::string::npos;
+  for (const auto& w : s.report.warnings) named = named || w.find("damaged") != std::string::npos;
   EXPECT_TRUE(named);
   fs::remove_all(dir);
 }

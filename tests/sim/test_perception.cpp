@@ -103,9 +103,9 @@ TEST(SimulatedImageSegmenter, LargeStructuresGoodPeoplePartialLowerResolution) {
 TEST(SimulatedDetector, ScoresAndRecallFallWithSizeThermalIgnoresDarkness) {
   const Label person = tax().index_of("person");
   auto boxes = [&](float size) {
-    std::vector<GtBox> g;
+    std::vector<data::GtBox> g;
     for (std::uint32_t k = 0; k < 40; ++k) {
-      GtBox b;
+      data::GtBox b;
       b.box = {10.f + (k % 8) * 100.f, 10.f + (k / 8) * 90.f, 10.f + (k % 8) * 100.f + size * 0.5f,
                10.f + (k / 8) * 90.f + size};
       b.label = person;
@@ -126,7 +126,7 @@ TEST(SimulatedDetector, ScoresAndRecallFallWithSizeThermalIgnoresDarkness) {
       for (const Detection& x : d.detections) {
         if (x.label != person || x.score < 0.6f * 0.0f) continue;
         // Count matched detections only (false positives are random boxes).
-        for (const GtBox& g : boxes(size)) {
+        for (const data::GtBox& g : boxes(size)) {
           if (iou(g.box, x.box) > 0.5f) {
             ++found;
             s.score += x.score;

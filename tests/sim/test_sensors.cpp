@@ -7,6 +7,7 @@
 #include <map>
 #include <tuple>
 
+#include "semfuse/eval/gt_voxel_map.hpp"
 #include "semfuse/core/error.hpp"
 #include "semfuse/sim/random.hpp"
 #include "sim_test_util.hpp"
@@ -25,7 +26,7 @@ TEST(Lidar, PointsCarryColumnTimesRingsAndLabels) {
   const Simulator& sim = shared_sim();
   const LidarModel& lm = sim.calibration().lidar;
   ASSERT_EQ(sim.num_scans(), 20u);  // 2 s at 10 Hz, complete sweeps only
-  const SequenceScan scan = sim.render_scan(5);
+  const data::LidarScan scan = sim.render_scan(5);
   const PointCloud& c = scan.cloud;
   EXPECT_EQ(c.stamp, sim.scan_stamps()[5]);
   ASSERT_TRUE(c.has_time() && c.has_ring() && c.has_column() && c.has_intensity());
@@ -53,7 +54,7 @@ TEST(Lidar, PointsAreMotionDistortedLikeARealSweep) {
   // hit; placed with the sweep-start pose instead (no motion compensation) it does not.
   const Simulator& sim = shared_sim();
   const std::size_t i = 10;
-  const SequenceScan scan = sim.render_scan(i);
+  const data::LidarScan scan = sim.render_scan(i);
   auto view = sim.ray_caster().make_view();
   const Pose& T_B_L = sim.calibration().T_B_L;
   const PointCloud& c = scan.cloud;
@@ -84,10 +85,10 @@ TEST(Sensors, LidarGroundTruthProjectsOntoCameraPixelsOfTheSameClass) {
   // Paper eq. 1: T_C_L = T_C_B · T_B(tc)_B(ts) · T_B_L per point. Visible points (depth agrees
   // with the rendered depth) must land on a pixel with the same GT label, for every camera.
   const Simulator& sim = shared_sim();
-  const SequenceScan scan = sim.render_scan(8);
+  const data::LidarScan scan = sim.render_scan(8);
   const Pose& T_B_L = sim.calibration().T_B_L;
   for (std::size_t cam = 0; cam < sim.num_cameras(); ++cam) {
-    const CameraCalibration& cc = sim.calibration().cameras[cam];
+    const data::CameraCalibration& cc = sim.calibration().cameras[cam];
     // The frame closest to the sweep middle.
     const Stamp mid = scan.cloud.stamp + 50'000'000;
     std::size_t best = 0;
@@ -95,7 +96,7 @@ TEST(Sensors, LidarGroundTruthProjectsOntoCameraPixelsOfTheSameClass) {
       if (std::abs(sim.image_stamps(cam)[k] - mid) < std::abs(sim.image_stamps(cam)[best] - mid))
         best = k;
     }
-    const SequenceImage img = sim.render_image(cam, best);
+    const data::CameraFrame img = sim.render_image(cam, best);
     const Pose T_C_B = cc.T_B_C.inverse();
     int tested = 0, agree = 0;
     for (std::size_t k = 0; k < scan.cloud.size(); ++k) {
@@ -127,9 +128,9 @@ TEST(Sensors, CameraImagesDepthThermalAndBoxesAreWellFormed) {
   const Taxonomy& tax = sim.taxonomy();
   std::size_t boxes = 0;
   for (std::size_t cam = 0; cam < sim.num_cameras(); ++cam) {
-    const CameraCalibration& cc = sim.calibration().cameras[cam];
+    const data::CameraCalibration& cc = sim.calibration().cameras[cam];
     for (std::size_t i = 0; i < sim.num_images(cam); i += 5) {
-      const SequenceImage img = sim.render_image(cam, i);
+      const data::CameraFrame img = sim.render_image(cam, i);
       EXPECT_EQ(img.stamp, sim.image_stamps(cam)[i]);
       ASSERT_EQ(img.gt_labels.cols, cc.camera.width());
       ASSERT_EQ(img.gt_labels.rows, cc.camera.height());
@@ -141,7 +142,7 @@ TEST(Sensors, CameraImagesDepthThermalAndBoxesAreWellFormed) {
         EXPECT_LE(lo, 5);  // AGC uses the full 8-bit range
         EXPECT_GE(hi, 250);
         // People are warmer than the road they walk next to (raw = centi-Kelvin).
-        for (const GtBox& b : img.gt_boxes) {
+        for (const data::GtBox& b : img.gt_boxes) {
           if (b.label != tax.index_of("person")) continue;
           const int u = static_cast<int>(b.box.cx()), v = static_cast<int>(b.box.cy());
           if (img.gt_labels.at<std::uint8_t>(v, u) != b.label) continue;
@@ -163,7 +164,7 @@ TEST(Sensors, CameraImagesDepthThermalAndBoxesAreWellFormed) {
         }
         EXPECT_GT(valid, img.depth_mm.total() / 10);  // sky and > 20 m are invalid
       }
-      for (const GtBox& b : img.gt_boxes) {
+      for (const data::GtBox& b : img.gt_boxes) {
         ++boxes;
         EXPECT_GE(b.box.x0, 0.f);
         EXPECT_LE(b.box.x1, static_cast<float>(cc.camera.width()));
@@ -179,13 +180,13 @@ TEST(Sensors, SameSeedRendersIdenticalFramesOtherSeedDiffers) {
   const Simulator& a = shared_sim();
   const Simulator b(small_config(7), io::default_taxonomy());
   const Simulator c(small_config(8), io::default_taxonomy());
-  const SequenceScan sa = a.render_scan(3), sb = b.render_scan(3), sc = c.render_scan(3);
+  const data::LidarScan sa = a.render_scan(3), sb = b.render_scan(3), sc = c.render_scan(3);
   EXPECT_EQ(sa.cloud.x, sb.cloud.x);
   EXPECT_EQ(sa.cloud.intensity, sb.cloud.intensity);
   EXPECT_EQ(sa.gt_labels, sb.gt_labels);
   EXPECT_NE(sa.cloud.x, sc.cloud.x);
   for (std::size_t cam = 0; cam < a.num_cameras(); ++cam) {
-    const SequenceImage ia = a.render_image(cam, 4), ib = b.render_image(cam, 4);
+    const data::CameraFrame ia = a.render_image(cam, 4), ib = b.render_image(cam, 4);
     EXPECT_EQ(cv::norm(ia.image, ib.image, cv::NORM_INF), 0.0);
     EXPECT_EQ(cv::norm(ia.gt_labels, ib.gt_labels, cv::NORM_INF), 0.0);
     if (!ia.depth_mm.empty()) {
@@ -193,17 +194,17 @@ TEST(Sensors, SameSeedRendersIdenticalFramesOtherSeedDiffers) {
     }
   }
   // Rendering order must not matter (frames are pure functions of their index).
-  const SequenceScan again = a.render_scan(3);
+  const data::LidarScan again = a.render_scan(3);
   EXPECT_EQ(again.cloud.y, sa.cloud.y);
 }
 
 TEST(GtVoxelMap, MatchesNaiveMajorityVote) {
   const Simulator& sim = shared_sim();
-  GtVoxelAccumulator acc(0.25, sim.taxonomy().size());
+  eval::GtVoxelAccumulator acc(0.25, sim.taxonomy().size());
   std::map<std::tuple<int, int, int>, std::map<int, int>> naive;
   const Pose& T_B_L = sim.calibration().T_B_L;
   for (std::size_t i : {2u, 9u}) {
-    const SequenceScan s = sim.render_scan(i);
+    const data::LidarScan s = sim.render_scan(i);
     acc.add(s, sim.trajectory(), T_B_L);
     for (std::size_t k = 0; k < s.cloud.size(); ++k) {
       const Pose T_W_L = sim.trajectory().at(s.cloud.point_stamp(k)) * T_B_L;
@@ -215,10 +216,10 @@ TEST(GtVoxelMap, MatchesNaiveMajorityVote) {
       ++naive[key][s.gt_labels[k]];
     }
   }
-  const GtVoxelMap map = acc.result();
+  const data::GtVoxelMap map = acc.result();
   ASSERT_EQ(map.voxels.size(), naive.size());
   std::size_t mismatches = 0;
-  for (const GtVoxel& v : map.voxels) {
+  for (const data::GtVoxel& v : map.voxels) {
     const auto it = naive.find(std::make_tuple(v.ix, v.iy, v.iz));
     ASSERT_NE(it, naive.end());
     int best = -1, best_n = 0, total = 0;
@@ -233,7 +234,7 @@ TEST(GtVoxelMap, MatchesNaiveMajorityVote) {
   }
   EXPECT_EQ(mismatches, 0u);
   EXPECT_TRUE(
-      std::is_sorted(map.voxels.begin(), map.voxels.end(), [](const GtVoxel& a, const GtVoxel& b) {
+      std::is_sorted(map.voxels.begin(), map.voxels.end(), [](const data::GtVoxel& a, const data::GtVoxel& b) {
         return std::tie(a.ix, a.iy, a.iz) < std::tie(b.ix, b.iy, b.iz);
       }));
 }

@@ -10,6 +10,7 @@
 #include <functional>
 #include <sstream>
 
+#include "semfuse/eval/gt_voxel_map.hpp"
 #include "semfuse/core/error.hpp"
 #include "semfuse/io/sequence.hpp"
 #include "sim_test_util.hpp"
@@ -48,16 +49,16 @@ class SequenceFolder : public ::testing::Test {
     info.taxonomy = s.taxonomy().name();
     for (const auto& c : s.taxonomy().classes()) info.class_names.push_back(c.name);
     SequenceWriter w(dir, info, s.calibration(), s.trajectory(), scans, images);
-    sim::GtVoxelAccumulator acc(0.25, s.taxonomy().size());
+    eval::GtVoxelAccumulator acc(0.25, s.taxonomy().size());
     for (std::size_t i = 0; i < 3; ++i) {
-      const SequenceScan scan = s.render_scan(i);
+      const data::LidarScan scan = s.render_scan(i);
       acc.add(scan, s.trajectory(), s.calibration().T_B_L);
       w.write_scan(scan);
     }
     for (std::size_t c = 0; c < s.num_cameras(); ++c) {
       for (std::size_t i = 0; i < 3; ++i) w.write_image(c, s.render_image(c, i));
     }
-    const GtVoxelMap map = acc.result();
+    const data::GtVoxelMap map = acc.result();
     w.finish(&map);
   }
   static std::string bytes(const fs::path& p) {
@@ -98,12 +99,12 @@ TEST_F(SequenceFolder, RoundTripReproducesEveryFrameAndTheMetadata) {
   EXPECT_EQ(r.info().class_names.size(), s.taxonomy().size());
   ASSERT_EQ(r.num_scans(), 3u);
   ASSERT_EQ(r.num_cameras(), s.num_cameras());
-  const SequenceCalibration& c = r.calibration();
+  const data::RigCalibration& c = r.calibration();
   EXPECT_EQ(c.lidar.beam_elevation_rad, s.calibration().lidar.beam_elevation_rad);
   EXPECT_EQ(c.lidar.columns, s.calibration().lidar.columns);
   EXPECT_TRUE(is_approx(c.T_B_L, s.calibration().T_B_L, 1e-12, 1e-12));
   for (std::size_t k = 0; k < c.cameras.size(); ++k) {
-    const CameraCalibration &a = c.cameras[k], &b = s.calibration().cameras[k];
+    const data::CameraCalibration &a = c.cameras[k], &b = s.calibration().cameras[k];
     EXPECT_EQ(a.name, b.name);
     EXPECT_EQ(a.kind, b.kind);
     EXPECT_EQ(a.has_depth, b.has_depth);
@@ -114,7 +115,7 @@ TEST_F(SequenceFolder, RoundTripReproducesEveryFrameAndTheMetadata) {
   }
   EXPECT_EQ(r.camera_index("thermal"), s.calibration().find_camera("thermal"));
   for (std::size_t i = 0; i < 3; ++i) {
-    const SequenceScan a = r.load_scan(i), b = s.render_scan(i);
+    const data::LidarScan a = r.load_scan(i), b = s.render_scan(i);
     EXPECT_EQ(a.index, i);
     EXPECT_EQ(a.cloud.stamp, b.cloud.stamp);
     EXPECT_EQ(a.cloud.x, b.cloud.x);
@@ -125,7 +126,7 @@ TEST_F(SequenceFolder, RoundTripReproducesEveryFrameAndTheMetadata) {
   }
   for (std::size_t cam = 0; cam < r.num_cameras(); ++cam) {
     for (std::size_t i = 0; i < 3; ++i) {
-      const SequenceImage a = r.load_image(cam, i), b = s.render_image(cam, i);
+      const data::CameraFrame a = r.load_image(cam, i), b = s.render_image(cam, i);
       EXPECT_EQ(a.stamp, b.stamp);
       EXPECT_EQ(a.camera, b.camera);
       EXPECT_EQ(cv::norm(a.image, b.image, cv::NORM_INF), 0.0);
@@ -146,7 +147,7 @@ TEST_F(SequenceFolder, RoundTripReproducesEveryFrameAndTheMetadata) {
     }
   }
   // Parts can be skipped.
-  const SequenceImage only_labels = r.load_image(0, 1, ImageParts{false, false, false, true});
+  const data::CameraFrame only_labels = r.load_image(0, 1, ImageParts{false, false, false, true});
   EXPECT_TRUE(only_labels.image.empty());
   EXPECT_TRUE(only_labels.depth_mm.empty());
   EXPECT_FALSE(only_labels.gt_labels.empty());
@@ -155,7 +156,7 @@ TEST_F(SequenceFolder, RoundTripReproducesEveryFrameAndTheMetadata) {
   const Stamp t = r.scan_stamp(1) + 12'345'678;
   EXPECT_TRUE(is_approx(r.gt_trajectory().at(t), s.trajectory().at(t), 1e-12, 1e-9));
   ASSERT_TRUE(r.has_gt_voxel_map());
-  const GtVoxelMap map = r.load_gt_voxel_map();
+  const data::GtVoxelMap map = r.load_gt_voxel_map();
   EXPECT_DOUBLE_EQ(map.voxel_size_m, 0.25);
   EXPECT_GT(map.voxels.size(), 1000u);
 }

@@ -4,17 +4,17 @@
 #include <gtest/gtest.h>
 
 #include "semfuse/core/error.hpp"
-#include "semfuse/io/sim_config.hpp"
+#include "semfuse/sim/config_yaml.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
 
-namespace semfuse::io {
+namespace semfuse::sim {
 namespace {
 
 const std::string kConfigDir = std::string(SEMFUSE_SOURCE_DIR) + "/configs/sim/";
 
 TEST(SimConfig, ShippedDefaultYamlEqualsBuiltInDefaults) {
-  const sim::SimConfig c = load_sim_config(kConfigDir + "default.yaml");
-  const sim::SimConfig d;
+  const SimConfig c = load_sim_config(kConfigDir + "default.yaml");
+  const SimConfig d;
   EXPECT_EQ(c.seed, d.seed);
   EXPECT_EQ(c.seconds, d.seconds);
   EXPECT_EQ(c.scene.blocks_x, d.scene.blocks_x);
@@ -33,7 +33,7 @@ TEST(SimConfig, ShippedDefaultYamlEqualsBuiltInDefaults) {
 }
 
 TEST(SimConfig, FieldsOverrideAndErrorsNameTheField) {
-  const sim::SimConfig c = parse_sim_config(
+  const SimConfig c = parse_sim_config(
       "seed: 9\nscene: {blocks_x: 2, daylight: 0.2}\ncameras:\n  - {name: rgb0, width: 424, "
       "height: 240}\n",
       "inline.yaml");
@@ -59,12 +59,12 @@ TEST(SimConfig, FieldsOverrideAndErrorsNameTheField) {
 }
 
 TEST(SimPerceptionConfig, ShippedYamlParsesAndMergesClasses) {
-  const sim::SimPerceptionConfig c = load_sim_perception_config(kConfigDir + "perception.yaml");
-  const sim::SimPerceptionConfig d;
+  const SimPerceptionConfig c = load_sim_perception_config(kConfigDir + "perception.yaml");
+  const SimPerceptionConfig d;
   EXPECT_EQ(c.lidar_segmenter.adapted_normalisation, d.lidar_segmenter.adapted_normalisation);
   EXPECT_EQ(c.lidar_segmenter.classes.size(), d.lidar_segmenter.classes.size());
   EXPECT_EQ(c.thermal_detector.lighting_sensitivity, 0.f);
-  const sim::SimPerceptionConfig o = parse_sim_perception_config(
+  const SimPerceptionConfig o = parse_sim_perception_config(
       "lidar_segmenter:\n  classes:\n    person: {accuracy: 0.5}\n", "inline.yaml");
   const auto it =
       std::find_if(o.lidar_segmenter.classes.begin(), o.lidar_segmenter.classes.end(),
@@ -78,4 +78,4 @@ TEST(SimPerceptionConfig, ShippedYamlParsesAndMergesClasses) {
 }
 
 }  // namespace
-}  // namespace semfuse::io
+}  // namespace semfuse::sim

@@ -1,1 +1,1 @@
-semfuse_module(fusion DEPS semfuse::core TBB::tbb opencv_core)
+semfuse_module(fusion DEPS semfuse::core semfuse::data TBB::tbb opencv_core)

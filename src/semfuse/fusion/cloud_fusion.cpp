@@ -20,7 +20,7 @@
 #include "semfuse/fusion/depth_cluster.hpp"
 #include "semfuse/fusion/detection_weight.hpp"
 
-namespace semfuse {
+namespace semfuse::fusion {
 
 namespace {
 
@@ -126,7 +126,7 @@ const char* to_string(CameraSkip reason) {
 
 Pose motion_compensated_T_C_L(const Trajectory& T_W_B, const Pose& T_B_C, const Pose& T_B_L,
                               Stamp t_camera, Stamp t_point) {
-  return T_B_C.inverse() * T_W_B.relative(t_camera, t_point) * T_B_L;
+  return T_B_C.inverse() * T_W_B.relative(t_camera, t_point) * T_B_L;  // eq. 1
 }
 
 struct CloudFusion::Arena {
@@ -432,15 +432,23 @@ void CloudFusion::prepare_points(const PointCloud& points_L, const Trajectory& T
     }
   }
 
+  points_to_reference(points_L);
+}
+
+void CloudFusion::points_to_reference(const PointCloud& points_L) {
   // Motion compensation, scan side: every point into one reference frame R = L(t_first valid
   // bin) with its bin's T_R_L = T_W_R⁻¹ · T_W_L(ts). Each camera then needs one transform
   // T_C_R (process_camera), so its loop runs 8 points at a time.
+  const std::size_t n = points_L.size();
+  const std::uint16_t* bin_of = point_bin_.data();
+  const float *px = points_L.x.data(), *py = points_L.y.data(), *pz = points_L.z.data();
   int ref = 0;
   while (ref + 1 < bins_ && !(bin_valid_[ref] && bin_count_[ref] > 0)) ++ref;
   T_W_R_ = config_.motion_compensation ? bin_T_W_L_[ref] : Eigen::Isometry3d::Identity();
   bin_T_R_L_.resize(static_cast<std::size_t>(bins_) * 12);
   const Eigen::Isometry3d T_R_W = T_W_R_.inverse();
   for (int b = 0; b < bins_; ++b) {
+    // Eq. 1, the scan's half: T_R_L(ts) = T_W_R⁻¹ · T_W_B(ts) · T_B_L.
     store_rows(config_.motion_compensation ? Eigen::Isometry3d(T_R_W * bin_T_W_L_[b])
                                            : Eigen::Isometry3d::Identity(),
                bin_T_R_L_.data() + 12 * b);
@@ -460,6 +468,7 @@ void CloudFusion::prepare_points(const PointCloud& points_L, const Trajectory& T
       }
       const float* M = T + 12 * b;
       const float x = px[i], y = py[i], z = pz[i];
+      // Eq. 1 (scan half): p_R = T_R_L(ts) · p_L.
       qx[i] = M[0] * x + M[1] * y + M[2] * z + M[3];
       qy[i] = M[4] * x + M[5] * y + M[6] * z + M[7];
       qz[i] = M[8] * x + M[9] * y + M[10] * z + M[11];
@@ -477,20 +486,35 @@ void CloudFusion::process_camera(std::size_t k, const CameraObservation& cam,
   w.samples.clear();
   w.records.clear();
   w.boxes.clear();
-  const auto skip = [&](CameraSkip reason) { w.stats.skipped = reason; };
-
   // Input checks: a bad camera is skipped, the others go on.
-  if (cam.camera.width() <= 0 || cam.camera.height() <= 0) return skip(CameraSkip::kBadCamera);
+  w.stats.skipped = check_camera(w, cam, T_W_B);
+  if (w.stats.skipped != CameraSkip::kNone) return;
+  const ProbabilityImage* image = cam.probabilities;
+  const CompactProbabilityImage* compact = image == nullptr ? cam.compact_probabilities : nullptr;
+  camera_from_reference(w, cam, T_W_B, T_B_L);
+  project_camera(w, cam, image == nullptr && compact == nullptr);
+  w.stats.in_view = w.hits.size();
+  if (config_.occlusion) apply_occlusion(w, cam);
+  sort_hits_by_row(w, cam.camera.height());
+  if (image != nullptr) sample_camera(w, *image, cam.camera);
+  if (compact != nullptr) sample_camera(w, *compact, cam.camera);
+  if (!w.boxes.empty()) select_detections(w, k, cam, points_L);
+}
+
+CameraSkip CloudFusion::check_camera(CameraWork& w, const CameraObservation& cam,
+                                     const Trajectory& T_W_B) {
+  // Usable input, and the usable boxes into w.boxes (the others are counted as rejected).
+  if (cam.camera.width() <= 0 || cam.camera.height() <= 0) return CameraSkip::kBadCamera;
   const ProbabilityImage* image = cam.probabilities;
   if (image != nullptr) {
-    if (image->classes() != classes_) return skip(CameraSkip::kWrongClassCount);
+    if (image->classes() != classes_) return CameraSkip::kWrongClassCount;
     if (image->width() <= 0 || image->height() <= 0 ||
         image->storage().size() != image->pixels() * image->classes()) {
-      return skip(CameraSkip::kBadProbabilityImage);
+      return CameraSkip::kBadProbabilityImage;
     }
     if (config_.validate_probabilities &&
         !check_probabilities(image->data(), image->pixels(), image->classes()).ok()) {
-      return skip(CameraSkip::kBadProbabilityImage);
+      return CameraSkip::kBadProbabilityImage;
     }
   }
   if (config_.fuse_detections && cam.detections != nullptr) {
@@ -505,19 +529,21 @@ void CloudFusion::process_camera(std::size_t k, const CameraObservation& cam,
   }
   const CompactProbabilityImage* compact = image == nullptr ? cam.compact_probabilities : nullptr;
   if (compact != nullptr) {
-    if (compact->classes() != classes_) return skip(CameraSkip::kWrongClassCount);
+    if (compact->classes() != classes_) return CameraSkip::kWrongClassCount;
     if (compact->width() <= 0 || compact->height() <= 0 || compact->stride() < classes_ ||
         compact->storage().size() != compact->pixels() * compact->stride()) {
-      return skip(CameraSkip::kBadProbabilityImage);
+      return CameraSkip::kBadProbabilityImage;
     }
   }
-  if (image == nullptr && compact == nullptr && w.boxes.empty()) {
-    return skip(CameraSkip::kNoInput);
-  }
+  if (image == nullptr && compact == nullptr && w.boxes.empty()) return CameraSkip::kNoInput;
   if (config_.motion_compensation && !T_W_B.covers(cam.stamp)) {
-    return skip(CameraSkip::kStampOutsideTrajectory);
+    return CameraSkip::kStampOutsideTrajectory;
   }
+  return CameraSkip::kNone;
+}
 
+void CloudFusion::camera_from_reference(CameraWork& w, const CameraObservation& cam,
+                                        const Trajectory& T_W_B, const Pose& T_B_L) const {
   // Eq. 1: T_C_L(ts) = T_C_W(tc) · T_W_L(ts) = T_C_B · T_B(tc)_B(ts) · T_B_L. The points are
   // already in R = L(t_ref) with T_R_L(ts) per time bin (prepare_points); this is T_C_R.
   if (config_.motion_compensation) {
@@ -526,17 +552,19 @@ void CloudFusion::process_camera(std::size_t k, const CameraObservation& cam,
   } else {
     store_rows((cam.T_B_C.inverse() * T_B_L).isometry(), w.T_C_R);
   }
-  project_camera(w, cam, image == nullptr && compact == nullptr);
-  w.stats.in_view = w.hits.size();
-  if (config_.occlusion) apply_occlusion(w, cam);
-  sort_hits_by_row(w, cam.camera.height());
-  if (image != nullptr) sample_camera(w, *image, cam.camera);
-  if (compact != nullptr) sample_camera(w, *compact, cam.camera);
-  if (!w.boxes.empty()) select_detections(w, k, cam, points_L);
 }
 
+/// Pixel rectangle [x0, x1) × [y0, y1) that a camera's hits must fall in.
+struct CloudFusion::Region {
+  float x0 = -1e30f, y0 = -1e30f, x1 = 1e30f, y1 = 1e30f;
+};
+
 void CloudFusion::project_camera(CameraWork& w, const CameraObservation& cam, bool boxes_only) {
-  const PinholeCamera& camera = cam.camera;
+  update_image_bounds(w, cam.camera);
+  project_points(w, cam.camera, boxes_only ? box_region(w, cam) : Region{});
+}
+
+void CloudFusion::update_image_bounds(CameraWork& w, const PinholeCamera& camera) {
   // Normalised-plane bounds of the image with a margin: cheap rejection before distortion.
   const bool same_camera =
       w.bounds_set && w.bounds_camera.width() == camera.width() &&
@@ -578,28 +606,33 @@ void CloudFusion::project_camera(CameraWork& w, const CameraObservation& cam, bo
     w.bounds_camera = camera;
     w.bounds_set = true;
   }
+}
 
+CloudFusion::Region CloudFusion::box_region(const CameraWork& w,
+                                            const CameraObservation& cam) const {
   // A camera with boxes only needs the points in (the occlusion cells of) its boxes.
-  float rx0 = -1e30f, ry0 = -1e30f, rx1 = 1e30f, ry1 = 1e30f;
-  if (boxes_only) {
-    rx0 = ry0 = 1e30f;
-    rx1 = ry1 = -1e30f;
-    for (const std::uint32_t d : w.boxes) {
-      const Box2f& b = (*cam.detections)[d].box;
-      rx0 = std::min(rx0, b.x0);
-      ry0 = std::min(ry0, b.y0);
-      rx1 = std::max(rx1, b.x1);
-      ry1 = std::max(ry1, b.y1);
-    }
-    if (config_.occlusion) {
-      const float cell = static_cast<float>(config_.occlusion_cell_px);
-      rx0 = std::floor((rx0 + 0.5f) / cell) * cell - 0.5f;
-      ry0 = std::floor((ry0 + 0.5f) / cell) * cell - 0.5f;
-      rx1 = (std::floor((rx1 + 0.5f) / cell) + 1.f) * cell - 0.5f;
-      ry1 = (std::floor((ry1 + 0.5f) / cell) + 1.f) * cell - 0.5f;
-    }
+  float rx0 = 1e30f, ry0 = 1e30f, rx1 = -1e30f, ry1 = -1e30f;
+  for (const std::uint32_t d : w.boxes) {
+    const Box2f& b = (*cam.detections)[d].box;
+    rx0 = std::min(rx0, b.x0);
+    ry0 = std::min(ry0, b.y0);
+    rx1 = std::max(rx1, b.x1);
+    ry1 = std::max(ry1, b.y1);
   }
+  if (config_.occlusion) {
+    const float cell = static_cast<float>(config_.occlusion_cell_px);
+    rx0 = std::floor((rx0 + 0.5f) / cell) * cell - 0.5f;
+    ry0 = std::floor((ry0 + 0.5f) / cell) * cell - 0.5f;
+    rx1 = (std::floor((rx1 + 0.5f) / cell) + 1.f) * cell - 0.5f;
+    ry1 = (std::floor((ry1 + 0.5f) / cell) + 1.f) * cell - 0.5f;
+  }
+  return {rx0, ry0, rx1, ry1};
+}
 
+void CloudFusion::project_points(CameraWork& w, const PinholeCamera& camera,
+                                 const Region& region) {
+  // Eq. 1, the camera's half: p_C = T_C_R · p_R, then the pinhole projection.
+  const float rx0 = region.x0, ry0 = region.y0, rx1 = region.x1, ry1 = region.y1;
   const float min_depth = config_.min_depth_m;
   const std::size_t n = point_bin_.size();
   const float *px = rx_.data(), *py = ry_.data(), *pz = rz_.data();
@@ -656,7 +689,7 @@ void CloudFusion::project_camera(CameraWork& w, const CameraObservation& cam, bo
 #endif
   for (; i < n; ++i) {
     const float x = px[i], y = py[i], z = pz[i];
-    const float zc = M[8] * x + M[9] * y + M[10] * z + M[11];
+    const float zc = M[8] * x + M[9] * y + M[10] * z + M[11];  // eq. 1: p_C = T_C_R · p_R
     if (!(zc > min_depth)) continue;
     const float xc = M[0] * x + M[1] * y + M[2] * z + M[3];
     const float yc = M[4] * x + M[5] * y + M[6] * z + M[7];
@@ -853,7 +886,7 @@ void CloudFusion::select_detections(CameraWork& w, std::size_t k, const CameraOb
     }
     for (std::size_t j = begin; j < end; ++j) {
       const Hit& h = w.hits[w.box_hits[j].second];
-      const float weight = detection_weight(det, h.u, h.v);
+      const float weight = detection_weight(det, h.u, h.v);  // w_det of eq. 3
       if (!(weight > 0.f)) continue;
       w.records.push_back({h.point, weight, static_cast<std::uint16_t>(k),
                            static_cast<std::uint16_t>(d), det.label});
@@ -865,37 +898,47 @@ void CloudFusion::select_detections(CameraWork& w, std::size_t k, const CameraOb
 void CloudFusion::combine(const ClassProbabilities* lidar,
                           std::span<const CameraObservation> cameras, bool in_place,
                           CloudFusionResult* result) {
-  const std::size_t n = point_bin_.size();
-  const std::size_t C = classes_;
-  const float wi = config_.w_img;
-  const float uniform = 1.f / static_cast<float>(C);
+  reset_slots();
+  fuse_camera_rows(lidar, cameras);        // eq. 2
+  fuse_detection_records(lidar, cameras);  // eq. 3
+  if (in_place) {
+    write_rows_in_place(lidar, result);
+  } else {
+    write_rows(lidar, result);
+  }
+  std::size_t seen = 0;
+  for (const std::uint16_t bits : acc_bits_) seen += bits != 0;
+  result->stats.seen_by_camera = seen;
+}
+
+void CloudFusion::reset_slots() {
   // slot_ is −1 everywhere but at the points of the previous call: reset only those.
   for (const std::uint32_t p : acc_point_) {
     if (p < slot_.size()) slot_[p] = -1;
   }
-  slot_.resize(n, -1);
+  slot_.resize(point_bin_.size(), -1);
   acc_count_.clear();
   acc_bits_.clear();
   acc_point_.clear();
-  const auto new_slot = [&](std::uint32_t p) {
-    const auto s = static_cast<std::int32_t>(acc_point_.size());
-    slot_[p] = s;
-    acc_point_.push_back(p);
-    acc_count_.push_back(0);
-    acc_bits_.push_back(0);
-    // Rows are overwritten before use: grow (zeroing) only past the high-water mark.
-    if (acc_.size() < (acc_point_.size()) * C) acc_.resize(acc_point_.size() * C);
-    return s;
-  };
-  const auto base_row = [&](std::uint32_t p, float* row) {
-    if (lidar != nullptr) {
-      std::copy_n(lidar->row(p), C, row);
-    } else {
-      std::fill_n(row, C, uniform);
-    }
-  };
+}
 
+std::int32_t CloudFusion::new_slot(std::uint32_t p) {
+  const std::size_t C = classes_;
+  const auto s = static_cast<std::int32_t>(acc_point_.size());
+  slot_[p] = s;
+  acc_point_.push_back(p);
+  acc_count_.push_back(0);
+  acc_bits_.push_back(0);
+  // Rows are overwritten before use: grow (zeroing) only past the high-water mark.
+  if (acc_.size() < (acc_point_.size()) * C) acc_.resize(acc_point_.size() * C);
+  return s;
+}
+
+void CloudFusion::fuse_camera_rows(const ClassProbabilities* lidar,
+                                   std::span<const CameraObservation> cameras) {
   // Eq. 2: c_fused = (1 − w_img)·c_lidar + w_img·c_img.
+  const std::size_t C = classes_;
+  const float wi = config_.w_img;
   const bool mean = config_.camera_combination == CameraCombination::kMean;
   for (std::size_t k = 0; k < cameras.size(); ++k) {
     const CameraWork& w = *work_[k];
@@ -915,7 +958,7 @@ void CloudFusion::combine(const ClassProbabilities* lidar,
         std::copy_n(c_img, C, row);
       } else {
         const float* prev = fresh ? lidar->row(p) : row;
-        for (std::size_t c = 0; c < C; ++c) row[c] = (1.f - wi) * prev[c] + wi * c_img[c];
+        for (std::size_t c = 0; c < C; ++c) row[c] = (1.f - wi) * prev[c] + wi * c_img[c];  // eq. 2
       }
       ++acc_count_[slot];
       acc_bits_[slot] |= bit;
@@ -929,14 +972,26 @@ void CloudFusion::combine(const ClassProbabilities* lidar,
         for (std::size_t c = 0; c < C; ++c) row[c] *= inv;
       } else {
         const float* cl = lidar->row(acc_point_[s]);
-        for (std::size_t c = 0; c < C; ++c) row[c] = (1.f - wi) * cl[c] + wi * (row[c] * inv);
+        for (std::size_t c = 0; c < C; ++c) row[c] = (1.f - wi) * cl[c] + wi * (row[c] * inv);  // eq. 2
       }
     }
   }
+}
 
+void CloudFusion::fuse_detection_records(const ClassProbabilities* lidar,
+                                         std::span<const CameraObservation> cameras) {
   // Eq. 3, per point in order of increasing w_det: the most confident box has the last word,
   // whatever the camera order.
   // Records are bucketed by slot (counting sort), then each point's few records ordered.
+  const std::size_t C = classes_;
+  const float uniform = 1.f / static_cast<float>(C);
+  const auto base_row = [&](std::uint32_t p, float* row) {
+    if (lidar != nullptr) {
+      std::copy_n(lidar->row(p), C, row);
+    } else {
+      std::fill_n(row, C, uniform);
+    }
+  };
   const auto before = [](const DetectionRecord& a, const DetectionRecord& b) {
     return std::tie(a.weight, a.camera, a.box) < std::tie(b.weight, b.camera, b.box);
   };
@@ -967,48 +1022,57 @@ void CloudFusion::combine(const ClassProbabilities* lidar,
     if (last - first > 1) std::sort(first, last, before);
     float* row = acc_.data() + s * C;
     for (auto r = first; r != last; ++r) {
+      // Eq. 3: c_fused_det = (1 − w_det)·c_fused + w_det·c_det.
       fuse_detection(row, C, r->label, r->weight);
       acc_bits_[s] |= camera_source_bit(r->camera);
     }
   }
+}
 
-  // Output rows, labels and source bits.
+void CloudFusion::write_rows_in_place(const ClassProbabilities* lidar, CloudFusionResult* result) {
+  // The rows are the LiDAR rows already: rewrite the fused ones, label all.
+  const std::size_t n = point_bin_.size();
+  const std::size_t C = classes_;
   SemanticCloud& cloud = result->cloud;
-  if (!in_place) cloud.probabilities.resize(n, C);
+  cloud.labels.resize(n);
+  cloud.sources.resize(n);
+  const std::uint16_t lidar_bit = lidar != nullptr ? kSourceLidar : 0;
+  const RowArgmax row_argmax(C);
+  parallel_for(n, 8192, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t i = begin; i < end; ++i) {
+      float* row = cloud.probabilities.row(i);
+      const std::int32_t slot = slot_[i];
+      std::uint16_t bits = lidar_bit;
+      Label label = 0;
+      if (slot >= 0) {
+        const float* src = acc_.data() + static_cast<std::size_t>(slot) * C;
+        for (std::size_t c = 0; c < C; ++c) row[c] = src[c];
+        label = row_argmax(src);
+        bits |= acc_bits_[slot];
+      } else {
+        label = row_argmax(row);
+      }
+      cloud.sources[i] = bits;
+      cloud.labels[i] = label;
+    }
+  });
+}
+
+void CloudFusion::write_rows(const ClassProbabilities* lidar, CloudFusionResult* result) {
+  // Output rows, labels and source bits. Rows are assembled in a small buffer and streamed out
+  // with non-temporal stores: the output (N×C floats) is much larger than the caches, and this
+  // saves reading it in before writing.
+  const std::size_t n = point_bin_.size();
+  const std::size_t C = classes_;
+  const float uniform = 1.f / static_cast<float>(C);
+  SemanticCloud& cloud = result->cloud;
+  cloud.probabilities.resize(n, C);
   cloud.labels.resize(n);
   cloud.sources.resize(n);
   const std::uint16_t lidar_bit = lidar != nullptr ? kSourceLidar : 0;
   const int unobserved = config_.unobserved_label;
   const RowArgmax row_argmax(C);
   const float* lidar_data = lidar != nullptr ? lidar->data() : nullptr;
-  if (in_place) {
-    // The rows are the LiDAR rows already: rewrite the fused ones, label all.
-    parallel_for(n, 8192, [&](std::size_t begin, std::size_t end) {
-      for (std::size_t i = begin; i < end; ++i) {
-        float* row = cloud.probabilities.row(i);
-        const std::int32_t slot = slot_[i];
-        std::uint16_t bits = lidar_bit;
-        Label label = 0;
-        if (slot >= 0) {
-          const float* src = acc_.data() + static_cast<std::size_t>(slot) * C;
-          for (std::size_t c = 0; c < C; ++c) row[c] = src[c];
-          label = row_argmax(src);
-          bits |= acc_bits_[slot];
-        } else {
-          label = row_argmax(row);
-        }
-        cloud.sources[i] = bits;
-        cloud.labels[i] = label;
-      }
-    });
-    std::size_t seen = 0;
-    for (const std::uint16_t bits : acc_bits_) seen += bits != 0;
-    result->stats.seen_by_camera = seen;
-    return;
-  }
-
-  // Rows are assembled in a small buffer and streamed out with non-temporal stores: the output
-  // (N×C floats) is much larger than the caches, and this saves reading it in before writing.
   const std::size_t block_rows = std::max<std::size_t>(1, kStreamBufferFloats / C);
   parallel_for(n, 8192, [&](std::size_t begin, std::size_t end) {
     float buffer[kStreamBufferFloats];
@@ -1035,9 +1099,6 @@ void CloudFusion::combine(const ClassProbabilities* lidar,
     }
     stream_fence();
   });
-  std::size_t seen = 0;
-  for (const std::uint16_t bits : acc_bits_) seen += bits != 0;
-  result->stats.seen_by_camera = seen;
 }
 
-}  // namespace semfuse
+}  // namespace semfuse::fusion

@@ -10,9 +10,9 @@
 
 #include "semfuse/core/error.hpp"
 #include "semfuse/fusion/detection_weight.hpp"
-#include "semfuse/fusion/image_kernels.hpp"
+#include "semfuse/fusion/simd/image_kernels.hpp"
 
-namespace semfuse {
+namespace semfuse::fusion {
 
 const char* to_string(TemporalReset reset) {
   switch (reset) {
@@ -34,12 +34,12 @@ const char* to_string(TemporalReset reset) {
 
 namespace {
 
-using image_detail::CameraF;
-using image_detail::RigidF;
+using simd::CameraF;
+using simd::RigidF;
 
 /// Scratch of one row block (one per thread, reused across frames).
 struct RowScratch {
-  std::vector<float, image_detail::AlignedAllocator<float>> det_add;  ///< W × stride, eq. 5 terms
+  std::vector<float, simd::AlignedAllocator<float>> det_add;  ///< W × stride, eq. 5 terms
   std::vector<float> det_scale;                                       ///< W, eq. 5 scale
   std::vector<std::int32_t> src;    ///< previous-frame pixel index per pixel (−1: none)
   std::vector<float> z_pred;        ///< depth predicted in the previous frame (0: at infinity)
@@ -55,6 +55,37 @@ struct PreparedBox {
   Detection det;
   int u0 = 0, u1 = 0;  ///< columns whose centre lies in the box, [u0, u1)
   std::size_t wu = 0;  ///< offset of exp(−½ du²) for columns u0..u1 in the shared table
+};
+
+/// What fuse() derives from one frame's input before the per-row pass.
+struct FramePlan {
+  const ProbabilityImage* probs = nullptr;
+  int W = 0, H = 0;  ///< the probability image's size (the fused image's)
+  std::size_t n = 0;
+  PinholeCamera cam;               ///< the RGB camera at that size
+  const cv::Mat* depth = nullptr;  ///< null: no (usable) depth
+  bool has_depth = false;
+  bool depth_at_probs = false;  ///< depth has the fused image's size
+  bool history = false;         ///< blend with the previous frame (eq. 4)
+  bool depth_warp = false;      ///< find the previous pixels through depth
+  Pose T_Bp_Bc;                 ///< base at t−1 ← base at t
+  RigidF T_prev_cur;            ///< previous camera ← current camera
+  CameraF prev_cam;
+  float box_sy = 1.f;  ///< RGB camera rows per fused row (the boxes are in camera pixels)
+  bool thermal_active = false;
+  RigidF T_t_rgb;  ///< thermal camera ← RGB camera
+  CameraF thermal_cam;
+  Box2f thermal_union{std::numeric_limits<float>::max(), std::numeric_limits<float>::max(),
+                      std::numeric_limits<float>::lowest(), std::numeric_limits<float>::lowest()};
+};
+
+/// Buffers and blend parameters of the per-row pass of one frame.
+struct RowPass {
+  const float* prev_depth = nullptr;  ///< previous frame's depth for the warp's occlusion test
+  simd::BlendParams bp;
+  const void* prev_state = nullptr;
+  void* cur_state = nullptr;
+  float* depth_cur = nullptr;
 };
 
 bool same_camera(const PinholeCamera& a, const PinholeCamera& b) {
@@ -86,7 +117,7 @@ struct ImageFusion::Impl {
   ImageFusionConfig config;
   std::size_t classes = 0;
   std::size_t stride = 0;  ///< classes rounded up to 8 (one AVX register per 8 classes)
-  std::vector<float, image_detail::AlignedAllocator<float>> alpha, beta;
+  std::vector<float, simd::AlignedAllocator<float>> alpha, beta;
   std::unique_ptr<tbb::task_arena> arena;
 
   // Temporal state: the previous fused image (compact), its depth and its camera.
@@ -113,6 +144,25 @@ struct ImageFusion::Impl {
   std::vector<Detection> thermal_boxes;
   std::vector<RowScratch> scratch;
   std::vector<std::string> issued_warnings;
+
+  // Steps of fuse(), in order.
+  FramePlan check_input(const ImageFusionInput& in, ImageFusionResult* result);
+  void decide_history(const ImageFusionInput& in, FramePlan& f, ImageFusionResult* result);
+  void prepare_frame(const ImageFusionInput& in, FramePlan& f, ImageFusionResult* result);
+  void prepare_rgb_boxes(const ImageFusionInput& in, FramePlan& f);
+  void prepare_thermal_boxes(const ImageFusionInput& in, FramePlan& f, ImageFusionResult* result);
+  void fuse_rows(const FramePlan& f, ImageFusionResult* result);
+  void keep_as_history(const ImageFusionInput& in, const FramePlan& f);
+  // Steps of fuse_rows(), per row block and per row.
+  void fuse_row_block(int block, int v_begin, int v_end, const FramePlan& f, const RowPass& p,
+                      ImageFusionResult* result);
+  void gather_row_depth(RowScratch& s, const FramePlan& f, int v, float* z) const;
+  void find_row_history(RowScratch& s, const FramePlan& f, const RowPass& p, std::size_t row0,
+                        const float* z) const;
+  void compose_row_detections(RowScratch& s, const FramePlan& f, int v, std::size_t row0,
+                              const float* z) const;
+  void blend_row(RowScratch& s, const FramePlan& f, const RowPass& p, std::size_t row0,
+                 ImageFusionResult* result) const;
 
   void warn_once(ImageFusionResult* result, std::string message) {
     if (std::find(issued_warnings.begin(), issued_warnings.end(), message) !=
@@ -208,8 +258,8 @@ ImageFusion::ImageFusion(ImageFusionConfig config, std::size_t num_classes)
   m.beta.assign(m.stride, 0.f);
   const float inv_scale = 1.f / m.state_scale();
   for (std::size_t k = 0; k < num_classes; ++k) {
-    m.alpha[k] = m.config.smoothing_alpha[k];
-    m.beta[k] = (1.f - m.config.smoothing_alpha[k]) * inv_scale;
+    m.alpha[k] = m.config.smoothing_alpha[k];                        // eq. 4: α
+    m.beta[k] = (1.f - m.config.smoothing_alpha[k]) * inv_scale;  // eq. 4: (1 − α), state units
   }
   if (m.config.threads > 1) m.arena = std::make_unique<tbb::task_arena>(m.config.threads);
   m.scratch.resize(static_cast<std::size_t>(m.config.threads));
@@ -260,9 +310,12 @@ ProbabilityImage ImageFusion::fused_probabilities() const {
   return out;
 }
 
+// ---------------------------------------------------------------------------------------------
+// fuse(): check the input, decide on the history, prepare the frame, fuse row by row (eq. 4, 5),
+// keep the result as the next frame's history.
+
 void ImageFusion::fuse(const ImageFusionInput& in, ImageFusionResult* result) {
   Impl& m = *impl_;
-  const ImageFusionConfig& cfg = m.config;
   result->warnings.clear();
   result->counters = {};
   result->warp_applied = false;
@@ -270,21 +323,35 @@ void ImageFusion::fuse(const ImageFusionInput& in, ImageFusionResult* result) {
   result->reset = TemporalReset::kNone;
   result->stamp = in.stamp;
 
-  // --- Validate the inputs ---
+  FramePlan f = m.check_input(in, result);
+  m.decide_history(in, f, result);
+  m.prepare_frame(in, f, result);
+  m.prepare_rgb_boxes(in, f);
+  m.prepare_thermal_boxes(in, f, result);
+  m.fuse_rows(f, result);
+  m.keep_as_history(in, f);
+}
+
+FramePlan ImageFusion::Impl::check_input(const ImageFusionInput& in, ImageFusionResult* result) {
+  const ImageFusionConfig& cfg = config;
   ensure<InputError>(in.rgb_probabilities != nullptr,
                      "image fusion: rgb_probabilities is required (frame at t = {} ns)", in.stamp);
   const ProbabilityImage& probs = *in.rgb_probabilities;
   ensure<InputError>(!probs.empty(), "image fusion: rgb_probabilities is empty");
-  ensure<InputError>(probs.classes() == m.classes,
+  ensure<InputError>(probs.classes() == classes,
                      "image fusion: rgb_probabilities has {} classes, the taxonomy has {}",
-                     probs.classes(), m.classes);
+                     probs.classes(), classes);
   ensure<InputError>(in.rgb_camera.width() > 0,
                      "image fusion: rgb_camera is not calibrated (image size 0x0)");
+  FramePlan f;
+  f.probs = &probs;
   const int W = probs.width(), H = probs.height();
-  const std::size_t n = probs.pixels();
-  const PinholeCamera cam = (W == in.rgb_camera.width() && H == in.rgb_camera.height())
-                                ? in.rgb_camera
-                                : in.rgb_camera.scaled(W, H);
+  f.W = W;
+  f.H = H;
+  f.n = probs.pixels();
+  f.cam = (W == in.rgb_camera.width() && H == in.rgb_camera.height())
+              ? in.rgb_camera
+              : in.rgb_camera.scaled(W, H);
   const cv::Mat* depth = in.depth_m;
   if (depth != nullptr && depth->empty()) depth = nullptr;
   if (depth != nullptr) {
@@ -300,131 +367,142 @@ void ImageFusion::fuse(const ImageFusionInput& in, ImageFusionResult* result) {
                        depth->cols, depth->rows, in.rgb_camera.width(), in.rgb_camera.height(), W,
                        H);
   }
-  const bool use_detections = cfg.detection_fusion;
   if (in.rgb_detections != nullptr)
-    check_detections(*in.rgb_detections, m.classes, "rgb_detections");
+    check_detections(*in.rgb_detections, classes, "rgb_detections");
   if (in.thermal) {
     ensure<InputError>(in.thermal->camera.width() > 0,
                        "image fusion: thermal camera is not calibrated (image size 0x0)");
     if (in.thermal->detections != nullptr) {
-      check_detections(*in.thermal->detections, m.classes, "thermal detections");
+      check_detections(*in.thermal->detections, classes, "thermal detections");
     }
   }
-  const bool has_depth = depth != nullptr;
-  if (!has_depth && (cfg.warp == WarpMode::kDepth || in.thermal)) {
-    m.warn_once(result, "no depth: warp and thermal transfer off");
+  f.depth = depth;
+  f.has_depth = depth != nullptr;
+  if (!f.has_depth && (cfg.warp == WarpMode::kDepth || in.thermal)) {
+    warn_once(result, "no depth: warp and thermal transfer off");
   }
+  return f;
+}
 
-  // --- Decide whether the history is usable (resets on time jumps, reordering, size) ---
-  bool history = false;
-  Pose T_Bp_Bc;  // base at t−1 ← base at t
+void ImageFusion::Impl::decide_history(const ImageFusionInput& in, FramePlan& f,
+                                       ImageFusionResult* result) {
+  // Resets on time jumps, reordering, a new size, missing poses.
+  const ImageFusionConfig& cfg = config;
+  f.history = false;
   if (cfg.temporal_smoothing) {
     TemporalReset reason = TemporalReset::kNone;
-    if (!m.has_state) {
+    if (!has_state) {
       reason = TemporalReset::kFirstFrame;
-    } else if (m.width != W || m.height != H) {
+    } else if (width != f.W || height != f.H) {
       reason = TemporalReset::kResolutionChange;
-    } else if (in.stamp <= m.prev_stamp) {
+    } else if (in.stamp <= prev_stamp) {
       reason = TemporalReset::kNonMonotonic;
-    } else if (in.stamp - m.prev_stamp > cfg.max_time_gap_ns) {
+    } else if (in.stamp - prev_stamp > cfg.max_time_gap_ns) {
       reason = TemporalReset::kTimeJump;
-    } else if (cfg.warp == WarpMode::kDepth && has_depth) {
+    } else if (cfg.warp == WarpMode::kDepth && f.has_depth) {
       if (in.trajectory != nullptr) {
-        const auto p_prev = in.trajectory->try_at(m.prev_stamp);
+        const auto p_prev = in.trajectory->try_at(prev_stamp);
         const auto p_cur = in.trajectory->try_at(in.stamp);
         if (p_prev && p_cur) {
-          T_Bp_Bc = p_prev->inverse() * *p_cur;
+          f.T_Bp_Bc = p_prev->inverse() * *p_cur;
         } else {
           reason = TemporalReset::kNoPose;
         }
       } else {
-        m.warn_once(result, "no trajectory: the camera is assumed static for the warp");
+        warn_once(result, "no trajectory: the camera is assumed static for the warp");
       }
     }
     result->reset = reason;
-    history = reason == TemporalReset::kNone;
+    f.history = reason == TemporalReset::kNone;
   }
-  const bool depth_warp = history && cfg.warp == WarpMode::kDepth && has_depth;
-  result->warp_applied = depth_warp;
+  f.depth_warp = f.history && cfg.warp == WarpMode::kDepth && f.has_depth;
+  result->warp_applied = f.depth_warp;
+}
 
-  // --- Prepare buffers, camera caches, transforms ---
-  if (m.width != W || m.height != H || m.depth[0].size() != n) m.resize_state(n);
-  const int cur = m.cur, prev = 1 - m.cur;
+void ImageFusion::Impl::prepare_frame(const ImageFusionInput& in, FramePlan& f,
+                                      ImageFusionResult* result) {
+  // Buffers, camera caches, the warp transform and the depth sampling grid.
+  const ImageFusionConfig& cfg = config;
+  const int W = f.W, H = f.H;
+  const cv::Mat* depth_m = f.depth;
+  if (width != W || height != H || depth[0].size() != f.n) resize_state(f.n);
   result->width = W;
   result->height = H;
-  result->labels.resize(n);
+  result->labels.resize(f.n);
   if (cfg.output_probabilities) {
-    result->probabilities.resize(W, H, m.classes);
+    result->probabilities.resize(W, H, classes);
   } else {
-    result->probabilities.resize(0, 0, m.classes);
+    result->probabilities.resize(0, 0, classes);
   }
-  const bool need_rays = has_depth && (depth_warp || (use_detections && in.thermal));
-  if (need_rays) m.ensure_rays(cam);
-  const bool infinity = cfg.warp_invalid_depth_at_infinity;
-  RigidF T_prev_cur;
-  CameraF prev_cam;
-  if (depth_warp) {
-    const Pose T = m.prev_T_B_C.inverse() * T_Bp_Bc * in.T_B_Crgb;
-    T_prev_cur = RigidF(T);
-    prev_cam = CameraF(m.prev_camera);
+  const bool need_rays = f.has_depth && (f.depth_warp || (cfg.detection_fusion && in.thermal));
+  if (need_rays) ensure_rays(f.cam);
+  if (f.depth_warp) {
+    const Pose T = prev_T_B_C.inverse() * f.T_Bp_Bc * in.T_B_Crgb;
+    f.T_prev_cur = RigidF(T);
+    f.prev_cam = CameraF(prev_camera);
   }
-  const bool depth_at_probs = has_depth && depth->cols == W && depth->rows == H;
-  if (has_depth) {
-    const bool at_probs = depth_at_probs;
-    m.depth_cols.resize(static_cast<std::size_t>(W));
-    m.depth_rows.resize(static_cast<std::size_t>(H));
-    const float sx = static_cast<float>(depth->cols) / W, sy = static_cast<float>(depth->rows) / H;
+  f.depth_at_probs = f.has_depth && depth_m->cols == W && depth_m->rows == H;
+  if (f.has_depth) {
+    const bool at_probs = f.depth_at_probs;
+    depth_cols.resize(static_cast<std::size_t>(W));
+    depth_rows.resize(static_cast<std::size_t>(H));
+    const float sx = static_cast<float>(depth_m->cols) / W,
+                sy = static_cast<float>(depth_m->rows) / H;
     for (int u = 0; u < W; ++u) {
-      m.depth_cols[u] =
-          at_probs ? u
-                   : std::clamp(static_cast<int>(std::floor((u + 0.5f) * sx)), 0, depth->cols - 1);
+      depth_cols[u] = at_probs ? u
+                               : std::clamp(static_cast<int>(std::floor((u + 0.5f) * sx)), 0,
+                                            depth_m->cols - 1);
     }
     for (int v = 0; v < H; ++v) {
-      m.depth_rows[v] =
-          at_probs ? v
-                   : std::clamp(static_cast<int>(std::floor((v + 0.5f) * sy)), 0, depth->rows - 1);
+      depth_rows[v] = at_probs ? v
+                               : std::clamp(static_cast<int>(std::floor((v + 0.5f) * sy)), 0,
+                                            depth_m->rows - 1);
     }
   }
+}
 
-  // RGB boxes: eq. 5's Gaussian is separable, so exp() runs per row and per column, not per pixel.
+void ImageFusion::Impl::prepare_rgb_boxes(const ImageFusionInput& in, FramePlan& f) {
+  // Eq. 5's Gaussian is separable, so exp() runs per row and per column, not per pixel.
+  const int W = f.W, H = f.H;
   const float box_sx = static_cast<float>(in.rgb_camera.width()) / W;
-  const float box_sy = static_cast<float>(in.rgb_camera.height()) / H;
-  m.rgb_boxes.clear();
-  m.wu_table.clear();
-  if (use_detections && in.rgb_detections != nullptr) {
-    for (const Detection& d : *in.rgb_detections) {
-      const float su = 0.5f * d.box.width(), sv = 0.5f * d.box.height();
-      if (!(su > 0.f) || !(sv > 0.f) || !(d.score > 0.f)) continue;
-      PreparedBox b;
-      b.det = d;
-      b.u0 = W;
-      b.u1 = 0;
-      for (int u = 0; u < W; ++u) {
-        const float uc = (u + 0.5f) * box_sx - 0.5f;
-        if (uc >= d.box.x0 && uc < d.box.x1) {
-          b.u0 = std::min(b.u0, u);
-          b.u1 = u + 1;
-        }
+  f.box_sy = static_cast<float>(in.rgb_camera.height()) / H;
+  rgb_boxes.clear();
+  wu_table.clear();
+  if (!config.detection_fusion || in.rgb_detections == nullptr) return;
+  for (const Detection& d : *in.rgb_detections) {
+    const float su = 0.5f * d.box.width(), sv = 0.5f * d.box.height();
+    if (!(su > 0.f) || !(sv > 0.f) || !(d.score > 0.f)) continue;
+    PreparedBox b;
+    b.det = d;
+    b.u0 = W;
+    b.u1 = 0;
+    for (int u = 0; u < W; ++u) {
+      const float uc = (u + 0.5f) * box_sx - 0.5f;
+      if (uc >= d.box.x0 && uc < d.box.x1) {
+        b.u0 = std::min(b.u0, u);
+        b.u1 = u + 1;
       }
-      if (b.u0 >= b.u1) continue;
-      b.wu = m.wu_table.size();
-      for (int u = b.u0; u < b.u1; ++u) {
-        const float du = ((u + 0.5f) * box_sx - 0.5f - d.box.cx()) / su;
-        m.wu_table.push_back(std::exp(-0.5f * du * du));
-      }
-      m.rgb_boxes.push_back(b);
     }
+    if (b.u0 >= b.u1) continue;
+    b.wu = wu_table.size();
+    for (int u = b.u0; u < b.u1; ++u) {
+      const float du = ((u + 0.5f) * box_sx - 0.5f - d.box.cx()) / su;
+      wu_table.push_back(std::exp(-0.5f * du * du));  // eq. 5: w_det's column factor
+    }
+    rgb_boxes.push_back(b);
   }
-  // Thermal boxes: RGB pixel + depth → thermal camera (with the motion between the two stamps).
-  m.thermal_boxes.clear();
-  RigidF T_t_rgb;
-  CameraF thermal_cam;
-  Box2f thermal_union{std::numeric_limits<float>::max(), std::numeric_limits<float>::max(),
-                      std::numeric_limits<float>::lowest(), std::numeric_limits<float>::lowest()};
-  if (use_detections && in.thermal && in.thermal->detections != nullptr && has_depth) {
+}
+
+void ImageFusion::Impl::prepare_thermal_boxes(const ImageFusionInput& in, FramePlan& f,
+                                              ImageFusionResult* result) {
+  // RGB pixel + depth → thermal camera (with the motion between the two stamps).
+  thermal_boxes.clear();
+  if (config.detection_fusion && in.thermal && in.thermal->detections != nullptr &&
+      f.has_depth) {
+    Box2f& thermal_union = f.thermal_union;
     for (const Detection& d : *in.thermal->detections) {
       if (!(d.box.width() > 0.f) || !(d.box.height() > 0.f) || !(d.score > 0.f)) continue;
-      m.thermal_boxes.push_back(d);
+      thermal_boxes.push_back(d);
       thermal_union.x0 = std::min(thermal_union.x0, d.box.x0);
       thermal_union.y0 = std::min(thermal_union.y0, d.box.y0);
       thermal_union.x1 = std::max(thermal_union.x1, d.box.x1);
@@ -437,184 +515,215 @@ void ImageFusion::fuse(const ImageFusionInput& in, ImageFusionResult* result) {
       if (p_t && p_c) {
         T_Bt_Bc = p_t->inverse() * *p_c;
       } else {
-        m.warn_once(result,
-                    "trajectory does not cover the thermal or RGB stamp: thermal boxes are "
-                    "transferred without motion compensation");
+        warn_once(result,
+                  "trajectory does not cover the thermal or RGB stamp: thermal boxes are "
+                  "transferred without motion compensation");
       }
     }
-    T_t_rgb = RigidF(in.thermal->T_B_Ct.inverse() * T_Bt_Bc * in.T_B_Crgb);
-    thermal_cam = CameraF(in.thermal->camera);
+    f.T_t_rgb = RigidF(in.thermal->T_B_Ct.inverse() * T_Bt_Bc * in.T_B_Crgb);
+    f.thermal_cam = CameraF(in.thermal->camera);
   }
-  const bool thermal_active = !m.thermal_boxes.empty();
-  result->thermal_applied = thermal_active;
+  f.thermal_active = !thermal_boxes.empty();
+  result->thermal_applied = f.thermal_active;
+}
 
-  // --- Per-row fusion: warp (eq. 4 history) → blend (eq. 4) → boxes (eq. 5) → labels/state ---
-  const float* prev_depth = (depth_warp && m.prev_has_depth) ? m.depth[prev].data() : nullptr;
-  image_detail::BlendParams bp;
-  bp.classes = m.classes;
-  bp.stride = m.stride;
-  bp.alpha = m.alpha.data();
-  bp.beta = m.beta.data();
-  bp.scale = m.state_scale();
-  const void* prev_state = nullptr;
-  void* cur_state = nullptr;
+void ImageFusion::Impl::fuse_rows(const FramePlan& f, ImageFusionResult* result) {
+  // Per row: warp (eq. 4 history) → blend (eq. 4) → boxes (eq. 5) → labels and state.
+  const ImageFusionConfig& cfg = config;
+  const int H = f.H;
+  const int prev = 1 - cur;
+  RowPass p;
+  p.prev_depth = (f.depth_warp && prev_has_depth) ? depth[prev].data() : nullptr;
+  p.bp.classes = classes;
+  p.bp.stride = stride;
+  p.bp.alpha = alpha.data();
+  p.bp.beta = beta.data();
+  p.bp.scale = state_scale();
   switch (cfg.storage) {
     case ImageStateStorage::kUint8:
-      prev_state = m.state8[prev].data();
-      cur_state = m.state8[cur].data();
+      p.prev_state = state8[prev].data();
+      p.cur_state = state8[cur].data();
       break;
     case ImageStateStorage::kUint16:
-      prev_state = m.state16[prev].data();
-      cur_state = m.state16[cur].data();
+      p.prev_state = state16[prev].data();
+      p.cur_state = state16[cur].data();
       break;
     case ImageStateStorage::kFloat32:
-      prev_state = m.state32[prev].data();
-      cur_state = m.state32[cur].data();
+      p.prev_state = state32[prev].data();
+      p.cur_state = state32[cur].data();
       break;
   }
-  float* depth_cur = m.depth[cur].data();
-  const float zmin = cfg.min_depth_m, zmax = cfg.max_depth_m;
-
-  const auto process_rows = [&](int block, int v_begin, int v_end) {
-    RowScratch& s = m.scratch[static_cast<std::size_t>(block)];
-    s.counters = {};
-    s.det_add.resize(static_cast<std::size_t>(W) * m.stride);
-    s.det_scale.resize(static_cast<std::size_t>(W));
-    s.src.resize(static_cast<std::size_t>(W));
-    s.z_pred.resize(static_cast<std::size_t>(W));
-    s.flags.resize(static_cast<std::size_t>(W));
-    if (cfg.output_probabilities) s.out.resize(static_cast<std::size_t>(W) * m.classes);
-    if (thermal_active) {
-      s.tu.resize(static_cast<std::size_t>(W));
-      s.tv.resize(static_cast<std::size_t>(W));
-      s.selected.resize(static_cast<std::size_t>(W));
-    }
-    for (int v = v_begin; v < v_end; ++v) {
-      const std::size_t row0 = static_cast<std::size_t>(v) * W;
-      float* z = depth_cur + row0;
-      // Depth at the fused resolution (0 = invalid).
-      if (has_depth) {
-        const int dv = m.depth_rows[v];
-        if (depth->type() == CV_32FC1) {
-          s.counters.pixels_with_depth += image_detail::gather_depth_row(
-              depth->ptr<float>(dv), m.depth_cols.data(), W, 1.f, zmin, zmax, z, depth_at_probs);
-        } else {
-          s.counters.pixels_with_depth +=
-              image_detail::gather_depth_row(depth->ptr<std::uint16_t>(dv), m.depth_cols.data(), W,
-                                             1e-3f, zmin, zmax, z, depth_at_probs);
-        }
-      }
-      // Where each pixel was in the previous frame.
-      if (history) {
-        if (depth_warp) {
-          image_detail::warp_row(m.ray_x.data() + row0, m.ray_y.data() + row0, z, W, T_prev_cur,
-                                 prev_cam, infinity, prev_depth, cfg.depth_consistency_rel,
-                                 s.src.data(), s.z_pred.data());
-        } else {
-          for (int u = 0; u < W; ++u) s.src[u] = static_cast<std::int32_t>(row0 + u);
-        }
-      }
-      // Eq. 5 per pixel, composed over the boxes in order (RGB boxes, then thermal boxes).
-      std::fill(s.flags.begin(), s.flags.end(), std::uint8_t{0});
-      const auto add_detection = [&](int u, Label label, float w, std::uint8_t bit) {
-        image_detail::compose_detection(s.det_add.data() + static_cast<std::size_t>(u) * m.stride,
-                                        &s.det_scale[u], s.flags[u] == 0, m.stride, label, w);
-        s.flags[u] |= bit;
-      };
-      const float vc = (v + 0.5f) * box_sy - 0.5f;
-      for (const PreparedBox& b : m.rgb_boxes) {
-        if (!(vc >= b.det.box.y0 && vc < b.det.box.y1)) continue;
-        const float dv = (vc - b.det.box.cy()) / (0.5f * b.det.box.height());
-        const float wv = b.det.score * std::exp(-0.5f * dv * dv);
-        const float* wu = m.wu_table.data() + b.wu - b.u0;
-        for (int u = b.u0; u < b.u1; ++u) {
-          const float w = wv * wu[u];
-          if (w > 0.f) add_detection(u, b.det.label, w, 1);
-        }
-      }
-      if (thermal_active) {
-        image_detail::project_row(m.ray_x.data() + row0, m.ray_y.data() + row0, z, W, T_t_rgb,
-                                  thermal_cam, s.tu.data(), s.tv.data());
-        // Box by box (the order of eq. 5 per pixel), only the pixels that land inside the box.
-        if (image_detail::select_in_box_row(s.tu.data(), s.tv.data(), W, thermal_union,
-                                            s.selected.data()) > 0) {
-          for (const Detection& d : m.thermal_boxes) {
-            const int n_in = image_detail::select_in_box_row(s.tu.data(), s.tv.data(), W, d.box,
-                                                             s.selected.data());
-            for (int i = 0; i < n_in; ++i) {
-              const int u = s.selected[static_cast<std::size_t>(i)];
-              const float w = detection_weight(d, s.tu[u], s.tv[u]);
-              if (w > 0.f) add_detection(u, d.label, w, 2);
-            }
-          }
-        }
-      }
-      if (!m.rgb_boxes.empty() || thermal_active) {
-        std::size_t rgb_px = 0, thermal_px = 0;  // locals: flag bytes may alias the counters
-        for (int u = 0; u < W; ++u) {
-          rgb_px += s.flags[u] & 1u;
-          thermal_px += (s.flags[u] >> 1) & 1u;
-        }
-        s.counters.rgb_detection_pixels += rgb_px;
-        s.counters.thermal_pixels_transferred += thermal_px;
-      }
-      // Eq. 4 + eq. 5 + labels + compact state + float output (staged, then streamed out).
-      image_detail::RowIo io;
-      io.in = probs.data() + row0 * m.classes;
-      io.width = W;
-      io.prev = history ? prev_state : nullptr;
-      io.src = s.src.data();
-      io.det = {s.flags.data(), s.det_scale.data(), s.det_add.data()};
-      io.state = static_cast<char*>(cur_state) + row0 * m.stride * m.state_bytes();
-      io.labels = result->labels.data() + row0;
-      io.out = cfg.output_probabilities ? s.out.data() : nullptr;
-      const std::size_t with_history = image_detail::fuse_row(cfg.storage, bp, io);
-      s.counters.pixels_with_history += with_history;
-      if (depth_warp) s.counters.pixels_warped += with_history;
-      if (cfg.output_probabilities) {
-        image_detail::stream_copy(result->probabilities.data() + row0 * m.classes, s.out.data(),
-                                  static_cast<std::size_t>(W) * m.classes);
-      }
-    }
-    image_detail::stream_fence();
-  };
+  p.depth_cur = depth[cur].data();
 
   const int blocks = std::min(cfg.threads, H);
   if (blocks <= 1) {
-    process_rows(0, 0, H);
+    fuse_row_block(0, 0, H, f, p, result);
   } else {
-    m.arena->execute([&] {
+    arena->execute([&] {
       tbb::parallel_for(
           tbb::blocked_range<int>(0, blocks, 1),
           [&](const tbb::blocked_range<int>& r) {
             for (int b = r.begin(); b < r.end(); ++b) {
-              process_rows(b, static_cast<int>(static_cast<long>(H) * b / blocks),
-                           static_cast<int>(static_cast<long>(H) * (b + 1) / blocks));
+              fuse_row_block(b, static_cast<int>(static_cast<long>(H) * b / blocks),
+                             static_cast<int>(static_cast<long>(H) * (b + 1) / blocks), f, p,
+                             result);
             }
           },
           tbb::simple_partitioner());
     });
   }
   ImageFusionCounters& c = result->counters;
-  c.pixels = n;
+  c.pixels = f.n;
   for (int b = 0; b < blocks; ++b) {
-    const ImageFusionCounters& s = m.scratch[static_cast<std::size_t>(b)].counters;
+    const ImageFusionCounters& s = scratch[static_cast<std::size_t>(b)].counters;
     c.pixels_with_depth += s.pixels_with_depth;
     c.pixels_with_history += s.pixels_with_history;
     c.pixels_warped += s.pixels_warped;
     c.rgb_detection_pixels += s.rgb_detection_pixels;
     c.thermal_pixels_transferred += s.thermal_pixels_transferred;
   }
-
-  // --- The fused frame becomes the history of the next one ---
-  m.has_state = true;
-  m.prev_has_depth = has_depth;
-  m.prev_stamp = in.stamp;
-  m.width = W;
-  m.height = H;
-  m.prev_camera = cam;
-  m.prev_T_B_C = in.T_B_Crgb;
-  m.cur = prev;
 }
 
-}  // namespace semfuse
+void ImageFusion::Impl::fuse_row_block(int block, int v_begin, int v_end, const FramePlan& f,
+                                       const RowPass& p, ImageFusionResult* result) {
+  const ImageFusionConfig& cfg = config;
+  const int W = f.W;
+  RowScratch& s = scratch[static_cast<std::size_t>(block)];
+  s.counters = {};
+  s.det_add.resize(static_cast<std::size_t>(W) * stride);
+  s.det_scale.resize(static_cast<std::size_t>(W));
+  s.src.resize(static_cast<std::size_t>(W));
+  s.z_pred.resize(static_cast<std::size_t>(W));
+  s.flags.resize(static_cast<std::size_t>(W));
+  if (cfg.output_probabilities) s.out.resize(static_cast<std::size_t>(W) * classes);
+  if (f.thermal_active) {
+    s.tu.resize(static_cast<std::size_t>(W));
+    s.tv.resize(static_cast<std::size_t>(W));
+    s.selected.resize(static_cast<std::size_t>(W));
+  }
+  for (int v = v_begin; v < v_end; ++v) {
+    const std::size_t row0 = static_cast<std::size_t>(v) * W;
+    float* z = p.depth_cur + row0;
+    if (f.has_depth) gather_row_depth(s, f, v, z);
+    if (f.history) find_row_history(s, f, p, row0, z);
+    compose_row_detections(s, f, v, row0, z);
+    blend_row(s, f, p, row0, result);
+  }
+  simd::stream_fence();
+}
+
+void ImageFusion::Impl::gather_row_depth(RowScratch& s, const FramePlan& f, int v,
+                                         float* z) const {
+  // Depth at the fused resolution (0 = invalid).
+  const cv::Mat* depth_m = f.depth;
+  const float zmin = config.min_depth_m, zmax = config.max_depth_m;
+  const int dv = depth_rows[v];
+  if (depth_m->type() == CV_32FC1) {
+    s.counters.pixels_with_depth += simd::gather_depth_row(
+        depth_m->ptr<float>(dv), depth_cols.data(), f.W, 1.f, zmin, zmax, z, f.depth_at_probs);
+  } else {
+    s.counters.pixels_with_depth +=
+        simd::gather_depth_row(depth_m->ptr<std::uint16_t>(dv), depth_cols.data(), f.W, 1e-3f,
+                               zmin, zmax, z, f.depth_at_probs);
+  }
+}
+
+void ImageFusion::Impl::find_row_history(RowScratch& s, const FramePlan& f, const RowPass& p,
+                                         std::size_t row0, const float* z) const {
+  // Where each pixel was in the previous frame.
+  const int W = f.W;
+  if (f.depth_warp) {
+    simd::warp_row(ray_x.data() + row0, ray_y.data() + row0, z, W, f.T_prev_cur, f.prev_cam,
+                   config.warp_invalid_depth_at_infinity, p.prev_depth,
+                   config.depth_consistency_rel, s.src.data(), s.z_pred.data());
+  } else {
+    for (int u = 0; u < W; ++u) s.src[u] = static_cast<std::int32_t>(row0 + u);
+  }
+}
+
+void ImageFusion::Impl::compose_row_detections(RowScratch& s, const FramePlan& f, int v,
+                                               std::size_t row0, const float* z) const {
+  // Eq. 5 per pixel, composed over the boxes in order (RGB boxes, then thermal boxes).
+  const int W = f.W;
+  std::fill(s.flags.begin(), s.flags.end(), std::uint8_t{0});
+  const auto add_detection = [&](int u, Label label, float w, std::uint8_t bit) {
+    simd::compose_detection(s.det_add.data() + static_cast<std::size_t>(u) * stride,
+                            &s.det_scale[u], s.flags[u] == 0, stride, label, w);
+    s.flags[u] |= bit;
+  };
+  const float vc = (v + 0.5f) * f.box_sy - 0.5f;
+  for (const PreparedBox& b : rgb_boxes) {
+    if (!(vc >= b.det.box.y0 && vc < b.det.box.y1)) continue;
+    const float dv = (vc - b.det.box.cy()) / (0.5f * b.det.box.height());
+    const float wv = b.det.score * std::exp(-0.5f * dv * dv);
+    const float* wu = wu_table.data() + b.wu - b.u0;
+    for (int u = b.u0; u < b.u1; ++u) {
+      const float w = wv * wu[u];  // eq. 5: w_det = score · Gaussian(row) · Gaussian(column)
+      if (w > 0.f) add_detection(u, b.det.label, w, 1);
+    }
+  }
+  if (f.thermal_active) {
+    simd::project_row(ray_x.data() + row0, ray_y.data() + row0, z, W, f.T_t_rgb, f.thermal_cam,
+                      s.tu.data(), s.tv.data());
+    // Box by box (the order of eq. 5 per pixel), only the pixels that land inside the box.
+    if (simd::select_in_box_row(s.tu.data(), s.tv.data(), W, f.thermal_union, s.selected.data()) >
+        0) {
+      for (const Detection& d : thermal_boxes) {
+        const int n_in =
+            simd::select_in_box_row(s.tu.data(), s.tv.data(), W, d.box, s.selected.data());
+        for (int i = 0; i < n_in; ++i) {
+          const int u = s.selected[static_cast<std::size_t>(i)];
+          const float w = detection_weight(d, s.tu[u], s.tv[u]);  // eq. 5: w_det
+          if (w > 0.f) add_detection(u, d.label, w, 2);
+        }
+      }
+    }
+  }
+  if (!rgb_boxes.empty() || f.thermal_active) {
+    std::size_t rgb_px = 0, thermal_px = 0;  // locals: flag bytes may alias the counters
+    for (int u = 0; u < W; ++u) {
+      rgb_px += s.flags[u] & 1u;
+      thermal_px += (s.flags[u] >> 1) & 1u;
+    }
+    s.counters.rgb_detection_pixels += rgb_px;
+    s.counters.thermal_pixels_transferred += thermal_px;
+  }
+}
+
+void ImageFusion::Impl::blend_row(RowScratch& s, const FramePlan& f, const RowPass& p,
+                                  std::size_t row0, ImageFusionResult* result) const {
+  // Eq. 4 + eq. 5 + labels + compact state + float output (staged, then streamed out).
+  const ImageFusionConfig& cfg = config;
+  simd::RowIo io;
+  io.in = f.probs->data() + row0 * classes;
+  io.width = f.W;
+  io.prev = f.history ? p.prev_state : nullptr;
+  io.src = s.src.data();
+  io.det = {s.flags.data(), s.det_scale.data(), s.det_add.data()};
+  io.state = static_cast<char*>(p.cur_state) + row0 * stride * state_bytes();
+  io.labels = result->labels.data() + row0;
+  io.out = cfg.output_probabilities ? s.out.data() : nullptr;
+  // Eq. 4: c_smoothed = α∘c_img + (1 − α)∘c_fused(t−1); eq. 5: c_fused = (1 − w_det)·c_smoothed
+  // + w_det·c_det (simd::fuse_row, with the composed boxes of compose_row_detections).
+  const std::size_t with_history = simd::fuse_row(cfg.storage, p.bp, io);
+  s.counters.pixels_with_history += with_history;
+  if (f.depth_warp) s.counters.pixels_warped += with_history;
+  if (cfg.output_probabilities) {
+    simd::stream_copy(result->probabilities.data() + row0 * classes, s.out.data(),
+                      static_cast<std::size_t>(f.W) * classes);
+  }
+}
+
+void ImageFusion::Impl::keep_as_history(const ImageFusionInput& in, const FramePlan& f) {
+  // The fused frame becomes the history of the next one.
+  has_state = true;
+  prev_has_depth = f.has_depth;
+  prev_stamp = in.stamp;
+  width = f.W;
+  height = f.H;
+  prev_camera = f.cam;
+  prev_T_B_C = in.T_B_Crgb;
+  cur = 1 - cur;
+}
+
+}  // namespace semfuse::fusion

@@ -5,7 +5,7 @@
 #include <fstream>
 #include <sstream>
 
-#include "semfuse/core/atomic_file.hpp"
+#include "semfuse/io/atomic_file.hpp"
 #include "semfuse/core/error.hpp"
 
 namespace semfuse::io {

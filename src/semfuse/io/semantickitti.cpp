@@ -4,9 +4,11 @@
 #include <map>
 
 #include "semfuse/core/error.hpp"
-#include "semfuse/io/yaml_util.hpp"
+#include "semfuse/core/yaml_util.hpp"
 
 namespace semfuse::io {
+
+using namespace semfuse::yaml;  // strict YAML helpers (core/yaml_util.hpp)
 namespace fs = std::filesystem;
 
 std::vector<std::uint32_t> read_semantickitti_label(const fs::path& path,

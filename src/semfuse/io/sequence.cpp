@@ -8,12 +8,14 @@
 #include <fstream>
 #include <sstream>
 
-#include "semfuse/core/atomic_file.hpp"
+#include "semfuse/io/atomic_file.hpp"
 #include "semfuse/core/error.hpp"
 #include "semfuse/io/image_io.hpp"
-#include "semfuse/io/yaml_util.hpp"
+#include "semfuse/core/yaml_util.hpp"
 
 namespace semfuse::io {
+
+using namespace semfuse::yaml;  // strict YAML helpers (core/yaml_util.hpp)
 
 namespace fs = std::filesystem;
 
@@ -340,7 +342,7 @@ void write_png_fast(const fs::path& path, const cv::Mat& m) {
 // ---------------------------------------------------------------------------------------------
 // Scan and voxel-map files
 
-void write_scan_file(const fs::path& path, const SequenceScan& scan) {
+void write_scan_file(const fs::path& path, const data::LidarScan& scan) {
   const PointCloud& c = scan.cloud;
   c.validate(path.string());
   const std::size_t n = c.size();
@@ -370,7 +372,7 @@ void write_scan_file(const fs::path& path, const SequenceScan& scan) {
   write_file_atomic(path, buf);
 }
 
-SequenceScan read_scan_file(const fs::path& path) {
+data::LidarScan read_scan_file(const fs::path& path) {
   const std::string data = read_binary(path);
   ensure<InputError>(data.size() >= 8 && std::memcmp(data.data(), kScanMagic, 8) == 0,
                      "{}: not a semfuse scan file (bad magic)", path.string());
@@ -386,7 +388,7 @@ SequenceScan read_scan_file(const fs::path& path) {
   ensure<InputError>(data.size() == expected,
                      "{}: size {} bytes does not match {} points ({} bytes)", path.string(),
                      data.size(), n, expected);
-  SequenceScan scan;
+  data::LidarScan scan;
   PointCloud& c = scan.cloud;
   c.stamp = cur.get<std::int64_t>();
   c.frame_id = "lidar";
@@ -401,7 +403,7 @@ SequenceScan read_scan_file(const fs::path& path) {
   return scan;
 }
 
-void write_gt_voxel_map(const fs::path& path, const GtVoxelMap& map) {
+void write_gt_voxel_map(const fs::path& path, const data::GtVoxelMap& map) {
   std::string buf;
   buf.reserve(40 + map.voxels.size() * 17);
   buf.append(kVoxelMagic, 8);
@@ -409,7 +411,7 @@ void write_gt_voxel_map(const fs::path& path, const GtVoxelMap& map) {
   put<std::uint32_t>(buf, 0);
   put<double>(buf, map.voxel_size_m);
   put<std::uint64_t>(buf, map.voxels.size());
-  for (const GtVoxel& v : map.voxels) {
+  for (const data::GtVoxel& v : map.voxels) {
     put(buf, v.ix);
     put(buf, v.iy);
     put(buf, v.iz);
@@ -420,7 +422,7 @@ void write_gt_voxel_map(const fs::path& path, const GtVoxelMap& map) {
   write_file_atomic(path, buf);
 }
 
-GtVoxelMap read_gt_voxel_map(const fs::path& path) {
+data::GtVoxelMap read_gt_voxel_map(const fs::path& path) {
   const std::string data = read_binary(path);
   ensure<InputError>(data.size() >= 8 && std::memcmp(data.data(), kVoxelMagic, 8) == 0,
                      "{}: not a semfuse voxel map (bad magic)", path.string());
@@ -431,13 +433,13 @@ GtVoxelMap read_gt_voxel_map(const fs::path& path) {
   ensure<InputError>(version == 1, "{}: voxel map version {} not supported", path.string(),
                      version);
   cur.get<std::uint32_t>();
-  GtVoxelMap map;
+  data::GtVoxelMap map;
   map.voxel_size_m = cur.get<double>();
   const auto n = cur.get<std::uint64_t>();
   ensure<InputError>(data.size() == 32 + n * 17 + 8, "{}: size does not match {} voxels",
                      path.string(), n);
   map.voxels.resize(n);
-  for (GtVoxel& v : map.voxels) {
+  for (data::GtVoxel& v : map.voxels) {
     v.ix = cur.get<std::int32_t>();
     v.iy = cur.get<std::int32_t>();
     v.iz = cur.get<std::int32_t>();
@@ -451,7 +453,7 @@ GtVoxelMap read_gt_voxel_map(const fs::path& path) {
 // Writer
 
 SequenceWriter::SequenceWriter(const fs::path& dir, SequenceInfo info,
-                               const SequenceCalibration& calibration, const Trajectory& gt,
+                               const data::RigCalibration& calibration, const Trajectory& gt,
                                std::vector<Stamp> scan_stamps,
                                std::vector<std::vector<Stamp>> image_stamps)
     : dir_(dir),
@@ -485,7 +487,7 @@ SequenceWriter::SequenceWriter(const fs::path& dir, SequenceInfo info,
   cal += "]\n";
   cal += "  T_B_S: " + pose_yaml(calibration_.T_B_L) + "\n";
   cal += "cameras:\n";
-  for (const CameraCalibration& c : calibration_.cameras) {
+  for (const data::CameraCalibration& c : calibration_.cameras) {
     const PinholeCamera& k = c.camera;
     const Distortion& d = k.distortion();
     cal += fmt::format("  - name: {}\n    kind: {}\n    has_depth: {}\n", c.name, kind_name(c.kind),
@@ -522,13 +524,13 @@ SequenceWriter::SequenceWriter(const fs::path& dir, SequenceInfo info,
   for (std::size_t c = 0; c < boxes_.size(); ++c) boxes_[c].resize(image_stamps_[c].size());
 }
 
-void SequenceWriter::write_scan(const SequenceScan& scan) const {
+void SequenceWriter::write_scan(const data::LidarScan& scan) const {
   ensure(scan.index < scan_stamps_.size(), "SequenceWriter: scan index {} of {}", scan.index,
          scan_stamps_.size());
   write_scan_file(dir_ / "lidar" / frame_name(scan.index, "scan"), scan);
 }
 
-void SequenceWriter::write_image(std::size_t camera, const SequenceImage& image) {
+void SequenceWriter::write_image(std::size_t camera, const data::CameraFrame& image) {
   ensure(camera < calibration_.cameras.size(), "SequenceWriter: camera {} of {}", camera,
          calibration_.cameras.size());
   ensure(image.index < image_stamps_[camera].size(), "SequenceWriter: frame {} of {} ({})",
@@ -543,11 +545,11 @@ void SequenceWriter::write_image(std::size_t camera, const SequenceImage& image)
   boxes_[camera][image.index] = image.gt_boxes;
 }
 
-void SequenceWriter::finish(const GtVoxelMap* gt_voxel_map) {
+void SequenceWriter::finish(const data::GtVoxelMap* gt_voxel_map) {
   for (std::size_t c = 0; c < calibration_.cameras.size(); ++c) {
     std::string csv = "frame,stamp_ns,instance_id,label,x0,y0,x1,y1,visible_pixels\n";
     for (std::size_t i = 0; i < boxes_[c].size(); ++i) {
-      for (const GtBox& b : boxes_[c][i]) {
+      for (const data::GtBox& b : boxes_[c][i]) {
         csv += fmt::format("{},{},{},{},{},{},{},{},{}\n", i, image_stamps_[c][i], b.instance_id,
                            static_cast<int>(b.label), b.box.x0, b.box.y0, b.box.x1, b.box.y1,
                            b.visible_pixels);
@@ -647,7 +649,7 @@ SequenceReader::SequenceReader(const fs::path& dir) : dir_(dir) {
                {"name", "kind", "has_depth", "width", "height", "fx", "fy", "cx", "cy",
                 "distortion_k1_k2_p1_p2_k3", "rate_hz", "depth_max_m", "T_B_S"},
                csrc, "camera");
-    CameraCalibration cc;
+    data::CameraCalibration cc;
     cc.name = required<std::string>(n, "name", csrc, "a string");
     const auto kind = required<std::string>(n, "kind", csrc, "rgb or thermal");
     ensure<InputError>(kind == "rgb" || kind == "thermal",
@@ -683,7 +685,7 @@ SequenceReader::SequenceReader(const fs::path& dir) : dir_(dir) {
                      "{}: {} stamps, but sequence.yaml says {} scans",
                      (dir_ / "lidar" / "stamps.csv").string(), scan_stamps_.size(), n_scans);
   const YAML::Node seq_cams = s["cameras"];
-  for (const CameraCalibration& cc : calibration_.cameras) {
+  for (const data::CameraCalibration& cc : calibration_.cameras) {
     const fs::path p = dir_ / cc.name / "stamps.csv";
     image_stamps_.push_back(read_stamps(p));
     for (std::size_t k = 0; seq_cams.IsSequence() && k < seq_cams.size(); ++k) {
@@ -723,11 +725,11 @@ fs::path SequenceReader::scan_path(std::size_t i) const {
   return dir_ / "lidar" / frame_name(i, "scan");
 }
 
-SequenceScan SequenceReader::load_scan(std::size_t i) const {
+data::LidarScan SequenceReader::load_scan(std::size_t i) const {
   ensure<RangeError>(i < scan_stamps_.size(), "load_scan: scan {} of {} in {}", i,
                      scan_stamps_.size(), dir_.string());
   const fs::path p = scan_path(i);
-  SequenceScan scan = read_scan_file(p);
+  data::LidarScan scan = read_scan_file(p);
   scan.index = i;
   ensure<InputError>(scan.cloud.stamp == scan_stamps_[i],
                      "{}: stamp {} differs from lidar/stamps.csv ({})", p.string(),
@@ -740,15 +742,15 @@ fs::path SequenceReader::image_path(std::size_t camera, std::size_t i,
   return dir_ / calibration_.cameras.at(camera).name / part / frame_name(i, "png");
 }
 
-SequenceImage SequenceReader::load_image(std::size_t camera, std::size_t i,
+data::CameraFrame SequenceReader::load_image(std::size_t camera, std::size_t i,
                                          const ImageParts& parts) const {
   ensure<RangeError>(camera < calibration_.cameras.size(), "load_image: camera {} of {}", camera,
                      calibration_.cameras.size());
   ensure<RangeError>(i < image_stamps_[camera].size(), "load_image: frame {} of {} ({})", i,
                      image_stamps_[camera].size(), calibration_.cameras[camera].name);
-  const CameraCalibration& cc = calibration_.cameras[camera];
+  const data::CameraCalibration& cc = calibration_.cameras[camera];
   const int W = cc.camera.width(), H = cc.camera.height();
-  SequenceImage out;
+  data::CameraFrame out;
   out.index = i;
   out.camera = cc.name;
   out.stamp = image_stamps_[camera][i];
@@ -773,7 +775,7 @@ SequenceImage SequenceReader::load_image(std::size_t camera, std::size_t i,
 }
 
 void SequenceReader::load_boxes(std::size_t camera) const {
-  auto table = std::make_unique<std::vector<std::vector<GtBox>>>(image_stamps_[camera].size());
+  auto table = std::make_unique<std::vector<std::vector<data::GtBox>>>(image_stamps_[camera].size());
   const fs::path p = dir_ / calibration_.cameras[camera].name / "boxes_gt.csv";
   if (fs::exists(p)) {
     const auto rows = read_csv(p, 9);
@@ -781,7 +783,7 @@ void SequenceReader::load_boxes(std::size_t camera) const {
       const auto frame = parse_number<std::size_t>(rows[r][0], p, r);
       ensure<InputError>(frame < table->size(), "{}: data row {}: frame {} of {}", p.string(),
                          r + 1, frame, table->size());
-      GtBox b;
+      data::GtBox b;
       b.instance_id = parse_number<std::uint32_t>(rows[r][2], p, r);
       const int label = parse_number<int>(rows[r][3], p, r);
       ensure<InputError>(label >= 0 && label < 256, "{}: data row {}: label {} out of range",
@@ -796,7 +798,7 @@ void SequenceReader::load_boxes(std::size_t camera) const {
   boxes_[camera] = std::move(table);
 }
 
-const std::vector<GtBox>& SequenceReader::gt_boxes(std::size_t camera, std::size_t i) const {
+const std::vector<data::GtBox>& SequenceReader::gt_boxes(std::size_t camera, std::size_t i) const {
   std::lock_guard<std::mutex> lock(boxes_mutex_);
   if (!boxes_.at(camera)) load_boxes(camera);
   return boxes_[camera]->at(i);
@@ -804,7 +806,7 @@ const std::vector<GtBox>& SequenceReader::gt_boxes(std::size_t camera, std::size
 
 bool SequenceReader::has_gt_voxel_map() const { return fs::exists(dir_ / "gt" / "voxel_map.bin"); }
 
-GtVoxelMap SequenceReader::load_gt_voxel_map() const {
+data::GtVoxelMap SequenceReader::load_gt_voxel_map() const {
   return read_gt_voxel_map(dir_ / "gt" / "voxel_map.bin");
 }
 

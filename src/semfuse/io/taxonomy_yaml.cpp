@@ -4,9 +4,11 @@
 #include <cstdlib>
 #include <unordered_set>
 
-#include "semfuse/io/yaml_util.hpp"
+#include "semfuse/core/yaml_util.hpp"
 
 namespace semfuse::io {
+
+using namespace semfuse::yaml;  // strict YAML helpers (core/yaml_util.hpp)
 
 namespace {
 
@@ -136,6 +138,12 @@ LabelMapping load_label_mapping(const std::filesystem::path& path, const Taxonom
 std::filesystem::path config_dir() {
   if (const char* env = std::getenv("SEMFUSE_CONFIG_DIR"); env && *env) return env;
   return std::filesystem::path(SEMFUSE_SOURCE_DIR) / "configs";
+}
+
+std::filesystem::path resolve_models_root(const std::string& cli_value) {
+  if (!cli_value.empty()) return cli_value;
+  if (const char* env = std::getenv("SEMFUSE_MODELS_ROOT"); env && *env) return env;
+  return std::filesystem::path(SEMFUSE_SOURCE_DIR).parent_path() / "shared" / "data";
 }
 
 }  // namespace semfuse::io

@@ -9,7 +9,6 @@
 #include <iterator>
 #include <string>
 
-#include "semfuse/core/atomic_file.hpp"
 #include "semfuse/core/error.hpp"
 #include "semfuse/map/detail/map_store.hpp"
 #include "semfuse/map/semantic_map.hpp"
@@ -87,8 +86,7 @@ class Reader {
 
 }  // namespace
 
-void SemanticMap::save(const std::filesystem::path& path,
-                       std::uint64_t taxonomy_fingerprint) const {
+void SemanticMap::save(std::ostream& out, std::uint64_t taxonomy_fingerprint) const {
   const detail::MapStore& s = *store_;
   Writer w;
   w.put_bytes(kMagic, sizeof(kMagic));
@@ -138,18 +136,16 @@ void SemanticMap::save(const std::filesystem::path& path,
   const std::uint64_t total = w.buf.size() + sizeof(std::uint64_t);
   std::memcpy(w.buf.data() + kSizeOffset, &total, sizeof(total));
   w.put(checksum(w.buf.data(), w.buf.size()));
-  write_file_atomic(path, std::string_view(w.buf));
+  out.write(w.buf.data(), static_cast<std::streamsize>(w.buf.size()));
+  ensure<Error>(out.good(), "map: writing {} bytes to the stream failed", w.buf.size());
 }
 
-void SemanticMap::load(const std::filesystem::path& path, std::uint64_t taxonomy_fingerprint) {
-  const std::string name = path.string();
+void SemanticMap::load(std::istream& in, std::uint64_t taxonomy_fingerprint,
+                       const std::string& name) {
   std::string data;
-  {
-    std::ifstream in(path, std::ios::binary);
-    ensure<InputError>(in.good(), "map file '{}': cannot open", name);
-    data.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-    ensure<InputError>(!in.bad(), "map file '{}': read error", name);
-  }
+  ensure<InputError>(in.good(), "map file '{}': cannot open", name);
+  data.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  ensure<InputError>(!in.bad(), "map file '{}': read error", name);
   ensure<InputError>(data.size() >= 12 && std::memcmp(data.data(), kMagic, 8) == 0,
                      "map file '{}': not a semfuse map file (bad magic)", name);
   std::uint32_t version = 0;

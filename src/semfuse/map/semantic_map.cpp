@@ -8,7 +8,7 @@
 #include <limits>
 
 #include "semfuse/core/error.hpp"
-#include "semfuse/map/detail/kernels.hpp"
+#include "semfuse/map/simd/kernels.hpp"
 #include "semfuse/map/detail/map_store.hpp"
 
 namespace semfuse::map {
@@ -91,7 +91,7 @@ std::size_t MapStore::voxel_count() const {
 
 const std::byte* MapStore::find(const VoxelIndex& v) const {
   for (int a = 0; a < 3; ++a) {
-    if (v[a] < -kKeyOffset || v[a] >= kKeyOffset) return nullptr;
+    if (v[a] < -kVoxelKeyOffset || v[a] >= kVoxelKeyOffset) return nullptr;
   }
   const std::uint64_t bk =
       pack_key(v.x() >> kBlockShift, v.y() >> kBlockShift, v.z() >> kBlockShift);

@@ -1,1 +1,1 @@
-semfuse_module(perception DEPS semfuse::core opencv_core opencv_imgproc opencv_dnn TBB::tbb)
+semfuse_module(perception DEPS semfuse::core semfuse::data opencv_core opencv_imgproc opencv_dnn TBB::tbb)

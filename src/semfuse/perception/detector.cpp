@@ -172,6 +172,152 @@ void Detector::check_outputs(const std::vector<cv::Mat>& outputs) const {
   }
 }
 
+namespace {
+
+/// Collects the raw boxes of one forward pass: input pixels → image pixels, boxes with a side
+/// below min_box_side_px dropped; mapped() tells whether a native class has a taxonomy label.
+struct BoxSink {
+  const DetectorConfig& config;
+  const BlobGeometry& g;
+  std::vector<RawDetection>& raw;
+  [[nodiscard]] auto mapped(int c) const {
+    return config.mapping.target(static_cast<std::size_t>(c));
+  }
+  void push(float x0, float y0, float x1, float y1, int c, float score) const {
+    if (x1 - x0 < config.min_box_side_px || y1 - y0 < config.min_box_side_px) return;
+    raw.push_back({to_image(x0, y0, x1, y1, g), c, score});
+  }
+};
+
+/// Darknet YOLO: rows of (cx, cy, w, h) relative to the input, objectness, class scores.
+void decode_yolo_darknet(const std::vector<cv::Mat>& outputs, int C, float thr, float W, float H,
+                         const BoxSink& sink) {
+  // OpenCV's region layer already multiplies class scores by objectness.
+  for (const cv::Mat& o : outputs) {
+    const Rows r = as_rows(o);
+    for (int i = 0; i < r.rows; ++i) {
+      const float* row = r.data + static_cast<std::size_t>(i) * r.cols;
+      if (row[4] < thr) continue;
+      const float cx = row[0] * W, cy = row[1] * H, w = row[2] * W, h = row[3] * H;
+      for (int c = 0; c < C; ++c) {
+        if (row[5 + c] >= thr && sink.mapped(c)) {
+          sink.push(cx - 0.5f * w, cy - 0.5f * h, cx + 0.5f * w, cy + 0.5f * h, c, row[5 + c]);
+        }
+      }
+    }
+  }
+}
+
+/// YOLO-FastestV2: per grid cell, anchors × (tx, ty, tw, th), objectness per anchor, classes.
+void decode_yolo_fastestv2(const std::vector<cv::Mat>& outputs, const DetectorConfig& config,
+                           const ImageInputSpec& input, int C, float thr, const BoxSink& sink) {
+  const Rows r = as_rows(outputs[0]);
+  const int na = static_cast<int>(config.anchor_levels.front().anchors_px.size());
+  int row_index = 0;
+  for (const AnchorLevel& level : config.anchor_levels) {
+    const int gw = cells(input.width, level.stride);
+    const int gh = cells(input.height, level.stride);
+    const auto s = static_cast<float>(level.stride);
+    for (int gy = 0; gy < gh; ++gy) {
+      for (int gx = 0; gx < gw; ++gx, ++row_index) {
+        const float* row = r.data + static_cast<std::size_t>(row_index) * r.cols;
+        const float* cls = row + 5 * na;
+        for (int a = 0; a < na; ++a) {
+          const float obj = row[4 * na + a];
+          if (obj < thr) continue;
+          const float* t = row + 4 * a;
+          const float cx = (t[0] * 2.f - 0.5f + static_cast<float>(gx)) * s;
+          const float cy = (t[1] * 2.f - 0.5f + static_cast<float>(gy)) * s;
+          const float w = (t[2] * 2.f) * (t[2] * 2.f) * level.anchors_px[a][0];
+          const float h = (t[3] * 2.f) * (t[3] * 2.f) * level.anchors_px[a][1];
+          for (int c = 0; c < C; ++c) {
+            const float score = obj * cls[c];
+            if (score >= thr && sink.mapped(c)) {
+              sink.push(cx - 0.5f * w, cy - 0.5f * h, cx + 0.5f * w, cy + 0.5f * h, c, score);
+            }
+          }
+        }
+      }
+    }
+  }
+}
+
+/// NanoDet: per stride a (cells, C) score output and a (cells, 4 · bins) GFL box output.
+void decode_nanodet(const std::vector<cv::Mat>& outputs, const DetectorConfig& config,
+                    const ImageInputSpec& input, int C, float thr, const BoxSink& sink) {
+  const int bins = config.reg_max + 1;
+  std::vector<float> dist(static_cast<std::size_t>(bins));
+  for (int s : config.strides) {
+    const int gw = cells(input.width, s), gh = cells(input.height, s);
+    const int n = gw * gh;
+    Rows scores, boxes;
+    for (const cv::Mat& o : outputs) {
+      const Rows r = as_rows(o);
+      if (r.rows != n) continue;
+      if (r.cols == C)
+        scores = r;
+      else if (r.cols == 4 * bins)
+        boxes = r;
+    }
+    for (int i = 0; i < n; ++i) {
+      const float* sc = scores.data + static_cast<std::size_t>(i) * C;
+      const float best = *std::max_element(sc, sc + C);
+      if (best < thr) continue;
+      // GFL: each side is a softmax over `bins` distances, expectation × stride.
+      const float* bx = boxes.data + static_cast<std::size_t>(i) * 4 * bins;
+      float side[4];
+      for (int k = 0; k < 4; ++k) {
+        const float* logits = bx + k * bins;
+        const float mx = *std::max_element(logits, logits + bins);
+        float sum = 0.f, expect = 0.f;
+        for (int b = 0; b < bins; ++b) {
+          const float e = std::exp(logits[b] - mx);
+          sum += e;
+          expect += e * static_cast<float>(b);
+        }
+        side[k] = expect / sum * static_cast<float>(s);
+      }
+      const float cx = static_cast<float>(i % gw * s) + 0.5f * static_cast<float>(s - 1);
+      const float cy = static_cast<float>(i / gw * s) + 0.5f * static_cast<float>(s - 1);
+      for (int c = 0; c < C; ++c) {
+        if (sc[c] >= thr && sink.mapped(c)) {
+          sink.push(cx - side[0], cy - side[1], cx + side[2], cy + side[3], c, sc[c]);
+        }
+      }
+    }
+  }
+}
+
+/// SSD: rows of (image, class, score, x0, y0, x1, y1) relative to the input.
+void decode_ssd(const std::vector<cv::Mat>& outputs, const DetectorConfig& config, int C,
+                float thr, float W, float H, const BoxSink& sink) {
+  const Rows r = as_rows(outputs[0]);
+  for (int i = 0; i < r.rows; ++i) {
+    const float* row = r.data + static_cast<std::size_t>(i) * 7;
+    const int c = static_cast<int>(row[1]) - (config.background_class == 0 ? 1 : 0);
+    if (row[2] < thr || c < 0 || c >= C || !sink.mapped(c)) continue;
+    sink.push(row[3] * W, row[4] * H, row[5] * W, row[6] * H, c, row[2]);
+  }
+}
+
+/// Boxes + scores: an (N, 4) box output relative to the input and an (N, C) score output.
+void decode_boxes_scores(const std::vector<cv::Mat>& outputs, const DetectorConfig& config, int C,
+                         float thr, float W, float H, const BoxSink& sink) {
+  const bool boxes_first = as_rows(outputs[0]).cols == 4 && as_rows(outputs[1]).cols == C;
+  const Rows boxes = as_rows(outputs[boxes_first ? 0 : 1]);
+  const Rows scores = as_rows(outputs[boxes_first ? 1 : 0]);
+  for (int i = 0; i < boxes.rows; ++i) {
+    const float* b = boxes.data + static_cast<std::size_t>(i) * 4;
+    const float* sc = scores.data + static_cast<std::size_t>(i) * C;
+    for (int c = 0; c < C; ++c) {
+      if (c == config.background_class || sc[c] < thr || !sink.mapped(c)) continue;
+      sink.push(b[0] * W, b[1] * H, b[2] * W, b[3] * H, c, sc[c]);
+    }
+  }
+}
+
+}  // namespace
+
 std::vector<RawDetection> decode_detections(const std::vector<cv::Mat>& outputs,
                                             const DetectorConfig& config,
                                             const ImageInputSpec& input, const BlobGeometry& g) {
@@ -180,129 +326,23 @@ std::vector<RawDetection> decode_detections(const std::vector<cv::Mat>& outputs,
   const float thr = config.score_threshold;
   const float W = static_cast<float>(input.width);
   const float H = static_cast<float>(input.height);
-  const auto mapped = [&](int c) { return config.mapping.target(static_cast<std::size_t>(c)); };
-  const auto push = [&](float x0, float y0, float x1, float y1, int c, float score) {
-    if (x1 - x0 < config.min_box_side_px || y1 - y0 < config.min_box_side_px) return;
-    raw.push_back({to_image(x0, y0, x1, y1, g), c, score});
-  };
-
+  const BoxSink sink{config, g, raw};
   switch (config.head) {
     case DetectorHead::kYoloDarknet:
-      // OpenCV's region layer already multiplies class scores by objectness.
-      for (const cv::Mat& o : outputs) {
-        const Rows r = as_rows(o);
-        for (int i = 0; i < r.rows; ++i) {
-          const float* row = r.data + static_cast<std::size_t>(i) * r.cols;
-          if (row[4] < thr) continue;
-          const float cx = row[0] * W, cy = row[1] * H, w = row[2] * W, h = row[3] * H;
-          for (int c = 0; c < C; ++c) {
-            if (row[5 + c] >= thr && mapped(c)) {
-              push(cx - 0.5f * w, cy - 0.5f * h, cx + 0.5f * w, cy + 0.5f * h, c, row[5 + c]);
-            }
-          }
-        }
-      }
+      decode_yolo_darknet(outputs, C, thr, W, H, sink);
       break;
-    case DetectorHead::kYoloFastestV2: {
-      const Rows r = as_rows(outputs[0]);
-      const int na = static_cast<int>(config.anchor_levels.front().anchors_px.size());
-      int row_index = 0;
-      for (const AnchorLevel& level : config.anchor_levels) {
-        const int gw = cells(input.width, level.stride);
-        const int gh = cells(input.height, level.stride);
-        const auto s = static_cast<float>(level.stride);
-        for (int gy = 0; gy < gh; ++gy) {
-          for (int gx = 0; gx < gw; ++gx, ++row_index) {
-            const float* row = r.data + static_cast<std::size_t>(row_index) * r.cols;
-            const float* cls = row + 5 * na;
-            for (int a = 0; a < na; ++a) {
-              const float obj = row[4 * na + a];
-              if (obj < thr) continue;
-              const float* t = row + 4 * a;
-              const float cx = (t[0] * 2.f - 0.5f + static_cast<float>(gx)) * s;
-              const float cy = (t[1] * 2.f - 0.5f + static_cast<float>(gy)) * s;
-              const float w = (t[2] * 2.f) * (t[2] * 2.f) * level.anchors_px[a][0];
-              const float h = (t[3] * 2.f) * (t[3] * 2.f) * level.anchors_px[a][1];
-              for (int c = 0; c < C; ++c) {
-                const float score = obj * cls[c];
-                if (score >= thr && mapped(c)) {
-                  push(cx - 0.5f * w, cy - 0.5f * h, cx + 0.5f * w, cy + 0.5f * h, c, score);
-                }
-              }
-            }
-          }
-        }
-      }
+    case DetectorHead::kYoloFastestV2:
+      decode_yolo_fastestv2(outputs, config, input, C, thr, sink);
       break;
-    }
-    case DetectorHead::kNanoDet: {
-      const int bins = config.reg_max + 1;
-      std::vector<float> dist(static_cast<std::size_t>(bins));
-      for (int s : config.strides) {
-        const int gw = cells(input.width, s), gh = cells(input.height, s);
-        const int n = gw * gh;
-        Rows scores, boxes;
-        for (const cv::Mat& o : outputs) {
-          const Rows r = as_rows(o);
-          if (r.rows != n) continue;
-          if (r.cols == C)
-            scores = r;
-          else if (r.cols == 4 * bins)
-            boxes = r;
-        }
-        for (int i = 0; i < n; ++i) {
-          const float* sc = scores.data + static_cast<std::size_t>(i) * C;
-          const float best = *std::max_element(sc, sc + C);
-          if (best < thr) continue;
-          // GFL: each side is a softmax over `bins` distances, expectation × stride.
-          const float* bx = boxes.data + static_cast<std::size_t>(i) * 4 * bins;
-          float side[4];
-          for (int k = 0; k < 4; ++k) {
-            const float* logits = bx + k * bins;
-            const float mx = *std::max_element(logits, logits + bins);
-            float sum = 0.f, expect = 0.f;
-            for (int b = 0; b < bins; ++b) {
-              const float e = std::exp(logits[b] - mx);
-              sum += e;
-              expect += e * static_cast<float>(b);
-            }
-            side[k] = expect / sum * static_cast<float>(s);
-          }
-          const float cx = static_cast<float>(i % gw * s) + 0.5f * static_cast<float>(s - 1);
-          const float cy = static_cast<float>(i / gw * s) + 0.5f * static_cast<float>(s - 1);
-          for (int c = 0; c < C; ++c) {
-            if (sc[c] >= thr && mapped(c)) {
-              push(cx - side[0], cy - side[1], cx + side[2], cy + side[3], c, sc[c]);
-            }
-          }
-        }
-      }
+    case DetectorHead::kNanoDet:
+      decode_nanodet(outputs, config, input, C, thr, sink);
       break;
-    }
-    case DetectorHead::kSsd: {
-      const Rows r = as_rows(outputs[0]);
-      for (int i = 0; i < r.rows; ++i) {
-        const float* row = r.data + static_cast<std::size_t>(i) * 7;
-        const int c = static_cast<int>(row[1]) - (config.background_class == 0 ? 1 : 0);
-        if (row[2] < thr || c < 0 || c >= C || !mapped(c)) continue;
-        push(row[3] * W, row[4] * H, row[5] * W, row[6] * H, c, row[2]);
-      }
+    case DetectorHead::kSsd:
+      decode_ssd(outputs, config, C, thr, W, H, sink);
       break;
-    }
-    case DetectorHead::kBoxesScores: {
-      const bool boxes_first = as_rows(outputs[0]).cols == 4 && as_rows(outputs[1]).cols == C;
-      const Rows boxes = as_rows(outputs[boxes_first ? 0 : 1]);
-      const Rows scores = as_rows(outputs[boxes_first ? 1 : 0]);
-      for (int i = 0; i < boxes.rows; ++i) {
-        const float* b = boxes.data + static_cast<std::size_t>(i) * 4;
-        const float* sc = scores.data + static_cast<std::size_t>(i) * C;
-        for (int c = 0; c < C; ++c) {
-          if (c == config.background_class || sc[c] < thr || !mapped(c)) continue;
-          push(b[0] * W, b[1] * H, b[2] * W, b[3] * H, c, sc[c]);
-        }
-      }
+    case DetectorHead::kBoxesScores:
+      decode_boxes_scores(outputs, config, C, thr, W, H, sink);
       break;
-    }
   }
   return raw;
 }

@@ -3,21 +3,22 @@
 #include <fmt/format.h>
 
 #include "semfuse/core/error.hpp"
-#include "semfuse/io/model_manifest.hpp"
+#include "semfuse/config/model_manifest.hpp"
+#include "semfuse/io/taxonomy_yaml.hpp"
 #include "semfuse/perception/detector.hpp"
 #include "semfuse/perception/image_segmenter.hpp"
 #include "semfuse/perception/lidar_segmenter.hpp"
-#include "semfuse/pipeline/models_sim.hpp"
+#include "semfuse/pipeline/simulated.hpp"
 
 namespace semfuse::pipeline {
 
 namespace {
 
-class NetLidar final : public LidarSegmentationModel {
+class NetLidar final : public data::LidarSegmentationModel {
  public:
   NetLidar(perception::LidarSegmenterConfig c, std::string name)
       : net_(std::move(c)), name_(std::move(name)) {}
-  ClassProbabilities segment(const SequenceScan& scan, const SequenceCalibration&) override {
+  ClassProbabilities segment(const data::LidarScan& scan, const data::RigCalibration&) override {
     return net_.segment(scan.cloud);
   }
   std::string name() const override { return name_; }
@@ -27,11 +28,11 @@ class NetLidar final : public LidarSegmentationModel {
   std::string name_;
 };
 
-class NetImage final : public ImageSegmentationModel {
+class NetImage final : public data::ImageSegmentationModel {
  public:
   NetImage(perception::ImageSegmenterConfig c, std::string name)
       : net_(std::move(c)), name_(std::move(name)) {}
-  ProbabilityImage segment(const SequenceImage& image, const CameraCalibration&) override {
+  ProbabilityImage segment(const data::CameraFrame& image, const data::CameraCalibration&) override {
     return net_.segment(image.image);
   }
   std::string name() const override { return name_; }
@@ -41,11 +42,11 @@ class NetImage final : public ImageSegmentationModel {
   std::string name_;
 };
 
-class NetDetector final : public DetectionModel {
+class NetDetector final : public data::DetectionModel {
  public:
   NetDetector(perception::DetectorConfig c, std::string name)
       : net_(std::move(c)), name_(std::move(name)) {}
-  std::vector<Detection> detect(const SequenceImage& image, const CameraCalibration&) override {
+  std::vector<Detection> detect(const data::CameraFrame& image, const data::CameraCalibration&) override {
     return net_.detect(image.image);
   }
   std::string name() const override { return name_; }
@@ -55,46 +56,51 @@ class NetDetector final : public DetectionModel {
   std::string name_;
 };
 
-io::ModelManifest load(const std::string& path, io::ModelTask task, const std::string& field,
+config::ModelManifest load(const std::string& path, config::ModelTask task, const std::string& field,
                        const std::filesystem::path& root, const Taxonomy& taxonomy) {
-  io::ModelManifest m = io::load_model_manifest(path, root, taxonomy);
+  config::ModelManifest m = config::load_model_manifest(path, root, taxonomy);
   ensure<InputError>(m.task == task, "models.{}: manifest '{}' is a {} model, expected {}", field,
-                     path, io::task_name(m.task), io::task_name(task));
+                     path, config::task_name(m.task), config::task_name(task));
   return m;
 }
 
 }  // namespace
 
-PerceptionModels make_perception_models(const io::PipelineConfig& config, const Taxonomy& taxonomy,
+data::PerceptionModels make_perception_models(const config::PipelineConfig& cfg, const Taxonomy& taxonomy,
                                         std::uint64_t seed) {
-  if (config.perception == io::PerceptionKind::kSimulated) {
-    return make_simulated_models(config, taxonomy, seed);
+  if (cfg.perception == config::PerceptionKind::kSimulated) {
+    return make_simulated_perception(cfg, taxonomy, seed);
   }
-  PerceptionModels pm;
-  const auto& mc = config.models;
-  const auto& mod = config.modules;
+  return make_network_models(cfg, taxonomy);
+}
+
+data::PerceptionModels make_network_models(const config::PipelineConfig& cfg,
+                                           const Taxonomy& taxonomy) {
+  data::PerceptionModels pm;
+  const auto& mc = cfg.models;
+  const auto& mod = cfg.modules;
   const std::filesystem::path root = io::resolve_models_root(mc.models_root);
   std::vector<std::string> names;
   if (mod.lidar_segmentation && !mc.lidar_segmenter.empty()) {
-    auto m = load(mc.lidar_segmenter, io::ModelTask::kLidarSegmentation, "lidar_segmenter", root,
+    auto m = load(mc.lidar_segmenter, config::ModelTask::kLidarSegmentation, "lidar_segmenter", root,
                   taxonomy);
     pm.lidar = std::make_unique<NetLidar>(m.lidar_segmenter, m.name);
     names.push_back("lidar: " + m.name);
   }
   if (mod.image_segmentation && !mc.image_segmenter.empty()) {
-    auto m = load(mc.image_segmenter, io::ModelTask::kImageSegmentation, "image_segmenter", root,
+    auto m = load(mc.image_segmenter, config::ModelTask::kImageSegmentation, "image_segmenter", root,
                   taxonomy);
     pm.image = std::make_unique<NetImage>(m.image_segmenter, m.name);
     names.push_back("image: " + m.name);
   }
   if (mod.rgb_detection && !mc.rgb_detector.empty()) {
-    auto m = load(mc.rgb_detector, io::ModelTask::kDetection, "rgb_detector", root, taxonomy);
+    auto m = load(mc.rgb_detector, config::ModelTask::kDetection, "rgb_detector", root, taxonomy);
     pm.rgb_detector = std::make_unique<NetDetector>(m.detector, m.name);
     names.push_back("rgb boxes: " + m.name);
   }
   const std::string& thermal = mc.thermal_detector.empty() ? mc.rgb_detector : mc.thermal_detector;
   if (mod.thermal_detection && !thermal.empty()) {
-    auto m = load(thermal, io::ModelTask::kDetection, "thermal_detector", root, taxonomy);
+    auto m = load(thermal, config::ModelTask::kDetection, "thermal_detector", root, taxonomy);
     pm.thermal_detector = std::make_unique<NetDetector>(m.detector, m.name);
     names.push_back("thermal boxes: " + m.name);
   }

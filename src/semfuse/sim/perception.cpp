@@ -256,7 +256,7 @@ SimulatedDetector::SimulatedDetector(SimulatedDetectorConfig config, const Taxon
   ensure<InputError>(config_.size_half_px > 0, "simulated detector: size_half_px must be > 0");
 }
 
-DetectionList SimulatedDetector::detect(const std::vector<GtBox>& gt, int width, int height,
+DetectionList SimulatedDetector::detect(const std::vector<data::GtBox>& gt, int width, int height,
                                         Stamp stamp, const std::string& camera) const {
   DetectionList out;
   out.stamp = stamp;
@@ -275,7 +275,7 @@ DetectionList SimulatedDetector::detect(const std::vector<GtBox>& gt, int width,
     b.y1 = std::clamp(b.y1, 0.f, static_cast<float>(height));
     return b;
   };
-  for (const GtBox& g : gt) {
+  for (const data::GtBox& g : gt) {
     const int k = class_of_label_[g.label];
     if (k < 0) continue;
     const DetectorClassModel& m = config_.classes[static_cast<std::size_t>(k)];

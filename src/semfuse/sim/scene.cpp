@@ -114,7 +114,17 @@ class Builder {
   void street_light(const V3& base, const V2& towards_road);
   void traffic_sign(const V3& base, const V2& towards_road);
   void small_object(const V3& base, float yaw);
+  // moving_objects(): people, cyclists, vehicles (driving loops, then parked ones).
   void moving_objects();
+  void random_block(int* i, int* j);
+  void walkers();
+  void standing_people();
+  void cyclists();
+  void driving_vehicles();
+  struct ParkingSlot;
+  [[nodiscard]] std::vector<ParkingSlot> parking_slots() const;
+  void park_vehicle(ParkingSlot& s, double length, const std::string& kind, Mesh mesh);
+  void parked_vehicles();
 
   Mesh person_mesh(double height, double lift);
   Mesh bicycle_mesh();
@@ -725,12 +735,21 @@ Mesh Builder::truck_mesh(bool driving) {
 }
 
 void Builder::moving_objects() {
-  const int bx = cfg_.blocks_x, by = cfg_.blocks_y;
-  auto random_block = [&](int* i, int* j) {
-    *i = rng_.uniform_int(0, bx - 1);
-    *j = rng_.uniform_int(0, by - 1);
-  };
-  // Walkers: around a block on the sidewalk (1.8 m inside the curb) or around a park's ring path.
+  walkers();
+  standing_people();
+  cyclists();
+  driving_vehicles();
+  parked_vehicles();
+  (void)seed_;
+}
+
+void Builder::random_block(int* i, int* j) {
+  *i = rng_.uniform_int(0, cfg_.blocks_x - 1);
+  *j = rng_.uniform_int(0, cfg_.blocks_y - 1);
+}
+
+void Builder::walkers() {
+  // Around a block on the sidewalk (1.8 m inside the curb) or around a park's ring path.
   for (int k = 0; k < cfg_.people_walking; ++k) {
     int i, j;
     random_block(&i, &j);
@@ -747,7 +766,10 @@ void Builder::moving_objects() {
     path.bob_m = 0.03;
     add_object("person", person_mesh(rng_.uniform(1.6, 1.92), 0.0), path);
   }
-  // Standing people: by the lot edge of a sidewalk, or on a park lawn.
+}
+
+void Builder::standing_people() {
+  // By the lot edge of a sidewalk, or on a park lawn.
   for (int k = 0; k < cfg_.people_standing; ++k) {
     int i, j;
     random_block(&i, &j);
@@ -767,7 +789,10 @@ void Builder::moving_objects() {
     path.rest_pose = rest(x, y, kCurb, rng_.uniform(-kPi, kPi));
     add_object("person", person_mesh(rng_.uniform(1.55, 1.92), 0.0), path);
   }
-  // Cyclists: around a block on the sidewalk, 1.1 m inside the curb.
+}
+
+void Builder::cyclists() {
+  // Around a block on the sidewalk, 1.1 m inside the curb.
   for (int k = 0; k < cfg_.bicycles_riding; ++k) {
     int i, j;
     random_block(&i, &j);
@@ -781,7 +806,10 @@ void Builder::moving_objects() {
     mesh.append(person_mesh(1.75, 0.32));
     add_object("cyclist", std::move(mesh), path);
   }
-  // Driving cars (and some trucks): clockwise around a block in the lane 2 m from the centre line
+}
+
+void Builder::driving_vehicles() {
+  // Cars (and some trucks): clockwise around a block in the lane 2 m from the centre line
   // (right-hand traffic); all vehicles of one loop share a speed and are spaced evenly.
   const int n_trucks_driving = cfg_.trucks - cfg_.trucks / 2;
   struct Loop {
@@ -809,15 +837,18 @@ void Builder::moving_objects() {
     path.turn_m = 5.0;
     add_object(truck ? "truck" : "car", truck ? truck_mesh(true) : car_mesh(true), path);
   }
-  // Parked cars along the curbs of street segments (between intersections), centre 0.95 m from
-  // the curb; the driving lanes stay free. Parked trucks only on the outer side of outer streets,
-  // where no loop runs.
-  struct Slot {
-    V2 start, dir, normal;
-    double length;
-    std::vector<std::pair<double, double>> used;
-  };
-  std::vector<Slot> slots;
+}
+
+/// A curb segment where vehicles park, with the stretches already taken.
+struct Builder::ParkingSlot {
+  V2 start, dir, normal;
+  double length;
+  std::vector<std::pair<double, double>> used;
+};
+
+std::vector<Builder::ParkingSlot> Builder::parking_slots() const {
+  // Along the curbs of street segments (between intersections), centre 0.95 m from the curb.
+  std::vector<ParkingSlot> slots;
   for (std::size_t j = 0; j < sy_.size(); ++j) {
     for (std::size_t i = 0; i + 1 < sx_.size(); ++i) {
       for (double side : {-1.0, 1.0}) {
@@ -840,22 +871,30 @@ void Builder::moving_objects() {
       }
     }
   }
-  auto park_vehicle = [&](Slot& s, double length, const std::string& kind, Mesh mesh) {
-    for (int tries = 0; tries < 20; ++tries) {
-      const double u = rng_.uniform(0.5 * length, s.length - 0.5 * length);
-      bool ok = true;
-      for (const auto& used : s.used)
-        ok = ok && (u + 0.5 * length + 0.8 < used.first || u - 0.5 * length - 0.8 > used.second);
-      if (!ok) continue;
-      s.used.emplace_back(u - 0.5 * length, u + 0.5 * length);
-      const V2 p = s.start + s.dir * u;
-      const double yaw = std::atan2(s.dir.y(), s.dir.x()) + (rng_.bernoulli(0.5) ? 0.0 : kPi);
-      MotionPath path;
-      path.rest_pose = rest(p.x(), p.y(), 0.0, yaw);
-      add_object(kind, std::move(mesh), path);
-      return;
-    }
-  };
+  return slots;
+}
+
+void Builder::park_vehicle(ParkingSlot& s, double length, const std::string& kind, Mesh mesh) {
+  for (int tries = 0; tries < 20; ++tries) {
+    const double u = rng_.uniform(0.5 * length, s.length - 0.5 * length);
+    bool ok = true;
+    for (const auto& used : s.used)
+      ok = ok && (u + 0.5 * length + 0.8 < used.first || u - 0.5 * length - 0.8 > used.second);
+    if (!ok) continue;
+    s.used.emplace_back(u - 0.5 * length, u + 0.5 * length);
+    const V2 p = s.start + s.dir * u;
+    const double yaw = std::atan2(s.dir.y(), s.dir.x()) + (rng_.bernoulli(0.5) ? 0.0 : kPi);
+    MotionPath path;
+    path.rest_pose = rest(p.x(), p.y(), 0.0, yaw);
+    add_object(kind, std::move(mesh), path);
+    return;
+  }
+}
+
+void Builder::parked_vehicles() {
+  // Parked cars along the curbs; the driving lanes stay free. Parked trucks only on the outer
+  // side of outer streets, where no loop runs.
+  std::vector<ParkingSlot> slots = parking_slots();
   for (int k = 0; k < cfg_.cars_parked && !slots.empty(); ++k) {
     park_vehicle(slots[rng_.next() % slots.size()], 4.8, "car", car_mesh(false));
   }
@@ -871,14 +910,13 @@ void Builder::moving_objects() {
     if (outer_x || outer_y) outer.push_back(s);
   }
   for (int k = 0; k < cfg_.trucks / 2 && !outer.empty(); ++k) {
-    Slot& s = slots[outer[rng_.next() % outer.size()]];
+    ParkingSlot& s = slots[outer[rng_.next() % outer.size()]];
     // A truck is wider: keep its outer side off the curb (no driving loop runs on this side).
-    Slot shifted = s;
+    ParkingSlot shifted = s;
     shifted.start -= 0.3 * s.normal;
     park_vehicle(shifted, 7.8, "truck", truck_mesh(false));
     s.used = shifted.used;
   }
-  (void)seed_;
 }
 
 }  // namespace

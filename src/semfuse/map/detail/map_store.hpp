@@ -15,30 +15,22 @@
 #include <mutex>
 #include <vector>
 
+#include "semfuse/core/voxel_key.hpp"
 #include "semfuse/map/semantic_map.hpp"
 
 namespace semfuse::map::detail {
 
 // ---- keys --------------------------------------------------------------------------------
 
-inline constexpr int kKeyBits = 21;  // per axis, signed voxel coordinates in [-2^20, 2^20)
-inline constexpr std::int64_t kKeyOffset = std::int64_t{1} << (kKeyBits - 1);
-inline constexpr float kMaxIndex = static_cast<float>(kKeyOffset - 1);  // |p / voxel| bound
-inline constexpr int kBlockShift = 2;                                   // blocks of 4³ voxels
+inline constexpr float kMaxIndex = static_cast<float>(kVoxelKeyOffset - 1);  // |p / voxel| bound
+inline constexpr int kBlockShift = 2;                                         // blocks of 4³ voxels
 inline constexpr int kBlockVoxels = 64;
 
 /// Packs voxel (or block) coordinates into 63 bits; coordinates must be within range.
 [[nodiscard]] inline std::uint64_t pack_key(std::int64_t x, std::int64_t y, std::int64_t z) {
-  return (static_cast<std::uint64_t>(x + kKeyOffset) << (2 * kKeyBits)) |
-         (static_cast<std::uint64_t>(y + kKeyOffset) << kKeyBits) |
-         static_cast<std::uint64_t>(z + kKeyOffset);
+  return pack_voxel_key(x, y, z);
 }
-[[nodiscard]] inline VoxelIndex unpack_key(std::uint64_t key) {
-  const std::uint64_t m = (std::uint64_t{1} << kKeyBits) - 1;
-  return {static_cast<int>(static_cast<std::int64_t>((key >> (2 * kKeyBits)) & m) - kKeyOffset),
-          static_cast<int>(static_cast<std::int64_t>((key >> kKeyBits) & m) - kKeyOffset),
-          static_cast<int>(static_cast<std::int64_t>(key & m) - kKeyOffset)};
-}
+[[nodiscard]] inline VoxelIndex unpack_key(std::uint64_t key) { return unpack_voxel_key(key); }
 /// Voxel index of local slot l (0..63) of block b.
 [[nodiscard]] inline VoxelIndex voxel_of(const VoxelIndex& block, int l) {
   return {block.x() * 4 + (l & 3), block.y() * 4 + ((l >> 2) & 3), block.z() * 4 + (l >> 4)};

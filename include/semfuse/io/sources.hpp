@@ -1,0 +1,47 @@
+#pragma once
+/// Dataset readers as data::Source producers: semfuse sequence folders, KITTI object / odometry,
+/// SemanticKITTI, and a replay of messages held in memory.
+
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "semfuse/core/taxonomy.hpp"
+#include "semfuse/core/trajectory.hpp"
+#include "semfuse/data/source.hpp"
+
+namespace semfuse::io {
+
+/// KITTI object layout: frame i = one scan + camera image_2 at stamp i × 1 s, identity trajectory,
+/// base frame = velodyne frame; each frame carries its own calibration.
+[[nodiscard]] std::unique_ptr<data::Source> make_kitti_object_source(
+    const std::filesystem::path& dir);
+/// KITTI odometry / SemanticKITTI sequence (labels → GT point labels with the learning map in
+/// `semantic_kitti_yaml`, if given).
+[[nodiscard]] std::unique_ptr<data::Source> make_kitti_sequence_source(
+    const std::filesystem::path& dir, const Taxonomy& taxonomy,
+    const std::filesystem::path& semantic_kitti_yaml = {});
+/// A semfuse sequence folder (docs/sequence-format.md).
+[[nodiscard]] std::unique_ptr<data::Source> make_sequence_folder_source(
+    const std::filesystem::path& dir);
+
+/// Opens a data folder in the named format ("" = detected from the layout): semfuse sequence
+/// folders, KITTI object, KITTI odometry, SemanticKITTI (labels remapped with
+/// `semantic_kitti_yaml`; empty = the copy under the models root, if any).
+[[nodiscard]] std::unique_ptr<data::Source> open_source(
+    const std::filesystem::path& dir, const std::string& format, const Taxonomy& taxonomy,
+    const std::filesystem::path& semantic_kitti_yaml = {});
+
+/// Replays messages held in memory (benchmarks: no rendering or decoding in the timed run).
+[[nodiscard]] std::unique_ptr<data::Source> make_memory_source(
+    std::shared_ptr<const std::vector<data::SourceMessage>> messages,
+    std::shared_ptr<const data::RigCalibration> calibration, Trajectory trajectory,
+    std::string description, bool has_ground_truth,
+    std::shared_ptr<const data::GtVoxelMap> gt_map = nullptr);
+
+/// Reads every message of `source` into memory.
+[[nodiscard]] std::shared_ptr<const std::vector<data::SourceMessage>> read_all(
+    data::Source& source);
+
+}  // namespace semfuse::io

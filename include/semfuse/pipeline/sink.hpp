@@ -1,0 +1,92 @@
+#pragma once
+/// What the runtime delivers: fused scans, fused frames, map updates and stage statistics, to any
+/// number of sinks (output files, evaluation, terminal, ROS topics, a viewer). Every call of every
+/// sink happens on one thread (the runtime's sink stage), in delivery order, so sinks need no
+/// locks; a sink must not block for long (it delays every later result).
+
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "semfuse/core/detection.hpp"
+#include "semfuse/core/point_cloud.hpp"
+#include "semfuse/core/probabilities.hpp"
+#include "semfuse/core/semantic_cloud.hpp"
+#include "semfuse/core/trajectory.hpp"
+#include "semfuse/data/sensor_data.hpp"
+#include "semfuse/eval/timing.hpp"
+#include "semfuse/fusion/cloud_fusion.hpp"
+#include "semfuse/fusion/image_fusion.hpp"
+#include "semfuse/map/semantic_map.hpp"
+
+namespace semfuse::pipeline {
+
+/// One LiDAR scan after cloud fusion (and the map step).
+struct FusedScan {
+  std::size_t seq = 0;  ///< scan number in the run
+  std::string id;       ///< output name ("000042")
+  const data::RigCalibration* calibration = nullptr;
+  const data::LidarScan* scan = nullptr;      ///< the input (with GT labels when the data has them)
+  const ClassProbabilities* lidar = nullptr;  ///< LiDAR segmentation output (null: none)
+  const SemanticCloud* cloud = nullptr;       ///< fused cloud (LiDAR frame)
+  const fusion::CloudFusionStats* stats = nullptr;  ///< null when cloud fusion is off
+  const std::vector<fusion::CameraObservation>* observations = nullptr;  ///< camera inputs used
+  /// The cloud labelled from the RGB segmentation alone (RuntimeOptions::image_overlay; null when
+  /// off or no RGB camera saw the scan).
+  const SemanticCloud* image_overlay = nullptr;
+  const PointCloud* points_W = nullptr;  ///< points in the world frame (null when not computed)
+  const Trajectory* trajectory = nullptr;
+};
+
+/// One RGB frame after segmentation and image fusion.
+struct FusedFrame {
+  std::size_t camera = 0;  ///< index into the rig's cameras
+  std::string id;
+  const data::RigCalibration* calibration = nullptr;
+  const data::CameraFrame* frame = nullptr;          ///< the input
+  const ProbabilityImage* raw = nullptr;             ///< segmentation (null: none)
+  const fusion::ImageFusionResult* fused = nullptr;  ///< null when image fusion is off or failed
+  const std::vector<Label>* labels = nullptr;  ///< fused labels (else raw arg-max; null: no raw)
+  const std::vector<Detection>* detections = nullptr;  ///< RGB detector output (null: none)
+  const std::vector<Detection>* thermal_detections = nullptr;  ///< thermal boxes fused (or null)
+  const Trajectory* trajectory = nullptr;
+};
+
+/// The map after integrating one scan (delivered just before that scan's on_scan). The map itself
+/// is not handed out while the run goes on (its thread may be integrating the next scan).
+struct MapUpdate {
+  std::size_t scan_seq = 0;
+  Stamp stamp = 0;
+  const PointCloud* points_W = nullptr;  ///< the scan's points in W: they touched these voxels
+  /// The touched voxels after integration (RuntimeOptions::map_updates; else null).
+  const std::vector<map::VoxelInfo>* changed = nullptr;
+};
+
+/// The stage table (paper Table II) so far.
+struct StageTable {
+  std::vector<eval::StageTiming> stages;
+  double wall_s = 0.0;
+};
+
+/// The end of a run: the final map (extracted once for all sinks) and the stage table.
+struct RunEnd {
+  const map::SemanticMap* map = nullptr;               ///< null when the map is off
+  std::optional<SemanticCloud> map_infinite, map_window;  ///< the horizons the map keeps
+  StageTable stats;
+};
+
+/// Receives results; override what you need.
+class Sink {
+ public:
+  virtual ~Sink() = default;
+  virtual void on_scan(const FusedScan& /*scan*/) {}
+  virtual void on_frame(const FusedFrame& /*frame*/) {}
+  virtual void on_map(const MapUpdate& /*update*/) {}
+  /// Every RuntimeOptions::stats_interval_s of wall time, and once at the end.
+  virtual void on_stats(const StageTable& /*table*/) {}
+  virtual void on_finish(const RunEnd& /*end*/) {}
+};
+
+}  // namespace semfuse::pipeline

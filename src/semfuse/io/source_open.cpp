@@ -1,0 +1,38 @@
+#include "semfuse/core/error.hpp"
+#include "semfuse/io/kitti.hpp"
+#include "semfuse/io/sources.hpp"
+#include "semfuse/io/taxonomy_yaml.hpp"
+#include "semfuse/io/sources.hpp"
+
+namespace semfuse::io {
+namespace fs = std::filesystem;
+
+
+std::unique_ptr<data::Source> open_source(const fs::path& dir, const std::string& format,
+                                    const Taxonomy& taxonomy, const fs::path& sk_yaml) {
+  const io::DatasetFormat f = format.empty() ? io::detect_format(dir) : io::parse_format(format);
+  switch (f) {
+    case io::DatasetFormat::kKittiObject:
+      return make_kitti_object_source(dir);
+    case io::DatasetFormat::kKittiOdometry:
+      return make_kitti_sequence_source(dir, taxonomy);
+    case io::DatasetFormat::kSemanticKitti: {
+      fs::path yaml = sk_yaml;
+      if (yaml.empty()) {
+        const fs::path guess =
+            io::resolve_models_root() / "semantickitti_config" / "semantic-kitti.yaml";
+        if (fs::exists(guess)) yaml = guess;
+      }
+      ensure<InputError>(!yaml.empty(),
+                         "SemanticKITTI folder '{}': no semantic-kitti.yaml found (give "
+                         "--semantic-kitti-yaml)",
+                         dir.string());
+      return make_kitti_sequence_source(dir, taxonomy, yaml);
+    }
+    case io::DatasetFormat::kSemfuseSequence:
+      return make_sequence_folder_source(dir);
+  }
+  fail<InputError>("unsupported data format");
+}
+
+}  // namespace semfuse::io

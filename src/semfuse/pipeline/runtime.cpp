@@ -1,0 +1,993 @@
+#include "semfuse/pipeline/runtime.hpp"
+
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <array>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <condition_variable>
+#include <deque>
+#include <limits>
+#include <mutex>
+#include <thread>
+
+#include "semfuse/core/error.hpp"
+#include "semfuse/core/hash.hpp"
+#include "semfuse/core/scan_poses.hpp"
+#include "semfuse/core/voxel_key.hpp"
+#include "semfuse/fusion/cloud_fusion.hpp"
+#include "semfuse/fusion/image_fusion.hpp"
+#include "semfuse/map/semantic_map.hpp"
+#include "semfuse/pipeline/bounded_queue.hpp"
+#include "semfuse/pipeline/stage_stats.hpp"
+
+namespace semfuse::pipeline {
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr Stamp kMinStamp = std::numeric_limits<Stamp>::min();
+
+/// One camera frame moving through the pipeline.
+struct Frame {
+  std::size_t seq = 0;
+  std::size_t camera = 0;  ///< index into the calibration's cameras
+  bool thermal = false;
+  std::string id;
+  std::shared_ptr<const data::RigCalibration> calib;
+  std::shared_ptr<const Trajectory> traj;  ///< poses pushed before this frame
+  std::shared_ptr<data::CameraFrame> image;
+  std::shared_ptr<ProbabilityImage> probabilities;     ///< image segmentation output
+  std::shared_ptr<std::vector<Detection>> detections;  ///< detector output
+  std::atomic<int> pending{0};                         ///< perception stages still to finish
+};
+using FramePtr = std::shared_ptr<Frame>;
+
+/// One LiDAR scan moving through the pipeline.
+struct Scan {
+  std::size_t seq = 0;
+  std::string id;
+  std::shared_ptr<const data::RigCalibration> calib;
+  std::shared_ptr<const Trajectory> traj;  ///< poses pushed before this scan
+  std::shared_ptr<data::LidarScan> scan;
+  std::shared_ptr<ClassProbabilities> lidar;  ///< LiDAR segmentation output (may be null)
+  Stamp t_mid = 0;                            ///< mid-sweep time: images are matched to it
+};
+using ScanPtr = std::shared_ptr<Scan>;
+
+/// A fused scan on its way to the map and the sink.
+struct CloudOut {
+  ScanPtr scan;
+  fusion::CloudFusionResult fused;
+  std::vector<FramePtr> frames;  ///< the camera frames used (kept alive for evaluation)
+  std::vector<fusion::CameraObservation> observations;
+  PointCloud points_W;  ///< filled by the map stage
+  bool have_points_W = false;
+  std::shared_ptr<const std::vector<map::VoxelInfo>> changed;  ///< map voxels after integration
+};
+using CloudPtr = std::shared_ptr<CloudOut>;
+
+/// A fused (or only segmented) RGB frame on its way to the sink.
+struct ImageOut {
+  FramePtr frame;
+  std::shared_ptr<fusion::ImageFusionResult> fused;  ///< null when image fusion is off
+  std::vector<Detection> thermal_detections;
+  bool have_thermal = false;
+};
+using ImagePtr = std::shared_ptr<ImageOut>;
+
+struct SinkItem {
+  CloudPtr cloud;
+  ImagePtr image;
+};
+
+/// Per-camera store of completed frames, with the watermarks that make offline selection
+/// deterministic.
+struct CameraState {
+  std::deque<FramePtr> done;  ///< completed frames, stamp order
+  std::size_t emitted = 0, completed = 0;
+  Stamp completed_until = kMinStamp;
+  Stamp last_emitted = kMinStamp;
+  bool dropout_warned = false;
+};
+
+}  // namespace
+
+struct Runtime::Impl {
+  config::PipelineConfig cfg;
+  Taxonomy tax;
+  data::PerceptionModels& models;
+  RuntimeOptions options;
+  std::size_t C;
+  bool threaded;
+  bool realtime;
+  Stamp tolerance_ns;
+  std::vector<Sink*> sinks;
+  bool started = false;
+
+  std::shared_ptr<const data::RigCalibration> calib0;
+  std::vector<std::size_t> cams;  ///< cameras in use (indices into calib0->cameras)
+  std::vector<bool> cam_used;
+
+  // Trajectory: a snapshot shared by the messages pushed after it; poses pushed one at a time
+  // are appended to a new snapshot when the next message is pushed.
+  std::mutex traj_mutex;
+  std::shared_ptr<const Trajectory> traj = std::make_shared<Trajectory>();
+  std::vector<StampedPose> pending_poses;
+
+  // Stages.
+  std::unique_ptr<fusion::CloudFusion> cloud_fusion, overlay_fusion;
+  std::vector<std::unique_ptr<fusion::ImageFusion>> image_fusion;  ///< per camera
+  std::unique_ptr<map::SemanticMap> semantic_map;
+
+  // Statistics.
+  StageStats st_lidar{"lidar_segmentation"}, st_seg{"image_segmentation"}, st_det{"rgb_detection"},
+      st_therm{"thermal_detection"}, st_cloud{"cloud_fusion"}, st_ifuse{"image_fusion"},
+      st_map{"map"}, st_sink{"evaluation_output"};
+
+  // Queues (threaded mode).
+  std::unique_ptr<BoundedQueue<ScanPtr>> q_lidar, q_cloud;
+  std::unique_ptr<BoundedQueue<FramePtr>> q_seg, q_det, q_therm, q_ifuse;
+  std::unique_ptr<BoundedQueue<CloudPtr>> q_map;
+  std::unique_ptr<BoundedQueue<SinkItem>> q_sink;
+
+  // Camera store.
+  std::mutex store_mutex;
+  std::condition_variable store_cv;
+  std::vector<CameraState> cam_state;
+  Stamp source_watermark = kMinStamp;
+  bool source_done = false;
+  Stamp consumed_cloud = kMinStamp, consumed_ifuse = kMinStamp;
+
+  // Serial mode pending work.
+  std::deque<ScanPtr> serial_scans;
+  std::deque<FramePtr> serial_frames;
+
+  // Sink thread only.
+  std::uint64_t digest_cloud = kFnv1aOffset, digest_image = kFnv1aOffset;
+  std::chrono::steady_clock::time_point run_start, last_stats;
+  double cpu_start = 0.0;
+  std::vector<std::thread> threads;
+  std::atomic<std::size_t> scans_seen{0};
+  std::size_t images_seen = 0;
+
+  // Warnings (any thread).
+  std::mutex warn_mutex;
+  std::vector<std::string> warnings;
+  std::atomic<std::size_t> failures{0};
+
+  Impl(config::PipelineConfig c, Taxonomy t, data::PerceptionModels& m, RuntimeOptions o)
+      : cfg(std::move(c)),
+        tax(std::move(t)),
+        models(m),
+        options(o),
+        C(tax.size()),
+        threaded(cfg.runtime.threads > 1),
+        realtime(cfg.runtime.realtime),
+        tolerance_ns(from_seconds(cfg.runtime.image_tolerance_s)) {
+    ensure<InputError>(tax.ignore_label().has_value(),
+                       "the taxonomy needs an ignore_in_eval class (e.g. 'unlabeled')");
+  }
+
+  void warn(const std::string& message) {
+    spdlog::warn("{}", message);
+    std::lock_guard lock(warn_mutex);
+    if (warnings.size() < 200) warnings.push_back(message);
+  }
+
+  // ---------------------------------------------------------------- setup
+  void setup(std::shared_ptr<const data::RigCalibration> calibration) {
+    calib0 = std::move(calibration);
+    ensure<InputError>(calib0 != nullptr, "the runtime was started without a rig calibration");
+    cam_used.assign(calib0->cameras.size(), cfg.runtime.cameras.empty());
+    for (const auto& name : cfg.runtime.cameras) {
+      const auto k = calib0->find_camera(name);
+      if (!k) {
+        std::string names;
+        for (const auto& c : calib0->cameras) names += (names.empty() ? "" : ", ") + c.name;
+        fail<InputError>("runtime.cameras: the data has no camera '{}' (it has: {})", name,
+                         names.empty() ? "none" : names);
+      }
+      cam_used[*k] = true;
+    }
+    for (std::size_t k = 0; k < cam_used.size(); ++k) {
+      if (cam_used[k]) cams.push_back(k);
+    }
+    cam_state.resize(calib0->cameras.size());
+
+    fusion::CloudFusionConfig cf = cfg.cloud_fusion;
+    cf.threads = cfg.runtime.stage_threads;
+    // Points no source informed are "unlabeled", not the arg-max of a uniform row (class 0).
+    if (cf.unobserved_label < 0) cf.unobserved_label = *tax.ignore_label();
+    if (cfg.modules.cloud_fusion) {
+      cf.fuse_detections =
+          cf.fuse_detections && (cfg.modules.rgb_detection || cfg.modules.thermal_detection);
+      cloud_fusion = std::make_unique<fusion::CloudFusion>(cf, C);
+    }
+    if (options.image_overlay) {
+      fusion::CloudFusionConfig ef = cf;
+      ef.fuse_detections = false;
+      ef.threads = 1;
+      overlay_fusion = std::make_unique<fusion::CloudFusion>(ef, C);
+    }
+    fusion::ImageFusionConfig ifc = cfg.image_fusion;
+    ifc.threads = cfg.runtime.stage_threads;
+    if (ifc.smoothing_alpha.empty()) ifc.smoothing_alpha = tax.smoothing_alphas();
+    if (cfg.modules.image_fusion) {
+      for (std::size_t k = 0; k < calib0->cameras.size(); ++k) {
+        image_fusion.push_back(std::make_unique<fusion::ImageFusion>(ifc, C));
+      }
+    }
+    if (cfg.modules.map) {
+      map::MapConfig mc = cfg.map;
+      mc.num_threads = cfg.runtime.stage_threads;
+      semantic_map = std::make_unique<map::SemanticMap>(mc, C);
+    }
+    const std::size_t qcap = static_cast<std::size_t>(realtime ? cfg.runtime.realtime_queue_capacity
+                                                               : cfg.runtime.queue_capacity);
+    const std::size_t unbounded = std::numeric_limits<std::size_t>::max() / 2;
+    // Offline: queues behind a join (cloud, image fusion) and after fusion are unbounded, so a
+    // fusion stage waiting for later images can never block the stages that produce them.
+    q_lidar = std::make_unique<BoundedQueue<ScanPtr>>(qcap);
+    q_seg = std::make_unique<BoundedQueue<FramePtr>>(qcap);
+    q_det = std::make_unique<BoundedQueue<FramePtr>>(qcap);
+    q_therm = std::make_unique<BoundedQueue<FramePtr>>(qcap);
+    q_cloud = std::make_unique<BoundedQueue<ScanPtr>>(realtime ? qcap : unbounded);
+    q_ifuse = std::make_unique<BoundedQueue<FramePtr>>(realtime ? qcap : unbounded);
+    q_map = std::make_unique<BoundedQueue<CloudPtr>>(unbounded);
+    q_sink = std::make_unique<BoundedQueue<SinkItem>>(unbounded);
+  }
+
+  [[nodiscard]] bool lidar_on() const { return cfg.modules.lidar_segmentation && models.lidar; }
+  [[nodiscard]] bool seg_on() const { return cfg.modules.image_segmentation && models.image; }
+  [[nodiscard]] bool det_on() const {
+    return cfg.modules.rgb_detection && models.rgb_detector != nullptr;
+  }
+  [[nodiscard]] bool therm_on() const {
+    return cfg.modules.thermal_detection && models.thermal_detector != nullptr;
+  }
+
+  // ---------------------------------------------------------------- perception
+  void run_lidar(const ScanPtr& s) {
+    StageTimer timer(st_lidar);
+    try {
+      s->lidar = std::make_shared<ClassProbabilities>(models.lidar->segment(*s->scan, *s->calib));
+      timer.finish();
+    } catch (const std::exception& e) {
+      st_lidar.add_failure();
+      ++failures;
+      warn(fmt::format("LiDAR segmentation failed on scan {}: {} (fusing without it)", s->id,
+                       e.what()));
+    }
+  }
+
+  void run_seg(const FramePtr& f) {
+    StageTimer timer(st_seg);
+    try {
+      f->probabilities = std::make_shared<ProbabilityImage>(
+          models.image->segment(*f->image, f->calib->cameras[f->camera]));
+      timer.finish();
+    } catch (const std::exception& e) {
+      st_seg.add_failure();
+      ++failures;
+      warn(fmt::format("image segmentation failed on {} frame {}: {}", f->image->camera, f->id,
+                       e.what()));
+    }
+    part_done(f);
+  }
+
+  void run_det(const FramePtr& f, bool thermal) {
+    StageStats& st = thermal ? st_therm : st_det;
+    StageTimer timer(st);
+    try {
+      data::DetectionModel& m = thermal ? *models.thermal_detector : *models.rgb_detector;
+      f->detections = std::make_shared<std::vector<Detection>>(
+          m.detect(*f->image, f->calib->cameras[f->camera]));
+      timer.finish();
+    } catch (const std::exception& e) {
+      st.add_failure();
+      ++failures;
+      warn(fmt::format("detection failed on {} frame {}: {}", f->image->camera, f->id, e.what()));
+    }
+    part_done(f);
+  }
+
+  /// One perception stage of a frame finished (or dropped it); the last one completes the frame.
+  void part_done(const FramePtr& f) {
+    if (f->pending.fetch_sub(1) != 1) return;
+    {
+      std::lock_guard lock(store_mutex);
+      CameraState& cs = cam_state[f->camera];
+      auto it = cs.done.end();
+      while (it != cs.done.begin() && (*(it - 1))->image->stamp > f->image->stamp) --it;
+      cs.done.insert(it, f);
+      ++cs.completed;
+      cs.completed_until = std::max(cs.completed_until, f->image->stamp);
+      prune_locked();
+    }
+    store_cv.notify_all();
+    if (f->thermal) return;
+    if (cfg.modules.image_fusion) {
+      if (threaded) {
+        push(*q_ifuse, f, st_ifuse);
+      } else {
+        serial_frames.push_back(f);
+      }
+    } else {
+      auto item = std::make_shared<ImageOut>();
+      item->frame = f;
+      to_sink({nullptr, item});
+    }
+  }
+
+  /// Drops frames no consumer can still select.
+  void prune_locked() {
+    // Only consumers that can still select frames bound what is kept: the cloud stage (once
+    // scans flow) and image fusion (thermal boxes). Without either, frames are dropped at once.
+    Stamp horizon = std::numeric_limits<Stamp>::max();
+    if (scans_seen.load() > 0) horizon = std::min(horizon, consumed_cloud);
+    if (cfg.modules.image_fusion && thermal_camera()) horizon = std::min(horizon, consumed_ifuse);
+    if (horizon == kMinStamp) return;
+    if (horizon != std::numeric_limits<Stamp>::max()) horizon -= tolerance_ns + from_millis(50);
+    for (auto& cs : cam_state) {
+      // Keep at least the newest frame so a scan just behind still finds it.
+      while (cs.done.size() > 1 && cs.done.front()->image->stamp < horizon) cs.done.pop_front();
+    }
+  }
+
+  /// Offline readiness of camera k for selections up to time t (everything with stamp ≤ t that
+  /// will ever exist has completed).
+  [[nodiscard]] bool ready_locked(std::size_t k, Stamp t) const {
+    const CameraState& cs = cam_state[k];
+    // Frames of one camera complete in emission (= stamp) order, so a completed frame at or after
+    // t means every frame up to t is final; otherwise all emitted frames must be done and the
+    // source must have moved past t (it emits in stamp order).
+    if (cs.completed_until != kMinStamp && cs.completed_until >= t) return true;
+    return cs.completed == cs.emitted && (source_done || source_watermark > t);
+  }
+
+  /// Nearest completed frame of camera k within the tolerance of t.
+  [[nodiscard]] FramePtr nearest_locked(std::size_t k, Stamp t) const {
+    FramePtr best;
+    Stamp best_dt = std::numeric_limits<Stamp>::max();
+    for (const auto& f : cam_state[k].done) {
+      const Stamp dt = std::abs(f->image->stamp - t);
+      if (dt <= tolerance_ns && dt < best_dt && (f->probabilities || f->detections)) {
+        best = f;
+        best_dt = dt;
+      }
+    }
+    return best;
+  }
+
+  template <typename T, typename S>
+  void push(BoundedQueue<T>& q, T item, S& stats) {
+    if (realtime) {
+      q.push_drop_oldest(std::move(item), [&](T dropped) { on_drop(std::move(dropped), stats); });
+    } else {
+      q.push_blocking(std::move(item));
+    }
+  }
+
+  void on_drop(FramePtr f, StageStats& stats) {
+    stats.add_drop();
+    if (&stats != &st_ifuse) part_done(f);
+  }
+  void on_drop(ScanPtr, StageStats& stats) { stats.add_drop(); }
+  void on_drop(CloudPtr, StageStats& stats) { stats.add_drop(); }
+
+  void to_sink(SinkItem item) {
+    if (threaded) {
+      q_sink->push_blocking(std::move(item));
+    } else {
+      sink(item);
+    }
+  }
+
+  // ---------------------------------------------------------------- cloud fusion
+  /// Waits (offline, threaded) until every camera is final around the scan's time.
+  void wait_cameras(Stamp t) {
+    if (realtime || !threaded) return;
+    std::unique_lock lock(store_mutex);
+    store_cv.wait(lock, [&] {
+      for (const auto k : cams) {
+        if (!ready_locked(k, t + tolerance_ns)) return false;
+      }
+      return true;
+    });
+  }
+
+  [[nodiscard]] bool cameras_ready(Stamp t) {
+    std::lock_guard lock(store_mutex);
+    for (const auto k : cams) {
+      if (!ready_locked(k, t + tolerance_ns)) return false;
+    }
+    return true;
+  }
+
+  void process_scan(const ScanPtr& s) {
+    wait_cameras(s->t_mid);
+    auto outp = std::make_shared<CloudOut>();
+    outp->scan = s;
+    {
+      std::lock_guard lock(store_mutex);
+      for (const auto k : cams) {
+        FramePtr f = nearest_locked(k, s->t_mid);
+        CameraState& cs = cam_state[k];
+        const auto& cc = s->calib->cameras[k];
+        if (!f) {
+          const double silent =
+              cs.last_emitted == kMinStamp ? 1e9 : to_seconds(s->t_mid - cs.last_emitted);
+          if (!cs.dropout_warned && silent > cfg.runtime.sensor_timeout_s) {
+            cs.dropout_warned = true;
+            warn(
+                fmt::format("camera '{}' sent nothing for {} around scan {}: fusing without it "
+                            "(LiDAR-only where no other camera sees{})",
+                            cc.name,
+                            cs.last_emitted == kMinStamp ? std::string("the whole run so far")
+                                                         : fmt::format("{:.1f} s", silent),
+                            s->id, cc.kind == SensorKind::kThermal ? ", no thermal boxes" : ""));
+          }
+          continue;
+        }
+        if (cs.dropout_warned) {
+          cs.dropout_warned = false;
+          spdlog::info("camera '{}' is back at scan {}", cc.name, s->id);
+        }
+        outp->frames.push_back(f);
+        fusion::CameraObservation o;
+        o.name = cc.name;
+        o.camera = cc.camera;
+        o.T_B_C = cc.T_B_C;
+        o.stamp = f->image->stamp;
+        o.probabilities = f->probabilities.get();
+        o.detections = f->detections.get();
+        outp->observations.push_back(o);
+      }
+      consumed_cloud = std::max(consumed_cloud, s->t_mid);
+      prune_locked();
+    }
+    const PointCloud& pts = s->scan->cloud;
+    if (cloud_fusion) {
+      StageTimer timer(st_cloud);
+      try {
+        cloud_fusion->fuse_into(pts, s->lidar.get(), *s->traj, s->calib->T_B_L,
+                                outp->observations, &outp->fused);
+        timer.finish();
+      } catch (const std::exception& e) {
+        st_cloud.add_failure();
+        ++failures;
+        warn(fmt::format("cloud fusion failed on scan {}: {} (skipped)", s->id, e.what()));
+        return;
+      }
+    } else {
+      SemanticCloud& c = outp->fused.cloud;
+      c.points = pts;
+      if (s->lidar && s->lidar->rows() == pts.size()) {
+        c.probabilities = *s->lidar;
+        c.sources.assign(pts.size(), kSourceLidar);
+      } else {
+        c.probabilities.assign(pts.size(), C, 1.f / static_cast<float>(C));
+        c.sources.assign(pts.size(), 0);
+      }
+      c.update_labels();
+    }
+    if (threaded) {
+      q_map->push_blocking(outp);
+    } else {
+      process_map(outp);
+    }
+  }
+
+  // ---------------------------------------------------------------- map
+  /// The scan's points in the world frame, one pose per time bin (per-column motion
+  /// compensation; the map's share of eq. 1).
+  void transform_to_world(CloudOut& o) {
+    const PointCloud& p = o.scan->scan->cloud;
+    const Pose& T_B_L = o.scan->calib->T_B_L;
+    o.points_W = PointCloud();
+    o.points_W.frame_id = "world";
+    o.points_W.stamp = p.stamp;
+    o.points_W.x.resize(p.size());
+    o.points_W.y.resize(p.size());
+    o.points_W.z.resize(p.size());
+    constexpr int kBins = 64;
+    const TimeBins bins =
+        p.has_time() ? TimeBins::over_sweep(o.scan->calib->lidar.sweep_duration_ns(), kBins)
+                     : TimeBins::over_range(0, 0, 1);
+    ScanPoses poses;
+    poses.compute(p, bins, p.has_time() ? ScanPoses::BinTime::kCentre : ScanPoses::BinTime::kMean,
+                  *o.scan->traj);
+    std::vector<Eigen::Isometry3f> T(static_cast<std::size_t>(poses.bins()));
+    for (int b = 0; b < poses.bins(); ++b) {
+      if (poses.count(b) == 0) continue;
+      const auto& T_W_B = poses.T_W_B(b);
+      if (!T_W_B) {
+        fail<RangeError>("the trajectory does not cover t = {} s (scan {}, time bin {})",
+                         to_seconds(poses.stamp(b)), o.scan->id, b);
+      }
+      T[static_cast<std::size_t>(b)] = (*T_W_B * T_B_L).isometry3f();
+    }
+    for (std::size_t i = 0; i < p.size(); ++i) {
+      const Eigen::Vector3f w = T[static_cast<std::size_t>(poses.bin_of(i))] * p.point(i);
+      o.points_W.x[i] = w.x();
+      o.points_W.y[i] = w.y();
+      o.points_W.z[i] = w.z();
+    }
+    o.have_points_W = true;
+  }
+
+  void process_map(const CloudPtr& o) {
+    try {
+      if (semantic_map) {
+        StageTimer timer(st_map);
+        transform_to_world(*o);
+        (void)semantic_map->integrate(o->points_W, o->fused.cloud.probabilities, o->scan->seq,
+                                      o->scan->scan->cloud.stamp);
+        timer.finish();
+        if (options.map_updates) o->changed = changed_voxels(o->points_W);
+      } else if (options.world_points) {
+        transform_to_world(*o);
+      }
+    } catch (const std::exception& e) {
+      st_map.add_failure();
+      ++failures;
+      warn(fmt::format("map integration failed on scan {}: {} (skipped)", o->scan->id, e.what()));
+    }
+    to_sink({o, nullptr});
+  }
+
+  // ---------------------------------------------------------------- image fusion
+  [[nodiscard]] std::optional<std::size_t> thermal_camera() const {
+    for (const auto k : cams) {
+      if (calib0->cameras[k].kind == SensorKind::kThermal) return k;
+    }
+    return std::nullopt;
+  }
+
+  [[nodiscard]] bool thermal_ready(Stamp t) {
+    const auto th = thermal_camera();
+    if (!th || realtime) return true;
+    std::lock_guard lock(store_mutex);
+    return ready_locked(*th, t + tolerance_ns);
+  }
+
+  void process_frame(const FramePtr& f) {
+    const auto th = thermal_camera();
+    const Stamp t = f->image->stamp;
+    if (th && threaded && !realtime) {
+      std::unique_lock lock(store_mutex);
+      store_cv.wait(lock, [&] { return ready_locked(*th, t + tolerance_ns); });
+    }
+    auto item = std::make_shared<ImageOut>();
+    item->frame = f;
+    FramePtr tf;
+    {
+      std::lock_guard lock(store_mutex);
+      if (th) tf = nearest_locked(*th, t);
+      consumed_ifuse = std::max(consumed_ifuse, t);
+      prune_locked();
+    }
+    if (f->probabilities && image_fusion.size() > f->camera) {
+      const data::CameraCalibration& cc = f->calib->cameras[f->camera];
+      fusion::ImageFusionInput in;
+      in.stamp = t;
+      in.rgb_camera = cc.camera;
+      in.T_B_Crgb = cc.T_B_C;
+      in.rgb_probabilities = f->probabilities.get();
+      cv::Mat depth;
+      if (!f->image->depth_mm.empty()) {
+        depth = f->image->depth_mm;
+        in.depth_m = &depth;
+      }
+      in.rgb_detections = f->detections.get();
+      if (tf && tf->detections) {
+        const data::CameraCalibration& tc = f->calib->cameras[tf->camera];
+        in.thermal =
+            fusion::ImageFusionInput::Thermal{tc.camera, tc.T_B_C, tf->image->stamp, tf->detections.get()};
+        item->thermal_detections = *tf->detections;
+        item->have_thermal = true;
+      }
+      in.trajectory = f->traj.get();
+      StageTimer timer(st_ifuse);
+      try {
+        auto r = std::make_shared<fusion::ImageFusionResult>();
+        image_fusion[f->camera]->fuse(in, r.get());
+        timer.finish();
+        for (const auto& w : r->warnings) warn(fmt::format("image fusion ({}): {}", cc.name, w));
+        item->fused = r;
+      } catch (const std::exception& e) {
+        st_ifuse.add_failure();
+        ++failures;
+        warn(fmt::format("image fusion failed on {} frame {}: {} (raw segmentation kept)", cc.name,
+                         f->id, e.what()));
+      }
+    }
+    to_sink({nullptr, item});
+  }
+
+  // ---------------------------------------------------------------- sinks
+  /// Voxels of the map that the scan's world points fall into, after integration.
+  std::shared_ptr<const std::vector<map::VoxelInfo>> changed_voxels(const PointCloud& points_W) {
+    auto out = std::make_shared<std::vector<map::VoxelInfo>>();
+    std::vector<std::uint64_t> keys;
+    keys.reserve(points_W.size());
+    const double inv = 1.0 / semantic_map->config().voxel_size_m;
+    for (std::size_t i = 0; i < points_W.size(); ++i) {
+      if (const auto k = voxel_key_of(points_W.point(i), inv)) keys.push_back(*k);
+    }
+    std::sort(keys.begin(), keys.end());
+    keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
+    const map::Horizon h =
+        semantic_map->has_horizon(map::Horizon::infinite) ? map::Horizon::infinite
+                                                           : map::Horizon::window;
+    for (const std::uint64_t k : keys) {
+      const auto v = semantic_map->voxel_at(semantic_map->voxel_center(unpack_voxel_key(k)), h);
+      if (v) out->push_back(*v);
+    }
+    return out;
+  }
+
+  void sink(const SinkItem& item) {
+    StageTimer timer(st_sink);
+    try {
+      if (item.cloud) deliver_cloud(*item.cloud);
+      if (item.image) deliver_image(*item.image);
+      maybe_stats(false);
+    } catch (const std::exception& e) {
+      st_sink.add_failure();
+      ++failures;
+      warn(fmt::format("a sink failed: {}", e.what()));
+    }
+    timer.finish();
+  }
+
+  /// The cloud labelled by projecting the RGB segmentation only (no LiDAR, no boxes).
+  std::optional<fusion::CloudFusionResult> image_overlay(const CloudOut& o) {
+    if (!overlay_fusion) return std::nullopt;
+    std::vector<fusion::CameraObservation> rgb_obs;
+    for (const auto& ob : o.observations) {
+      if (ob.probabilities) rgb_obs.push_back(ob);
+    }
+    if (rgb_obs.empty()) return std::nullopt;
+    fusion::CloudFusionResult overlay;
+    overlay_fusion->fuse_into(o.scan->scan->cloud, nullptr, *o.scan->traj, o.scan->calib->T_B_L,
+                              rgb_obs, &overlay);
+    return overlay;
+  }
+
+  void deliver_cloud(CloudOut& o) {
+    const SemanticCloud& cloud = o.fused.cloud;
+    digest_cloud = fnv1a(digest_cloud, cloud.labels.data(), cloud.labels.size());
+    const std::optional<fusion::CloudFusionResult> overlay = image_overlay(o);
+    if (semantic_map && o.have_points_W) {
+      MapUpdate u;
+      u.scan_seq = o.scan->seq;
+      u.stamp = o.scan->scan->cloud.stamp;
+      u.points_W = &o.points_W;
+      u.changed = o.changed.get();
+      for (Sink* k : sinks) k->on_map(u);
+    }
+    FusedScan fs;
+    fs.seq = o.scan->seq;
+    fs.id = o.scan->id;
+    fs.calibration = o.scan->calib.get();
+    fs.scan = o.scan->scan.get();
+    fs.lidar = o.scan->lidar.get();
+    fs.cloud = &cloud;
+    fs.stats = cloud_fusion ? &o.fused.stats : nullptr;
+    fs.observations = &o.observations;
+    fs.image_overlay = overlay ? &overlay->cloud : nullptr;
+    fs.points_W = o.have_points_W ? &o.points_W : nullptr;
+    fs.trajectory = o.scan->traj.get();
+    for (Sink* k : sinks) k->on_scan(fs);
+  }
+
+  void deliver_image(ImageOut& o) {
+    const Frame& f = *o.frame;
+    std::vector<Label> raw_labels;
+    const std::vector<Label>* labels = nullptr;
+    if (f.probabilities) {
+      if (o.fused) {
+        labels = &o.fused->labels;
+      } else {
+        raw_labels = f.probabilities->argmax();
+        labels = &raw_labels;
+      }
+      digest_image = fnv1a(digest_image, labels->data(), labels->size());
+    }
+    FusedFrame ff;
+    ff.camera = f.camera;
+    ff.id = f.id;
+    ff.calibration = f.calib.get();
+    ff.frame = f.image.get();
+    ff.raw = f.probabilities.get();
+    ff.fused = o.fused.get();
+    ff.labels = labels;
+    ff.detections = f.detections.get();
+    ff.thermal_detections = o.have_thermal ? &o.thermal_detections : nullptr;
+    ff.trajectory = f.traj.get();
+    for (Sink* k : sinks) k->on_frame(ff);
+  }
+
+  [[nodiscard]] StageTable stage_table() const {
+    StageTable t;
+    t.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - run_start).count();
+    const auto add = [&](const StageStats& s, bool on) {
+      if (on) t.stages.push_back(s.summary(t.wall_s));
+    };
+    add(st_lidar, lidar_on());
+    add(st_seg, seg_on());
+    add(st_det, det_on());
+    add(st_therm, therm_on());
+    add(st_cloud, cloud_fusion != nullptr);
+    add(st_ifuse, cfg.modules.image_fusion && seg_on());
+    add(st_map, semantic_map != nullptr);
+    add(st_sink, true);
+    return t;
+  }
+
+  /// on_stats every options.stats_interval_s (force: now).
+  void maybe_stats(bool force) {
+    const auto now = std::chrono::steady_clock::now();
+    if (!force && std::chrono::duration<double>(now - last_stats).count() < options.stats_interval_s)
+      return;
+    last_stats = now;
+    const StageTable t = stage_table();
+    for (Sink* k : sinks) k->on_stats(t);
+  }
+
+  // ---------------------------------------------------------------- source loop
+  /// The trajectory snapshot for a message pushed now (appends poses pushed since the last one).
+  std::shared_ptr<const Trajectory> trajectory_now() {
+    std::lock_guard lock(traj_mutex);
+    if (!pending_poses.empty()) {
+      auto next = std::make_shared<Trajectory>(*traj);
+      for (const auto& sp : pending_poses) next->push_back(sp.stamp, sp.T_W_B);
+      pending_poses.clear();
+      traj = std::move(next);
+    }
+    return traj;
+  }
+
+  void emit(const data::SourceMessage& m) {
+    auto calib = m.calibration ? m.calibration : calib0;
+    if (m.scan) {
+      ++scans_seen;
+      auto s = std::make_shared<Scan>();
+      s->seq = scans_seen.load() - 1;
+      s->id = m.frame_id.empty() ? fmt::format("{:06d}", m.scan->index) : m.frame_id;
+      s->calib = calib;
+      s->traj = trajectory_now();
+      s->scan = m.scan;
+      s->t_mid = m.scan->cloud.has_time()
+                     ? m.scan->cloud.stamp + calib->lidar.sweep_duration_ns() / 2
+                     : m.scan->cloud.stamp;
+      if (threaded) {
+        if (lidar_on()) {
+          push(*q_lidar, s, st_lidar);
+        } else {
+          push(*q_cloud, s, st_cloud);
+        }
+      } else {
+        if (lidar_on()) run_lidar(s);
+        serial_scans.push_back(s);
+      }
+    } else if (m.image) {
+      const auto k = calib->find_camera(m.image->camera);
+      if (k && *k < cam_used.size() && cam_used[*k]) emit_image(m, calib, *k);
+    }
+    {
+      std::lock_guard lock(store_mutex);
+      source_watermark = std::max(source_watermark, m.stamp);
+    }
+    store_cv.notify_all();
+  }
+
+  void emit_image(const data::SourceMessage& m, const std::shared_ptr<const data::RigCalibration>& calib,
+                  std::size_t cam) {
+    {
+      const std::optional<std::size_t> k = cam;
+      ++images_seen;
+      auto f = std::make_shared<Frame>();
+      f->seq = images_seen - 1;
+      f->camera = *k;
+      f->thermal = calib->cameras[*k].kind == SensorKind::kThermal;
+      f->id = m.frame_id.empty() ? fmt::format("{:06d}", m.image->index) : m.frame_id;
+      f->calib = calib;
+      f->traj = trajectory_now();
+      f->image = m.image;
+      const bool seg = !f->thermal && seg_on();
+      const bool det = f->thermal ? therm_on() : det_on();
+      f->pending = (seg ? 1 : 0) + (det ? 1 : 0) + 1;  // +1: released below
+      {
+        std::lock_guard lock(store_mutex);
+        CameraState& cs = cam_state[*k];
+        ++cs.emitted;
+        cs.last_emitted = std::max(cs.last_emitted, m.image->stamp);
+      }
+      if (threaded) {
+        if (seg) push(*q_seg, f, st_seg);
+        if (det) push(f->thermal ? *q_therm : *q_det, f, f->thermal ? st_therm : st_det);
+      } else {
+        if (seg) run_seg(f);
+        if (det) run_det(f, f->thermal);
+      }
+      part_done(f);
+    }
+  }
+
+  /// Serial mode: runs the fusion work whose inputs are final.
+  void drain_serial(bool all) {
+    for (;;) {
+      bool progressed = false;
+      if (!serial_scans.empty() && (all || cameras_ready(serial_scans.front()->t_mid))) {
+        const ScanPtr s = serial_scans.front();
+        serial_scans.pop_front();
+        process_scan(s);
+        progressed = true;
+      }
+      if (!serial_frames.empty() && (all || thermal_ready(serial_frames.front()->image->stamp))) {
+        const FramePtr f = serial_frames.front();
+        serial_frames.pop_front();
+        process_frame(f);
+        progressed = true;
+      }
+      if (!progressed) return;
+    }
+  }
+
+  template <typename T, typename F>
+  std::thread worker(BoundedQueue<T>& q, F&& f) {
+    return std::thread([&q, f = std::forward<F>(f)]() mutable {
+      while (auto item = q.pop()) f(*item);
+    });
+  }
+
+  void start(std::shared_ptr<const data::RigCalibration> calibration) {
+    ensure<Error>(!started, "Runtime::start called twice");
+    setup(std::move(calibration));
+    started = true;
+    run_start = last_stats = std::chrono::steady_clock::now();
+    cpu_start = process_cpu_seconds();
+    if (!threaded) return;
+    threads.push_back(worker(*q_lidar, [this](const ScanPtr& s) {
+      run_lidar(s);
+      push(*q_cloud, s, st_cloud);
+    }));
+    threads.push_back(worker(*q_seg, [this](const FramePtr& f) { run_seg(f); }));
+    threads.push_back(worker(*q_det, [this](const FramePtr& f) { run_det(f, false); }));
+    threads.push_back(worker(*q_therm, [this](const FramePtr& f) { run_det(f, true); }));
+    threads.push_back(worker(*q_cloud, [this](const ScanPtr& s) { process_scan(s); }));
+    threads.push_back(worker(*q_ifuse, [this](const FramePtr& f) { process_frame(f); }));
+    threads.push_back(worker(*q_map, [this](const CloudPtr& c) { process_map(c); }));
+    threads.push_back(worker(*q_sink, [this](const SinkItem& s) { sink(s); }));
+  }
+
+  void push_message(const data::SourceMessage& m) {
+    ensure<Error>(started, "Runtime::push before start()");
+    emit(m);
+    if (!threaded) drain_serial(false);
+  }
+
+  RuntimeTotals finish() {
+    ensure<Error>(started, "Runtime::finish before start()");
+    {
+      std::lock_guard lock(store_mutex);
+      source_done = true;
+    }
+    store_cv.notify_all();
+    if (threaded) {
+      shutdown(threads);
+    } else {
+      drain_serial(true);
+    }
+    RuntimeTotals r;
+    r.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - run_start).count();
+    r.process_cpu_percent =
+        r.wall_s > 0 ? 100.0 * (process_cpu_seconds() - cpu_start) / r.wall_s : 0.0;
+    RunEnd end;
+    end.stats = stage_table();
+    end.stats.wall_s = r.wall_s;
+    for (Sink* k : sinks) k->on_stats(end.stats);
+    if (semantic_map) {
+      end.map = semantic_map.get();
+      if (semantic_map->has_horizon(map::Horizon::infinite))
+        end.map_infinite = semantic_map->extract(map::Horizon::infinite);
+      if (semantic_map->has_horizon(map::Horizon::window))
+        end.map_window = semantic_map->extract(map::Horizon::window);
+    }
+    for (Sink* k : sinks) {
+      try {
+        k->on_finish(end);
+      } catch (const std::exception& e) {
+        ++failures;
+        warn(fmt::format("a sink failed at the end of the run: {}", e.what()));
+      }
+    }
+    r.stages = end.stats.stages;
+    r.scans = scans_seen;
+    r.images = images_seen;
+    r.failed_messages = failures.load();
+    r.label_digest = fnv1a(digest_cloud, &digest_image, sizeof(digest_image));
+    {
+      std::lock_guard lock(warn_mutex);
+      r.warnings = warnings;
+    }
+    return r;
+  }
+
+  void shutdown(std::vector<std::thread>& threads) {
+    // Close in data-flow order: each stage drains its queue before the next one closes.
+    const auto join = [&](std::size_t i) {
+      if (i < threads.size() && threads[i].joinable()) threads[i].join();
+    };
+    if (threads.empty()) return;
+    q_lidar->close();
+    q_seg->close();
+    q_det->close();
+    q_therm->close();
+    join(0), join(1), join(2), join(3);
+    {
+      std::lock_guard lock(store_mutex);
+      source_done = true;
+    }
+    store_cv.notify_all();
+    q_cloud->close();
+    join(4);
+    q_ifuse->close();
+    join(5);
+    q_map->close();
+    join(6);
+    q_sink->close();
+    join(7);
+  }
+
+};
+
+Runtime::Runtime(config::PipelineConfig config, Taxonomy taxonomy, data::PerceptionModels& models,
+                 RuntimeOptions options)
+    : impl_(std::make_unique<Impl>(std::move(config), std::move(taxonomy), models, options)) {}
+
+Runtime::~Runtime() {
+  if (impl_->started && !impl_->threads.empty()) {
+    try {
+      impl_->shutdown(impl_->threads);
+    } catch (...) {
+    }
+  }
+}
+
+void Runtime::add_sink(Sink& sink) {
+  ensure<Error>(!impl_->started, "Runtime::add_sink after start()");
+  impl_->sinks.push_back(&sink);
+}
+
+void Runtime::start(std::shared_ptr<const data::RigCalibration> calibration) {
+  impl_->start(std::move(calibration));
+}
+
+void Runtime::push_trajectory(const Trajectory& trajectory) {
+  std::lock_guard lock(impl_->traj_mutex);
+  if (impl_->traj->empty() && impl_->pending_poses.empty()) {
+    impl_->traj = std::make_shared<Trajectory>(trajectory);
+    return;
+  }
+  for (const auto& p : trajectory.poses()) impl_->pending_poses.push_back(p);
+}
+
+void Runtime::push_pose(Stamp stamp, const Pose& T_W_B) {
+  std::lock_guard lock(impl_->traj_mutex);
+  impl_->pending_poses.push_back({stamp, T_W_B});
+}
+
+void Runtime::push(const data::SourceMessage& message) { impl_->push_message(message); }
+
+void Runtime::warn(const std::string& message) { impl_->warn(message); }
+
+RuntimeTotals Runtime::finish() { return impl_->finish(); }
+
+}  // namespace semfuse::pipeline
