@@ -4,7 +4,7 @@
 //   semfuse/u8_labels_only/...    the same without writing the float probability image
 //   naive/threads:1               the per-pixel reference of tests/fusion/naive_image_fusion.cpp
 //   limit/<type>                  one α-blend pass over two 848×480×15 images into a third, no
-//                                 warp: the memory-bandwidth floor the issue measured
+//                                 warp: the memory-bandwidth floor of one blend pass
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
@@ -91,7 +91,7 @@ struct BenchScene {
     in.rgb_camera = cam;
     in.T_B_Crgb = T_B_C;
     in.rgb_probabilities = &v.probs;
-    in.depth_m = &v.depth;
+    in.depth = &v.depth;
     in.rgb_detections = &v.rgb;
     in.thermal =
         ImageFusionInput::Thermal{thermal_cam, T_B_T, frame * kFrame - 15'000'000, &v.thermal};

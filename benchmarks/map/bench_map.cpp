@@ -1,4 +1,4 @@
-// Semantic map benchmarks (issue 3): OS0-128 sized scans (128 × 1024 points, 1–50 m) over a
+// Semantic map benchmarks: OS0-128 sized scans (128 × 1024 points, 1–50 m) over a
 // street with buildings under a roof, sensor moving 1 m/s at 10 Hz, 15 classes with peaked
 // random probabilities, voxel 0.25 m. One iteration integrates one scan; items = points.
 // Baselines in the same run: the naive reference of tests/map and OctoMap (updateNode per

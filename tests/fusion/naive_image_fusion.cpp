@@ -19,7 +19,7 @@ NaiveImageFusionResult NaiveImageFusion::fuse(const ImageFusionInput& in) {
   const PinholeCamera cam = (W == in.rgb_camera.width() && H == in.rgb_camera.height())
                                 ? in.rgb_camera
                                 : in.rgb_camera.scaled(W, H);
-  const cv::Mat* depth = (in.depth_m != nullptr && !in.depth_m->empty()) ? in.depth_m : nullptr;
+  const cv::Mat* depth = (in.depth != nullptr && !in.depth->empty()) ? in.depth : nullptr;
   const auto depth_at = [&](int u, int v) -> float {  // 0 = invalid
     if (depth == nullptr) return 0.f;
     int du = u, dv = v;

@@ -122,7 +122,7 @@ struct Sequence {
     in.rgb_camera = cam;
     in.T_B_Crgb = T_B_C;
     in.rgb_probabilities = &f.probs;
-    in.depth_m = &f.depth;
+    in.depth = &f.depth;
     in.rgb_detections = &f.rgb;
     if (with_thermal) {
       in.thermal =
@@ -142,7 +142,7 @@ ImageFusionInput make_input(Stamp stamp, const PinholeCamera& cam, const Probabi
   in.stamp = stamp;
   in.rgb_camera = cam;
   in.rgb_probabilities = p;
-  in.depth_m = depth;
+  in.depth = depth;
   in.rgb_detections = boxes;
   in.trajectory = trajectory;
   return in;
@@ -281,7 +281,7 @@ TEST(ImageFusion, DepthWarpCarriesHistoryAcrossKnownMotion) {
     (void)fusion.fuse(in);
     in.stamp = kFrame;
     in.rgb_probabilities = &p1;
-    in.depth_m = &v1.depth;
+    in.depth = &v1.depth;
     const ImageFusionResult r = fusion.fuse(in);
     std::size_t agree = 0, with_history = 0, interior = 0, interior_agree = 0;
     for (int v = 0; v < cam.height(); ++v) {
@@ -334,7 +334,7 @@ TEST(ImageFusion, OcclusionTestDropsDisoccludedHistory) {
   ImageFusionInput in = make_input(0, cam, &p, &v0.depth);
   (void)fusion.fuse(in);
   in.stamp = kFrame;
-  in.depth_m = &v1.depth;
+  in.depth = &v1.depth;
   const ImageFusionResult r = fusion.fuse(in);
   // Expected: every pixel keeps its history unless its depth changed by more than 10 % (the car
   // pixels, except the ground just behind the car's lower edge).
@@ -556,7 +556,7 @@ TEST(ImageFusion, NoDepthMeansNoWarpNoThermalAndOneWarning) {
   for (int i = 0; i < 3; ++i) {
     const Sequence::Frame f = seq.frame(i);
     ImageFusionInput in = seq.input(i, f);
-    in.depth_m = nullptr;
+    in.depth = nullptr;
     const ImageFusionResult r = fusion.fuse(in);
     EXPECT_FALSE(r.warp_applied);
     EXPECT_FALSE(r.thermal_applied);
@@ -649,12 +649,12 @@ TEST(ImageFusion, BadInputIsReportedClearly) {
   EXPECT_NE(message(in).find("rgb_camera is not calibrated"), std::string::npos);
   in.rgb_camera = cam;
   const cv::Mat bad_type(cam.height(), cam.width(), CV_8UC1, cv::Scalar(1));
-  in.depth_m = &bad_type;
+  in.depth = &bad_type;
   EXPECT_NE(message(in).find("CV_32FC1"), std::string::npos);
   const cv::Mat bad_size(100, 100, CV_32FC1, cv::Scalar(1));
-  in.depth_m = &bad_size;
+  in.depth = &bad_size;
   EXPECT_NE(message(in).find("depth is 100x100"), std::string::npos);
-  in.depth_m = nullptr;
+  in.depth = nullptr;
   const std::vector<Detection> bad_label{box(0, 0, 10, 10, 20, 0.5f)};
   in.rgb_detections = &bad_label;
   EXPECT_NE(message(in).find("rgb_detections[0] has label 20"), std::string::npos);

@@ -12,16 +12,17 @@
 #include <string>
 #include <vector>
 
-#include "semfuse/fusion/cloud_fusion_config.hpp"
 #include "semfuse/core/camera.hpp"
 #include "semfuse/core/detection.hpp"
 #include "semfuse/core/point_cloud.hpp"
 #include "semfuse/core/pose.hpp"
 #include "semfuse/core/probabilities.hpp"
+#include "semfuse/core/scan_poses.hpp"
 #include "semfuse/core/semantic_cloud.hpp"
 #include "semfuse/core/stamp.hpp"
 #include "semfuse/core/trajectory.hpp"
 #include "semfuse/fusion/cloud_compact_image.hpp"
+#include "semfuse/fusion/cloud_fusion_config.hpp"
 
 namespace semfuse::fusion {
 
@@ -192,6 +193,7 @@ class CloudFusion {
   std::vector<std::uint32_t> chunk_count_;  ///< per-chunk counters of prepare_points
   std::vector<std::int64_t> chunk_time_sum_;
   std::vector<std::size_t> chunk_skipped_;
+  ScanPoses scan_poses_;                 ///< time and T_W_B per bin (the shared deskew)
   std::vector<Stamp> bin_stamp_;         ///< mean capture time per bin
   std::vector<std::uint8_t> bin_valid_;  ///< trajectory covers the bin
   std::vector<Eigen::Isometry3d> bin_T_W_L_;

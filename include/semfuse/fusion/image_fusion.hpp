@@ -33,7 +33,7 @@ struct ImageFusionInput {
   const ProbabilityImage* rgb_probabilities = nullptr;
   /// Optional depth aligned to the RGB image, at the camera's or the probability image's size:
   /// CV_32FC1 metres along z, or CV_16UC1 millimetres. Absent: no warp, no thermal transfer.
-  const cv::Mat* depth_m = nullptr;
+  const cv::Mat* depth = nullptr;
   /// Optional RGB detections in RGB camera pixels.
   const std::vector<Detection>* rgb_detections = nullptr;
   /// A thermal camera with its detections.

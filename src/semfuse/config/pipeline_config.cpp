@@ -179,14 +179,14 @@ void read_cloud_fusion(const Reader& r, const YAML::Node& n, fusion::CloudFusion
          {"w_img", "camera_combination", "fuse_detections", "foreground_clustering",
           "foreground_quantile", "depth_gap_m", "ground_test", "ground_margin_m", "occlusion",
           "occlusion_cell_px", "occlusion_tolerance_m", "occlusion_tolerance_fraction",
-          "min_range_m", "max_range_m", "min_depth_m", "motion_compensation",
-          "time_bins_per_scan", "validate_probabilities"},
+          "min_range_m", "max_range_m", "min_depth_m", "motion_compensation", "time_bins_per_scan",
+          "validate_probabilities"},
          "cloud_fusion");
   r.num(n, "w_img", f.w_img, 0.f, 1.f);
-  r.choice<fusion::CameraCombination>(
-      n, "camera_combination",
-      {{"mean", fusion::CameraCombination::kMean}, {"sequential", fusion::CameraCombination::kSequential}},
-      f.camera_combination);
+  r.choice<fusion::CameraCombination>(n, "camera_combination",
+                                      {{"mean", fusion::CameraCombination::kMean},
+                                       {"sequential", fusion::CameraCombination::kSequential}},
+                                      f.camera_combination);
   r.flag(n, "fuse_detections", f.fuse_detections);
   r.flag(n, "foreground_clustering", f.foreground_clustering);
   r.num(n, "foreground_quantile", f.foreground_quantile, 0.f, 1.f);
@@ -204,18 +204,17 @@ void read_cloud_fusion(const Reader& r, const YAML::Node& n, fusion::CloudFusion
   r.num(n, "time_bins_per_scan", f.time_bins_per_scan, 1, 65535);
   r.flag(n, "validate_probabilities", f.validate_probabilities);
   ensure<InputError>(f.min_range_m < f.max_range_m,
-                     "{}: cloud_fusion.min_range_m must be below max_range_m",
-                     where(r.src, n));
+                     "{}: cloud_fusion.min_range_m must be below max_range_m", where(r.src, n));
 }
 
 void read_image_fusion(const Reader& r, const YAML::Node& n, fusion::ImageFusionConfig& f) {
-  r.keys(
-      n,
-      {"temporal_smoothing", "warp", "max_time_gap_s", "min_depth_m", "max_depth_m",
-       "depth_consistency_rel", "warp_invalid_depth_at_infinity", "detection_fusion", "storage"},
-      "image_fusion");
+  r.keys(n,
+         {"temporal_smoothing", "warp", "max_time_gap_s", "min_depth_m", "max_depth_m",
+          "depth_consistency_rel", "warp_invalid_depth_at_infinity", "detection_fusion", "storage"},
+         "image_fusion");
   r.flag(n, "temporal_smoothing", f.temporal_smoothing);
-  r.choice<fusion::WarpMode>(n, "warp", {{"none", fusion::WarpMode::kNone}, {"depth", fusion::WarpMode::kDepth}}, f.warp);
+  r.choice<fusion::WarpMode>(
+      n, "warp", {{"none", fusion::WarpMode::kNone}, {"depth", fusion::WarpMode::kDepth}}, f.warp);
   double gap_s = to_seconds(f.max_time_gap_ns);
   r.num(n, "max_time_gap_s", gap_s, 0.0, 3600.0);
   f.max_time_gap_ns = from_seconds(gap_s);
@@ -225,13 +224,12 @@ void read_image_fusion(const Reader& r, const YAML::Node& n, fusion::ImageFusion
   r.flag(n, "warp_invalid_depth_at_infinity", f.warp_invalid_depth_at_infinity);
   r.flag(n, "detection_fusion", f.detection_fusion);
   r.choice<fusion::ImageStateStorage>(n, "storage",
-                              {{"uint8", fusion::ImageStateStorage::kUint8},
-                               {"uint16", fusion::ImageStateStorage::kUint16},
-                               {"float32", fusion::ImageStateStorage::kFloat32}},
-                              f.storage);
+                                      {{"uint8", fusion::ImageStateStorage::kUint8},
+                                       {"uint16", fusion::ImageStateStorage::kUint16},
+                                       {"float32", fusion::ImageStateStorage::kFloat32}},
+                                      f.storage);
   ensure<InputError>(f.min_depth_m < f.max_depth_m,
-                     "{}: image_fusion.min_depth_m must be below max_depth_m",
-                     where(r.src, n));
+                     "{}: image_fusion.min_depth_m must be below max_depth_m", where(r.src, n));
 }
 
 void read_map(const Reader& r, const YAML::Node& n, map::MapConfig& m) {
@@ -256,10 +254,10 @@ void read_map(const Reader& r, const YAML::Node& n, map::MapConfig& m) {
 }
 
 void read_output(const Reader& r, const YAML::Node& n, OutputConfig& o) {
-  r.keys(n,
-         {"clouds", "clouds_every", "cloud_probabilities", "images", "images_every", "map",
-          "report"},
-         "output");
+  r.keys(
+      n,
+      {"clouds", "clouds_every", "cloud_probabilities", "images", "images_every", "map", "report"},
+      "output");
   r.flag(n, "clouds", o.clouds);
   r.num(n, "clouds_every", o.clouds_every, 1, 1'000'000);
   r.flag(n, "cloud_probabilities", o.cloud_probabilities);

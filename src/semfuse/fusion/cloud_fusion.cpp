@@ -1,5 +1,7 @@
 #include "semfuse/fusion/cloud_fusion.hpp"
 
+#include "semfuse/core/scan_poses.hpp"
+
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
@@ -17,6 +19,7 @@
 #include <tuple>
 
 #include "semfuse/core/error.hpp"
+#include "semfuse/core/scan_poses.hpp"
 #include "semfuse/fusion/depth_cluster.hpp"
 #include "semfuse/fusion/detection_weight.hpp"
 
@@ -351,9 +354,9 @@ void CloudFusion::prepare_points(const PointCloud& points_L, const Trajectory& T
     }
   }
   const bool timed = pt != nullptr && t_max > t_min;
-  bins_ = timed ? config_.time_bins_per_scan : 1;
-  const double scale = timed ? bins_ / (static_cast<double>(t_max) - t_min + 1.0) : 0.0;
-  const int last = bins_ - 1;
+  const TimeBins time_bins = timed ? TimeBins::over_range(t_min, t_max, config_.time_bins_per_scan)
+                                   : TimeBins::over_range(0, 0, 1);
+  bins_ = time_bins.bins();
 
   // Validity (finite, in range), time bin, count and time sum per bin. Chunks run in parallel
   // with their own counters.
@@ -378,8 +381,7 @@ void CloudFusion::prepare_points(const PointCloud& points_L, const Trajectory& T
           continue;
         }
         const std::int32_t t = pt != nullptr ? pt[i] : 0;
-        const int b =
-            timed ? std::min(static_cast<int>((static_cast<double>(t) - t_min) * scale), last) : 0;
+        const int b = timed ? time_bins.of(t) : 0;
         bin_of[i] = static_cast<std::uint16_t>(b);
         ++count[b];
         sum[b] += t;
@@ -402,8 +404,10 @@ void CloudFusion::prepare_points(const PointCloud& points_L, const Trajectory& T
     stats->skipped_out_of_range += chunk_skipped_[2 * ch + 1];
   }
 
-  // Mean capture time and pose T_W_L of each bin.
+  // Mean capture time and pose T_W_L of each bin (eq. 1, the scan's half: the one deskew).
   const bool need_poses = config_.motion_compensation || config_.ground_test;
+  scan_poses_.compute_from_counts(points_L.stamp, time_bins, ScanPoses::BinTime::kMean, bin_count_,
+                                  bin_time_sum_, T_W_B, need_poses);
   bin_stamp_.resize(static_cast<std::size_t>(bins_));
   bin_valid_.resize(static_cast<std::size_t>(bins_));
   bin_T_W_L_.resize(static_cast<std::size_t>(bins_));
@@ -411,14 +415,11 @@ void CloudFusion::prepare_points(const PointCloud& points_L, const Trajectory& T
   std::size_t out_of_trajectory = 0;
   for (int b = 0; b < bins_; ++b) {
     const std::uint32_t count = bin_count_[b];
-    const Stamp offset =
-        count > 0 ? static_cast<Stamp>(std::llround(static_cast<double>(bin_time_sum_[b]) / count))
-                  : 0;
-    bin_stamp_[b] = points_L.stamp + offset;
+    bin_stamp_[b] = scan_poses_.stamp(b);
     bin_valid_[b] = 1;
     bin_T_W_L_[b] = iso_B_L;
     if (count == 0 || !need_poses) continue;
-    if (const auto T = T_W_B.try_at(bin_stamp_[b])) {
+    if (const auto& T = scan_poses_.T_W_B(b)) {
       bin_T_W_L_[b] = T->isometry() * iso_B_L;
     } else if (config_.motion_compensation) {
       bin_valid_[b] = 0;
@@ -629,8 +630,7 @@ CloudFusion::Region CloudFusion::box_region(const CameraWork& w,
   return {rx0, ry0, rx1, ry1};
 }
 
-void CloudFusion::project_points(CameraWork& w, const PinholeCamera& camera,
-                                 const Region& region) {
+void CloudFusion::project_points(CameraWork& w, const PinholeCamera& camera, const Region& region) {
   // Eq. 1, the camera's half: p_C = T_C_R · p_R, then the pinhole projection.
   const float rx0 = region.x0, ry0 = region.y0, rx1 = region.x1, ry1 = region.y1;
   const float min_depth = config_.min_depth_m;
@@ -958,7 +958,9 @@ void CloudFusion::fuse_camera_rows(const ClassProbabilities* lidar,
         std::copy_n(c_img, C, row);
       } else {
         const float* prev = fresh ? lidar->row(p) : row;
-        for (std::size_t c = 0; c < C; ++c) row[c] = (1.f - wi) * prev[c] + wi * c_img[c];  // eq. 2
+        for (std::size_t c = 0; c < C; ++c) {
+          row[c] = (1.f - wi) * prev[c] + wi * c_img[c];  // eq. 2
+        }
       }
       ++acc_count_[slot];
       acc_bits_[slot] |= bit;
@@ -972,7 +974,9 @@ void CloudFusion::fuse_camera_rows(const ClassProbabilities* lidar,
         for (std::size_t c = 0; c < C; ++c) row[c] *= inv;
       } else {
         const float* cl = lidar->row(acc_point_[s]);
-        for (std::size_t c = 0; c < C; ++c) row[c] = (1.f - wi) * cl[c] + wi * (row[c] * inv);  // eq. 2
+        for (std::size_t c = 0; c < C; ++c) {
+          row[c] = (1.f - wi) * cl[c] + wi * (row[c] * inv);  // eq. 2
+        }
       }
     }
   }

@@ -40,7 +40,7 @@ using simd::RigidF;
 /// Scratch of one row block (one per thread, reused across frames).
 struct RowScratch {
   std::vector<float, simd::AlignedAllocator<float>> det_add;  ///< W × stride, eq. 5 terms
-  std::vector<float> det_scale;                                       ///< W, eq. 5 scale
+  std::vector<float> det_scale;                               ///< W, eq. 5 scale
   std::vector<std::int32_t> src;    ///< previous-frame pixel index per pixel (−1: none)
   std::vector<float> z_pred;        ///< depth predicted in the previous frame (0: at infinity)
   std::vector<float> tu, tv;        ///< thermal pixel per pixel (NaN: none)
@@ -258,7 +258,7 @@ ImageFusion::ImageFusion(ImageFusionConfig config, std::size_t num_classes)
   m.beta.assign(m.stride, 0.f);
   const float inv_scale = 1.f / m.state_scale();
   for (std::size_t k = 0; k < num_classes; ++k) {
-    m.alpha[k] = m.config.smoothing_alpha[k];                        // eq. 4: α
+    m.alpha[k] = m.config.smoothing_alpha[k];                     // eq. 4: α
     m.beta[k] = (1.f - m.config.smoothing_alpha[k]) * inv_scale;  // eq. 4: (1 − α), state units
   }
   if (m.config.threads > 1) m.arena = std::make_unique<tbb::task_arena>(m.config.threads);
@@ -349,10 +349,9 @@ FramePlan ImageFusion::Impl::check_input(const ImageFusionInput& in, ImageFusion
   f.W = W;
   f.H = H;
   f.n = probs.pixels();
-  f.cam = (W == in.rgb_camera.width() && H == in.rgb_camera.height())
-              ? in.rgb_camera
-              : in.rgb_camera.scaled(W, H);
-  const cv::Mat* depth = in.depth_m;
+  f.cam = (W == in.rgb_camera.width() && H == in.rgb_camera.height()) ? in.rgb_camera
+                                                                      : in.rgb_camera.scaled(W, H);
+  const cv::Mat* depth = in.depth;
   if (depth != nullptr && depth->empty()) depth = nullptr;
   if (depth != nullptr) {
     ensure<InputError>(depth->type() == CV_32FC1 || depth->type() == CV_16UC1,
@@ -367,8 +366,7 @@ FramePlan ImageFusion::Impl::check_input(const ImageFusionInput& in, ImageFusion
                        depth->cols, depth->rows, in.rgb_camera.width(), in.rgb_camera.height(), W,
                        H);
   }
-  if (in.rgb_detections != nullptr)
-    check_detections(*in.rgb_detections, classes, "rgb_detections");
+  if (in.rgb_detections != nullptr) check_detections(*in.rgb_detections, classes, "rgb_detections");
   if (in.thermal) {
     ensure<InputError>(in.thermal->camera.width() > 0,
                        "image fusion: thermal camera is not calibrated (image size 0x0)");
@@ -424,7 +422,7 @@ void ImageFusion::Impl::prepare_frame(const ImageFusionInput& in, FramePlan& f,
   // Buffers, camera caches, the warp transform and the depth sampling grid.
   const ImageFusionConfig& cfg = config;
   const int W = f.W, H = f.H;
-  const cv::Mat* depth_m = f.depth;
+  const cv::Mat* depth_img = f.depth;
   if (width != W || height != H || depth[0].size() != f.n) resize_state(f.n);
   result->width = W;
   result->height = H;
@@ -441,22 +439,22 @@ void ImageFusion::Impl::prepare_frame(const ImageFusionInput& in, FramePlan& f,
     f.T_prev_cur = RigidF(T);
     f.prev_cam = CameraF(prev_camera);
   }
-  f.depth_at_probs = f.has_depth && depth_m->cols == W && depth_m->rows == H;
+  f.depth_at_probs = f.has_depth && depth_img->cols == W && depth_img->rows == H;
   if (f.has_depth) {
     const bool at_probs = f.depth_at_probs;
     depth_cols.resize(static_cast<std::size_t>(W));
     depth_rows.resize(static_cast<std::size_t>(H));
-    const float sx = static_cast<float>(depth_m->cols) / W,
-                sy = static_cast<float>(depth_m->rows) / H;
+    const float sx = static_cast<float>(depth_img->cols) / W,
+                sy = static_cast<float>(depth_img->rows) / H;
     for (int u = 0; u < W; ++u) {
       depth_cols[u] = at_probs ? u
                                : std::clamp(static_cast<int>(std::floor((u + 0.5f) * sx)), 0,
-                                            depth_m->cols - 1);
+                                            depth_img->cols - 1);
     }
     for (int v = 0; v < H; ++v) {
       depth_rows[v] = at_probs ? v
                                : std::clamp(static_cast<int>(std::floor((v + 0.5f) * sy)), 0,
-                                            depth_m->rows - 1);
+                                            depth_img->rows - 1);
     }
   }
 }
@@ -497,8 +495,7 @@ void ImageFusion::Impl::prepare_thermal_boxes(const ImageFusionInput& in, FrameP
                                               ImageFusionResult* result) {
   // RGB pixel + depth → thermal camera (with the motion between the two stamps).
   thermal_boxes.clear();
-  if (config.detection_fusion && in.thermal && in.thermal->detections != nullptr &&
-      f.has_depth) {
+  if (config.detection_fusion && in.thermal && in.thermal->detections != nullptr && f.has_depth) {
     Box2f& thermal_union = f.thermal_union;
     for (const Detection& d : *in.thermal->detections) {
       if (!(d.box.width() > 0.f) || !(d.box.height() > 0.f) || !(d.score > 0.f)) continue;
@@ -612,19 +609,18 @@ void ImageFusion::Impl::fuse_row_block(int block, int v_begin, int v_end, const 
   simd::stream_fence();
 }
 
-void ImageFusion::Impl::gather_row_depth(RowScratch& s, const FramePlan& f, int v,
-                                         float* z) const {
+void ImageFusion::Impl::gather_row_depth(RowScratch& s, const FramePlan& f, int v, float* z) const {
   // Depth at the fused resolution (0 = invalid).
-  const cv::Mat* depth_m = f.depth;
+  const cv::Mat* depth_img = f.depth;
   const float zmin = config.min_depth_m, zmax = config.max_depth_m;
   const int dv = depth_rows[v];
-  if (depth_m->type() == CV_32FC1) {
+  if (depth_img->type() == CV_32FC1) {
     s.counters.pixels_with_depth += simd::gather_depth_row(
-        depth_m->ptr<float>(dv), depth_cols.data(), f.W, 1.f, zmin, zmax, z, f.depth_at_probs);
+        depth_img->ptr<float>(dv), depth_cols.data(), f.W, 1.f, zmin, zmax, z, f.depth_at_probs);
   } else {
     s.counters.pixels_with_depth +=
-        simd::gather_depth_row(depth_m->ptr<std::uint16_t>(dv), depth_cols.data(), f.W, 1e-3f,
-                               zmin, zmax, z, f.depth_at_probs);
+        simd::gather_depth_row(depth_img->ptr<std::uint16_t>(dv), depth_cols.data(), f.W, 1e-3f, zmin,
+                               zmax, z, f.depth_at_probs);
   }
 }
 

@@ -8,10 +8,10 @@
 #include <fstream>
 #include <sstream>
 
-#include "semfuse/io/atomic_file.hpp"
 #include "semfuse/core/error.hpp"
-#include "semfuse/io/image_io.hpp"
 #include "semfuse/core/yaml_util.hpp"
+#include "semfuse/io/atomic_file.hpp"
+#include "semfuse/io/image_io.hpp"
 
 namespace semfuse::io {
 
@@ -582,16 +582,18 @@ void SequenceWriter::finish(const data::GtVoxelMap* gt_voxel_map) {
 // ---------------------------------------------------------------------------------------------
 // Reader
 
-SequenceReader::SequenceReader(const fs::path& dir) : dir_(dir) {
-  std::error_code ec;
-  ensure<InputError>(fs::is_directory(dir_, ec), "{}: not a folder", dir_.string());
-  const fs::path seq_path = dir_ / "sequence.yaml";
-  ensure<InputError>(fs::is_regular_file(seq_path, ec),
-                     "{}: missing (not a semfuse sequence, or an incomplete one)",
-                     seq_path.string());
-  const YamlDocument seq = load_yaml_file(seq_path);
-  const std::string& src = seq.source;
-  const YAML::Node& s = seq.root;
+namespace {
+
+/// What sequence.yaml says besides the info: the scan count and whether GT poses exist.
+struct SequenceHeader {
+  SequenceInfo info;
+  std::size_t n_scans = 0;
+  bool gt_poses = false;
+};
+
+/// sequence.yaml: format and version checks, the sequence info, the counts.
+SequenceHeader read_sequence_header(const YAML::Node& s, const std::string& src) {
+  SequenceHeader h;
   ensure<InputError>(s.IsMap(), "{}: expected a map at the top level", src);
   check_keys(s,
              {"format", "version", "name", "source", "seed", "duration_s", "taxonomy", "classes",
@@ -603,30 +605,30 @@ SequenceReader::SequenceReader(const fs::path& dir) : dir_(dir) {
   const int version = required<int>(s, "version", src, "an integer");
   ensure<InputError>(version == kSequenceVersion, "{}: version {} not supported (expected {})",
                      where(src, s["version"]), version, kSequenceVersion);
-  info_.name = optional<std::string>(s, "name", src, "a string", "");
-  info_.source = optional<std::string>(s, "source", src, "a string", "");
-  info_.seed = optional<std::uint64_t>(s, "seed", src, "an integer", 0);
-  info_.duration_s = optional<double>(s, "duration_s", src, "a number", 0.0);
-  info_.taxonomy = optional<std::string>(s, "taxonomy", src, "a string", "");
-  info_.class_names = optional<std::vector<std::string>>(s, "classes", src, "a list of names", {});
+  h.info.name = optional<std::string>(s, "name", src, "a string", "");
+  h.info.source = optional<std::string>(s, "source", src, "a string", "");
+  h.info.seed = optional<std::uint64_t>(s, "seed", src, "an integer", 0);
+  h.info.duration_s = optional<double>(s, "duration_s", src, "a number", 0.0);
+  h.info.taxonomy = optional<std::string>(s, "taxonomy", src, "a string", "");
+  h.info.class_names = optional<std::vector<std::string>>(s, "classes", src, "a list of names", {});
   const YAML::Node lidar_n = s["lidar"];
   ensure<InputError>(lidar_n.IsMap(), "{}: missing map 'lidar'", where(src, s));
-  const auto n_scans = required<std::size_t>(lidar_n, "scans", src, "an integer");
+  h.n_scans = required<std::size_t>(lidar_n, "scans", src, "an integer");
   const YAML::Node gt_n = s["gt"];
-  const bool gt_poses = gt_n.IsMap() && optional<bool>(gt_n, "poses", src, "true/false", false);
+  h.gt_poses = gt_n.IsMap() && optional<bool>(gt_n, "poses", src, "true/false", false);
+  return h;
+}
 
-  // calibration.yaml
-  const YamlDocument cal_doc = load_yaml_file(dir_ / "calibration.yaml");
-  const std::string& csrc = cal_doc.source;
-  const YAML::Node& c = cal_doc.root;
-  check_keys(c, {"lidar", "cameras"}, csrc, "calibration");
+/// calibration.yaml, lidar section: the LiDAR model and T_B_L.
+void read_lidar_calibration(const YAML::Node& c, const std::string& csrc,
+                            data::RigCalibration& cal) {
   const YAML::Node l = c["lidar"];
   ensure<InputError>(l.IsMap(), "{}: missing map 'lidar'", where(csrc, c));
   check_keys(
       l,
       {"model", "columns", "rate_hz", "min_range_m", "max_range_m", "beam_elevation_rad", "T_B_S"},
       csrc, "lidar");
-  LidarModel& lm = calibration_.lidar;
+  LidarModel& lm = cal.lidar;
   lm.name = optional<std::string>(l, "model", csrc, "a string", "custom");
   lm.columns = required<int>(l, "columns", csrc, "an integer");
   lm.rate_hz = required<double>(l, "rate_hz", csrc, "a number");
@@ -639,41 +641,91 @@ SequenceReader::SequenceReader(const fs::path& dir) : dir_(dir) {
   } catch (const InputError& e) {
     fail<InputError>("{}: {}", where(csrc, l), e.what());
   }
-  calibration_.T_B_L = pose_from_yaml(l["T_B_S"], csrc, "lidar.T_B_S");
+  cal.T_B_L = pose_from_yaml(l["T_B_S"], csrc, "lidar.T_B_S");
+}
+
+/// calibration.yaml, one camera.
+data::CameraCalibration read_camera_calibration(const YAML::Node& n, const std::string& csrc) {
+  check_keys(n,
+             {"name", "kind", "has_depth", "width", "height", "fx", "fy", "cx", "cy",
+              "distortion_k1_k2_p1_p2_k3", "rate_hz", "depth_max_m", "T_B_S"},
+             csrc, "camera");
+  data::CameraCalibration cc;
+  cc.name = required<std::string>(n, "name", csrc, "a string");
+  const auto kind = required<std::string>(n, "kind", csrc, "rgb or thermal");
+  ensure<InputError>(kind == "rgb" || kind == "thermal",
+                     "{}: camera '{}': kind '{}' must be rgb or thermal", where(csrc, n["kind"]),
+                     cc.name, kind);
+  cc.kind = kind == "rgb" ? SensorKind::kRgb : SensorKind::kThermal;
+  cc.has_depth = optional<bool>(n, "has_depth", csrc, "true/false", false);
+  const auto dist = optional<std::vector<double>>(n, "distortion_k1_k2_p1_p2_k3", csrc,
+                                                  "a list of 5 numbers", {0, 0, 0, 0, 0});
+  ensure<InputError>(dist.size() == 5, "{}: camera '{}': distortion needs 5 numbers",
+                     where(csrc, n), cc.name);
+  try {
+    cc.camera = PinholeCamera(
+        required<int>(n, "width", csrc, "an integer"),
+        required<int>(n, "height", csrc, "an integer"), required<double>(n, "fx", csrc, "a number"),
+        required<double>(n, "fy", csrc, "a number"), required<double>(n, "cx", csrc, "a number"),
+        required<double>(n, "cy", csrc, "a number"),
+        Distortion{dist[0], dist[1], dist[2], dist[3], dist[4]});
+  } catch (const InputError& e) {
+    fail<InputError>("{}: camera '{}': {}", where(csrc, n), cc.name, e.what());
+  }
+  cc.rate_hz = optional<double>(n, "rate_hz", csrc, "a number", 0.0);
+  cc.depth_max_m = optional<double>(n, "depth_max_m", csrc, "a number", 0.0);
+  cc.T_B_C = pose_from_yaml(n["T_B_S"], csrc, cc.name + ".T_B_S");
+  return cc;
+}
+
+/// poses_gt.csv: stamp, x, y, z, qx, qy, qz, qw per row.
+Trajectory read_gt_poses(const fs::path& p) {
+  const auto rows = read_csv(p, 8);
+  std::vector<StampedPose> poses;
+  poses.reserve(rows.size());
+  for (std::size_t r = 0; r < rows.size(); ++r) {
+    double v[7];
+    for (int k = 0; k < 7; ++k) v[k] = parse_number<double>(rows[r][k + 1], p, r);
+    const Eigen::Quaterniond q(v[6], v[3], v[4], v[5]);
+    ensure<InputError>(std::abs(q.norm() - 1.0) < 1e-3, "{}: data row {}: quaternion not unit",
+                       p.string(), r + 1);
+    poses.push_back({parse_number<Stamp>(rows[r][0], p, r), Pose(q, {v[0], v[1], v[2]})});
+  }
+  try {
+    return Trajectory(std::move(poses));
+  } catch (const InputError& e) {
+    fail<InputError>("{}: {}", p.string(), e.what());
+  }
+}
+
+}  // namespace
+
+SequenceReader::SequenceReader(const fs::path& dir) : dir_(dir) {
+  std::error_code ec;
+  ensure<InputError>(fs::is_directory(dir_, ec), "{}: not a folder", dir_.string());
+  const fs::path seq_path = dir_ / "sequence.yaml";
+  ensure<InputError>(fs::is_regular_file(seq_path, ec),
+                     "{}: missing (not a semfuse sequence, or an incomplete one)",
+                     seq_path.string());
+  const YamlDocument seq = load_yaml_file(seq_path);
+  const std::string& src = seq.source;
+  const YAML::Node& s = seq.root;
+  const SequenceHeader header = read_sequence_header(s, src);
+  info_ = header.info;
+  const std::size_t n_scans = header.n_scans;
+
+  // calibration.yaml
+  const YamlDocument cal_doc = load_yaml_file(dir_ / "calibration.yaml");
+  const std::string& csrc = cal_doc.source;
+  const YAML::Node& c = cal_doc.root;
+  check_keys(c, {"lidar", "cameras"}, csrc, "calibration");
+  read_lidar_calibration(c, csrc, calibration_);
   const YAML::Node cams = c["cameras"];
   ensure<InputError>(!cams.IsDefined() || cams.IsSequence(), "{}: 'cameras' must be a list",
                      where(csrc, c));
   for (std::size_t k = 0; cams.IsDefined() && k < cams.size(); ++k) {
     const YAML::Node n = cams[k];
-    check_keys(n,
-               {"name", "kind", "has_depth", "width", "height", "fx", "fy", "cx", "cy",
-                "distortion_k1_k2_p1_p2_k3", "rate_hz", "depth_max_m", "T_B_S"},
-               csrc, "camera");
-    data::CameraCalibration cc;
-    cc.name = required<std::string>(n, "name", csrc, "a string");
-    const auto kind = required<std::string>(n, "kind", csrc, "rgb or thermal");
-    ensure<InputError>(kind == "rgb" || kind == "thermal",
-                       "{}: camera '{}': kind '{}' must be rgb or thermal", where(csrc, n["kind"]),
-                       cc.name, kind);
-    cc.kind = kind == "rgb" ? SensorKind::kRgb : SensorKind::kThermal;
-    cc.has_depth = optional<bool>(n, "has_depth", csrc, "true/false", false);
-    const auto dist = optional<std::vector<double>>(n, "distortion_k1_k2_p1_p2_k3", csrc,
-                                                    "a list of 5 numbers", {0, 0, 0, 0, 0});
-    ensure<InputError>(dist.size() == 5, "{}: camera '{}': distortion needs 5 numbers",
-                       where(csrc, n), cc.name);
-    try {
-      cc.camera = PinholeCamera(
-          required<int>(n, "width", csrc, "an integer"),
-          required<int>(n, "height", csrc, "an integer"),
-          required<double>(n, "fx", csrc, "a number"), required<double>(n, "fy", csrc, "a number"),
-          required<double>(n, "cx", csrc, "a number"), required<double>(n, "cy", csrc, "a number"),
-          Distortion{dist[0], dist[1], dist[2], dist[3], dist[4]});
-    } catch (const InputError& e) {
-      fail<InputError>("{}: camera '{}': {}", where(csrc, n), cc.name, e.what());
-    }
-    cc.rate_hz = optional<double>(n, "rate_hz", csrc, "a number", 0.0);
-    cc.depth_max_m = optional<double>(n, "depth_max_m", csrc, "a number", 0.0);
-    cc.T_B_C = pose_from_yaml(n["T_B_S"], csrc, cc.name + ".T_B_S");
+    const data::CameraCalibration cc = read_camera_calibration(n, csrc);
     ensure<InputError>(!calibration_.find_camera(cc.name), "{}: camera name '{}' used twice",
                        where(csrc, n), cc.name);
     calibration_.cameras.push_back(cc);
@@ -700,24 +752,8 @@ SequenceReader::SequenceReader(const fs::path& dir) : dir_(dir) {
   boxes_.resize(calibration_.cameras.size());
 
   // GT poses.
-  if (gt_poses) {
-    const fs::path p = dir_ / "poses_gt.csv";
-    const auto rows = read_csv(p, 8);
-    std::vector<StampedPose> poses;
-    poses.reserve(rows.size());
-    for (std::size_t r = 0; r < rows.size(); ++r) {
-      double v[7];
-      for (int k = 0; k < 7; ++k) v[k] = parse_number<double>(rows[r][k + 1], p, r);
-      const Eigen::Quaterniond q(v[6], v[3], v[4], v[5]);
-      ensure<InputError>(std::abs(q.norm() - 1.0) < 1e-3, "{}: data row {}: quaternion not unit",
-                         p.string(), r + 1);
-      poses.push_back({parse_number<Stamp>(rows[r][0], p, r), Pose(q, {v[0], v[1], v[2]})});
-    }
-    try {
-      gt_trajectory_ = Trajectory(std::move(poses));
-    } catch (const InputError& e) {
-      fail<InputError>("{}: {}", p.string(), e.what());
-    }
+  if (header.gt_poses) {
+    gt_trajectory_ = read_gt_poses(dir_ / "poses_gt.csv");
   }
 }
 
@@ -743,7 +779,7 @@ fs::path SequenceReader::image_path(std::size_t camera, std::size_t i,
 }
 
 data::CameraFrame SequenceReader::load_image(std::size_t camera, std::size_t i,
-                                         const ImageParts& parts) const {
+                                             const ImageParts& parts) const {
   ensure<RangeError>(camera < calibration_.cameras.size(), "load_image: camera {} of {}", camera,
                      calibration_.cameras.size());
   ensure<RangeError>(i < image_stamps_[camera].size(), "load_image: frame {} of {} ({})", i,
@@ -775,7 +811,8 @@ data::CameraFrame SequenceReader::load_image(std::size_t camera, std::size_t i,
 }
 
 void SequenceReader::load_boxes(std::size_t camera) const {
-  auto table = std::make_unique<std::vector<std::vector<data::GtBox>>>(image_stamps_[camera].size());
+  auto table =
+      std::make_unique<std::vector<std::vector<data::GtBox>>>(image_stamps_[camera].size());
   const fs::path p = dir_ / calibration_.cameras[camera].name / "boxes_gt.csv";
   if (fs::exists(p)) {
     const auto rows = read_csv(p, 9);

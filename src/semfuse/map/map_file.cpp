@@ -140,8 +140,11 @@ void SemanticMap::save(std::ostream& out, std::uint64_t taxonomy_fingerprint) co
   ensure<Error>(out.good(), "map: writing {} bytes to the stream failed", w.buf.size());
 }
 
-void SemanticMap::load(std::istream& in, std::uint64_t taxonomy_fingerprint,
-                       const std::string& name) {
+namespace {
+
+/// The whole file, its header checked: magic, version, size, checksum, taxonomy.
+std::string read_checked(std::istream& in, std::uint64_t taxonomy_fingerprint,
+                         const std::string& name) {
   std::string data;
   ensure<InputError>(in.good(), "map file '{}': cannot open", name);
   data.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
@@ -171,10 +174,13 @@ void SemanticMap::load(std::istream& in, std::uint64_t taxonomy_fingerprint,
                      "map file '{}': made with another taxonomy (fingerprint {:016x}, expected "
                      "{:016x})",
                      name, fingerprint, taxonomy_fingerprint);
+  return data;
+}
 
-  Reader r(data, data.size() - 8, name);
-  r.skip(kHeaderBytes);
-  MapConfig cfg = store_->config;  // runtime fields (threads, input policy) stay
+/// Config and layout: a fresh store for them (the runtime fields of `runtime` stay).
+std::unique_ptr<detail::MapStore> read_config(Reader& r, const MapConfig& runtime,
+                                              const std::string& name) {
+  MapConfig cfg = runtime;  // runtime fields (threads, input policy) stay
   const auto classes = r.get<std::uint32_t>("class count");
   cfg.voxel_size_m = r.get<float>("voxel size");
   const auto mode = r.get<std::uint8_t>("mode");
@@ -197,34 +203,61 @@ void SemanticMap::load(std::istream& in, std::uint64_t taxonomy_fingerprint,
   } catch (const InputError& e) {
     fail<InputError>("map file '{}': {}", name, e.what());
   }
-  detail::MapStore& s = *fresh;
+  const detail::MapStore& s = *fresh;
   ensure<InputError>(stride == s.layout.stride,
                      "map file '{}': malformed (record size {}, expected {})", name, stride,
                      s.layout.stride);
+  return fresh;
+}
+
+/// Latest stamp, scan table, expiry lists.
+void read_scans(Reader& r, detail::MapStore& s, std::size_t file_size, const std::string& name) {
   s.latest_stamp = r.get<Stamp>("latest stamp");
   const auto n_scans = r.get<std::uint64_t>("scan count");
-  ensure<InputError>(n_scans <= (data.size() / 16), "map file '{}': malformed (scan count)", name);
+  ensure<InputError>(n_scans <= (file_size / 16), "map file '{}': malformed (scan count)", name);
   s.scans.resize(n_scans);
   for (auto& sc : s.scans) {
     sc.scan_id = r.get<std::uint64_t>("scan id");
     sc.stamp = r.get<Stamp>("scan stamp");
   }
   const auto n_expiry = r.get<std::uint64_t>("expiry count");
-  ensure<InputError>(n_expiry <= 256 + (data.size() / 20), "map file '{}': malformed (expiry)",
-                     name);
+  ensure<InputError>(n_expiry <= 256 + (file_size / 20), "map file '{}': malformed (expiry)", name);
   for (std::uint64_t i = 0; i < n_expiry; ++i) {
     detail::ExpiryList e;
     e.seq = r.get<std::uint32_t>("expiry seq");
     e.stamp = r.get<Stamp>("expiry stamp");
     const auto nk = r.get<std::uint64_t>("expiry size");
-    ensure<InputError>(nk <= data.size() / 8, "map file '{}': malformed (expiry size)", name);
+    ensure<InputError>(nk <= file_size / 8, "map file '{}': malformed (expiry size)", name);
     const char* p = r.bytes(nk * 8, "expiry blocks");
     e.blocks.resize(nk);
     std::memcpy(e.blocks.data(), p, nk * 8);
     s.expiry.push_back(std::move(e));
   }
+}
+
+/// Window rings index the scan table: check them so that queries stay in bounds.
+void check_window_rings(const detail::MapStore& s, const detail::Block& b, int count,
+                        std::uint64_t i, const std::string& name) {
+  if (!s.layout.has_window) return;
+  for (int v = 0; v < count; ++v) {
+    const detail::Record rec = s.record(b, v);
+    ensure<InputError>(rec.head() < s.layout.window && rec.size() <= s.layout.window,
+                       "map file '{}': malformed (window of a voxel in block {})", name, i);
+    for (std::uint32_t e = 0; e < rec.size(); ++e) {
+      ensure<InputError>(
+          rec.newest_seq() < s.scans.size() && rec.seq(rec.slot(e)) <= rec.newest_seq(),
+          "map file '{}': malformed (window entry of block {} names an "
+          "unknown scan)",
+          name, i);
+    }
+  }
+}
+
+/// The blocks with their voxel records.
+void read_blocks(Reader& r, detail::MapStore& s, std::size_t file_size, const std::string& name) {
+  const auto stride = s.layout.stride;
   const auto n_blocks = r.get<std::uint64_t>("block count");
-  ensure<InputError>(n_blocks <= data.size() / 16, "map file '{}': malformed (block count)", name);
+  ensure<InputError>(n_blocks <= file_size / 16, "map file '{}': malformed (block count)", name);
   for (std::uint64_t i = 0; i < n_blocks; ++i) {
     const auto key = r.get<std::uint64_t>("block key");
     const auto mask = r.get<std::uint64_t>("block mask");
@@ -239,22 +272,20 @@ void SemanticMap::load(std::istream& in, std::uint64_t taxonomy_fingerprint,
     it->second.data = s.pools[detail::class_for(count)].allocate();
     std::memcpy(it->second.data, p, static_cast<std::size_t>(count) * stride);
     sh.voxels += static_cast<std::size_t>(count);
-    if (s.layout.has_window) {
-      // Window rings index the scan table: check them so that queries stay in bounds.
-      for (int v = 0; v < count; ++v) {
-        const detail::Record rec = s.record(it->second, v);
-        ensure<InputError>(rec.head() < s.layout.window && rec.size() <= s.layout.window,
-                           "map file '{}': malformed (window of a voxel in block {})", name, i);
-        for (std::uint32_t e = 0; e < rec.size(); ++e) {
-          ensure<InputError>(
-              rec.newest_seq() < s.scans.size() && rec.seq(rec.slot(e)) <= rec.newest_seq(),
-              "map file '{}': malformed (window entry of block {} names an "
-              "unknown scan)",
-              name, i);
-        }
-      }
-    }
+    check_window_rings(s, it->second, count, i, name);
   }
+}
+
+}  // namespace
+
+void SemanticMap::load(std::istream& in, std::uint64_t taxonomy_fingerprint,
+                       const std::string& name) {
+  const std::string data = read_checked(in, taxonomy_fingerprint, name);
+  Reader r(data, data.size() - 8, name);
+  r.skip(kHeaderBytes);
+  std::unique_ptr<detail::MapStore> fresh = read_config(r, store_->config, name);
+  read_scans(r, *fresh, data.size(), name);
+  read_blocks(r, *fresh, data.size(), name);
   ensure<InputError>(r.pos() == data.size() - 8, "map file '{}': malformed (trailing bytes)", name);
   store_ = std::move(fresh);
 }

@@ -8,8 +8,8 @@
 #include <limits>
 
 #include "semfuse/core/error.hpp"
-#include "semfuse/map/simd/kernels.hpp"
 #include "semfuse/map/detail/map_store.hpp"
+#include "semfuse/map/simd/kernels.hpp"
 
 namespace semfuse::map {
 
@@ -50,17 +50,18 @@ inline float decode_mean(std::uint16_t q, float voxel) {
   return (static_cast<float>(q) + 0.5f) * (voxel / 65536.f);
 }
 
-/// Normalised probabilities from non-negative neg-log values s (units per nat).
+/// Normalised probabilities from non-negative neg-log values s (units per nat): eq. 10–13 in
+/// float, for queries (the stored values stay fixed point).
 inline void normalise_neglog(const std::int32_t* s, std::uint32_t classes, float units_per_nat,
                              float* out) {
-  const std::int32_t m = *std::min_element(s, s + classes);
+  const std::int32_t m = *std::min_element(s, s + classes);  // eq. 10 (min of neg-log values)
   double sum = 0.0;
   for (std::uint32_t i = 0; i < classes; ++i) {
-    out[i] = std::exp(-static_cast<float>(s[i] - m) / units_per_nat);
-    sum += out[i];
+    out[i] = std::exp(-static_cast<float>(s[i] - m) / units_per_nat);  // eq. 13, before eq. 12
+    sum += out[i];  // eq. 11: Σ_j exp(C_j − M)
   }
   const auto inv = static_cast<float>(1.0 / sum);
-  for (std::uint32_t i = 0; i < classes; ++i) out[i] *= inv;
+  for (std::uint32_t i = 0; i < classes; ++i) out[i] *= inv;  // eq. 12: − N, as a division
 }
 
 }  // namespace
@@ -75,7 +76,7 @@ MapStore::MapStore(MapConfig c, std::size_t num_classes) : config(c) {
   }
   if (config.num_threads > 1) arena = std::make_unique<tbb::task_arena>(config.num_threads);
   padded_classes = (classes + 7u) & ~7u;
-  // Uniform prior P(l_i | X_0) = 1/C.
+  // Uniform prior P(l_i | X_0) = 1/C: eq. 7's L_{i,1:k−1} before the first scan (negated).
   prior_units = static_cast<std::uint16_t>(
       std::lround(std::log(static_cast<double>(classes)) * kBaseUnitsPerNat));
   base_cap = config.clamp ? static_cast<std::int32_t>(std::lround(
@@ -179,7 +180,7 @@ void MapStore::fold_entry(Record r, std::uint32_t slot) const {
       config.clamp ? static_cast<std::int32_t>(
                          std::lround(-std::log(config.clamp_min_probability) * kBaseUnitsPerNat))
                    : kBaseMax;
-  bayes_update(r.base(), w, classes, padded_classes, cap);
+  bayes_update(r.base(), w, classes, padded_classes, cap);  // eq. 6, as eq. 9–12
 }
 
 bool MapStore::entry_in_time(std::uint32_t seq) const {
@@ -199,7 +200,7 @@ bool MapStore::probabilities(Record r, Horizon h, float* out) const {
     if (layout.has_window) {
       for (std::uint32_t k = 0; k < r.size(); ++k) {
         const std::uint8_t* e = r.entry(r.slot(k));
-        for (std::uint32_t i = 0; i < classes; ++i) s[i] += kEntryToBase * e[i];
+        for (std::uint32_t i = 0; i < classes; ++i) s[i] += kEntryToBase * e[i];  // eq. 9
       }
     }
     normalise_neglog(s, classes, kBaseUnitsPerNat, out);
@@ -213,7 +214,7 @@ bool MapStore::probabilities(Record r, Horizon h, float* out) const {
     const std::uint32_t slot = r.slot(k);
     if (!entry_in_time(r.seq(slot))) continue;
     const std::uint8_t* e = r.entry(slot);
-    for (std::uint32_t i = 0; i < classes; ++i) s[i] += e[i];
+    for (std::uint32_t i = 0; i < classes; ++i) s[i] += e[i];  // eq. 9 over the window's scans
     ++used;
   }
   if (used == 0) return false;
@@ -223,25 +224,20 @@ bool MapStore::probabilities(Record r, Horizon h, float* out) const {
 
 namespace {
 
-template <int kCP>
-void update_blocks_lanes(MapStore& s, const std::uint32_t* order, std::uint32_t begin,
-                         std::uint32_t end, std::uint32_t seq, ShardStats& stats) {
-  const Layout& layout = s.layout;
-  const std::uint32_t C = s.classes;
-  const std::uint32_t Cp = kCP > 0 ? static_cast<std::uint32_t>(kCP) : s.padded_classes;
-  const float vs = s.config.voxel_size_m;
-  const std::int32_t cap = s.base_cap;
-  const bool time_window = s.config.window_seconds > 0.0;
-  const std::uint32_t* const acc_count = s.acc_count.data();
-  const float* const acc_pos = s.acc_pos.data();
-  const std::int32_t* const obs = s.obs.data();
-  const std::int32_t* const local_slots = s.local_slots.data();
+/// Scan block o of the update range (in shard order when `order` is given).
+inline const MapStore::ScanBlock& scan_block_at(const MapStore& s, const std::uint32_t* order,
+                                                std::uint32_t o) {
+  return s.scan_blocks[order != nullptr ? order[o] : o];
+}
+
+/// Pass 1 of a block update: find or create the blocks (no rehash in between: pointers stay
+/// valid), with the hash probes prefetched a few blocks ahead. The caller reserved room in every
+/// shard.
+void find_blocks(MapStore& s, const std::uint32_t* order, std::uint32_t begin, std::uint32_t end,
+                 ShardStats& stats) {
   Block** const ptrs = s.block_ptrs.data();
-  // Pass 1: find or create the blocks (no rehash in between: pointers stay valid), with the
-  // hash probes prefetched a few blocks ahead.
-  // (The caller reserved room in every shard.)
   const auto at = [&](std::uint32_t o) -> const MapStore::ScanBlock& {
-    return s.scan_blocks[order != nullptr ? order[o] : o];
+    return scan_block_at(s, order, o);
   };
   for (std::uint32_t o = begin; o < end; ++o) {
     if (o + 8 < end) {
@@ -260,7 +256,28 @@ void update_blocks_lanes(MapStore& s, const std::uint32_t* order, std::uint32_t 
     }
     ptrs[o] = &b;
   }
-  // Pass 2: update the voxels, prefetching the records of the block after next.
+}
+
+/// Pass 2 of a block update: the voxels' running mean and count, then eq. 6 (as eq. 7–12) into
+/// the voxel (infinite horizon) or the observation into its window, old entries dropped or folded.
+template <int kCP>
+void update_voxels(MapStore& s, const std::uint32_t* order, std::uint32_t begin, std::uint32_t end,
+                   std::uint32_t seq, ShardStats& stats) {
+  const Layout& layout = s.layout;
+  const std::uint32_t C = s.classes;
+  const std::uint32_t Cp = kCP > 0 ? static_cast<std::uint32_t>(kCP) : s.padded_classes;
+  const float vs = s.config.voxel_size_m;
+  const std::int32_t cap = s.base_cap;
+  const bool time_window = s.config.window_seconds > 0.0;
+  const std::uint32_t* const acc_count = s.acc_count.data();
+  const float* const acc_pos = s.acc_pos.data();
+  const std::int32_t* const obs = s.obs.data();
+  const std::int32_t* const local_slots = s.local_slots.data();
+  Block** const ptrs = s.block_ptrs.data();
+  const auto at = [&](std::uint32_t o) -> const MapStore::ScanBlock& {
+    return scan_block_at(s, order, o);
+  };
+  // Prefetching the records of the block after next.
   for (std::uint32_t o = begin; o < end; ++o) {
     if (o + 4 < end) {
       const Block* nb = ptrs[o + 4];
@@ -295,7 +312,7 @@ void update_blocks_lanes(MapStore& s, const std::uint32_t* order, std::uint32_t 
 
       const std::int32_t* w = obs + a * Cp;
       if (!layout.has_window) {
-        bayes_update(r.base(), w, C, Cp, cap);
+        bayes_update(r.base(), w, C, Cp, cap);  // eq. 6, as eq. 9–12 (simd/kernels.hpp)
         continue;
       }
       // Window: drop or fold entries that left the time window, and the oldest when full.
@@ -318,12 +335,90 @@ void update_blocks_lanes(MapStore& s, const std::uint32_t* order, std::uint32_t 
       r.push_seq(slot, seq);
       std::uint8_t* e = r.entry(slot);
       for (std::uint32_t i = 0; i < C; ++i) {
-        e[i] = static_cast<std::uint8_t>(std::min(w[i], kEntryMax));
+        e[i] = static_cast<std::uint8_t>(std::min(w[i], kEntryMax));  // eq. 8's L_{i,k}, kept
       }
       r.set_size(size + 1);
     }
   }
 }
+
+template <int kCP>
+void update_blocks_lanes(MapStore& s, const std::uint32_t* order, std::uint32_t begin,
+                         std::uint32_t end, std::uint32_t seq, ShardStats& stats) {
+  find_blocks(s, order, begin, end, stats);
+  update_voxels<kCP>(s, order, begin, end, seq, stats);
+}
+
+/// Eq. 8 for every voxel of the scan at once: L_k = log of the merged observation (mean of its
+/// points' rows), floored, in storage units (1/16 nat for window entries, else 1/128).
+void merged_observations(MapStore& s, std::uint32_t Cp) {
+  const std::size_t na = s.n_acc;
+  const std::uint32_t* const acc_count = s.acc_count.data();
+  const float* const acc_prob = s.acc_prob.data();
+  const float floor_p = std::exp(kObservationFloorLog);
+  const float units = s.layout.has_window ? kEntryUnitsPerNat : kBaseUnitsPerNat;
+  for (std::size_t a = 0; a < na; ++a) {
+    const float inv_k = 1.f / static_cast<float>(acc_count[a]);
+    // Eq. 8: L_{i,k} = log P(l_i | X_k) (stored negated, in storage units).
+    observation_row(acc_prob + a * Cp, inv_k, floor_p, units, s.obs.data() + a * Cp, Cp);
+  }
+}
+
+/// Per-scan scratch: grows to the largest scan and is reused (no allocation or clearing per scan).
+void reserve_scan_scratch(MapStore& s, std::size_t n, std::uint32_t Cp) {
+  s.scan_block_index.begin();
+  s.scan_blocks.clear();
+  if (s.acc_count.size() < n) {
+    s.acc_count.resize(n);
+    s.acc_prob.resize(n * Cp);
+    s.acc_pos.resize(n * 4);
+    s.obs.resize(n * Cp);
+  }
+  if (s.local_slots.empty()) s.local_slots.resize(std::size_t{kBlockVoxels} << 10);
+}
+
+/// Voxel → accumulator of the scan: the scan's blocks (found through the scan table, the last one
+/// cached) with 64 accumulator slots each; a voxel's accumulator is zeroed when first seen.
+struct VoxelAccumulators {
+  MapStore& s;
+  std::uint32_t Cp;
+  std::int32_t* local_slots;
+  std::uint32_t n_acc = 0;
+  std::uint32_t n_slots = 0;
+  std::uint64_t last_bk = ~std::uint64_t{0};
+  std::uint32_t last_sb = 0;
+
+  std::size_t of(std::int64_t ix, std::int64_t iy, std::int64_t iz) {
+    const std::uint64_t bk = pack_key(ix >> kBlockShift, iy >> kBlockShift, iz >> kBlockShift);
+    if (bk != last_bk) {
+      bool inserted = false;
+      last_sb = s.scan_block_index.find_or_insert(
+          bk, static_cast<std::uint32_t>(s.scan_blocks.size()), inserted);
+      if (inserted) {
+        if (n_slots + kBlockVoxels > s.local_slots.size()) {
+          s.local_slots.resize(2 * s.local_slots.size());
+          local_slots = s.local_slots.data();
+        }
+        s.scan_blocks.push_back({bk, 0, n_slots});
+        std::fill_n(local_slots + n_slots, kBlockVoxels, -1);
+        n_slots += kBlockVoxels;
+      }
+      last_bk = bk;
+    }
+    MapStore::ScanBlock& sb = s.scan_blocks[last_sb];
+    const int l = static_cast<int>((ix & 3) | ((iy & 3) << 2) | ((iz & 3) << 4));
+    std::int32_t& slot = local_slots[sb.slot_base + static_cast<unsigned>(l)];
+    if (slot < 0) {
+      slot = static_cast<std::int32_t>(n_acc);
+      s.acc_count[n_acc] = 0;
+      std::fill_n(s.acc_prob.data() + std::size_t{n_acc} * Cp, Cp, 0.f);
+      std::fill_n(s.acc_pos.data() + std::size_t{n_acc} * 4, 4, 0.f);
+      ++n_acc;
+      sb.touched |= std::uint64_t{1} << l;
+    }
+    return static_cast<std::size_t>(slot);
+  }
+};
 
 /// Groups the scan's points by block and voxel, summing probability rows and positions.
 /// kCP = padded class count (0 = runtime): rows are read kCP wide, lanes >= C masked out.
@@ -343,24 +438,11 @@ void group_points(MapStore& s, const PointCloud& pts, const ClassProbabilities& 
   alignas(32) float tail_row[256];
   const std::size_t total = n * C;
 
-  s.scan_block_index.begin();
-  s.scan_blocks.clear();
-  // Scratch grows to the largest scan and is reused (no allocation or clearing per scan).
-  if (s.acc_count.size() < n) {
-    s.acc_count.resize(n);
-    s.acc_prob.resize(n * Cp);
-    s.acc_pos.resize(n * 4);
-    s.obs.resize(n * Cp);
-  }
-  if (s.local_slots.empty()) s.local_slots.resize(std::size_t{kBlockVoxels} << 10);
-  std::uint32_t n_acc = 0;
-  std::uint32_t n_slots = 0;
+  reserve_scan_scratch(s, n, Cp);
+  VoxelAccumulators voxels{s, Cp, s.local_slots.data()};
   std::uint32_t* const acc_count = s.acc_count.data();
   float* const acc_prob = s.acc_prob.data();
   float* const acc_pos = s.acc_pos.data();
-  std::int32_t* local_slots = s.local_slots.data();
-  std::uint64_t last_bk = ~std::uint64_t{0};
-  std::uint32_t last_sb = 0;
   // Rows are C wide; reading Cp values is safe for rows below safe_rows (later rows: a copy).
   const std::size_t safe_rows = total >= Cp ? (total - Cp) / C + 1 : 0;
   std::size_t non_finite = 0, bad_rows = 0, out_of_range = 0, integrated = 0;
@@ -390,34 +472,7 @@ void group_points(MapStore& s, const PointCloud& pts, const ClassProbabilities& 
     const auto ix = static_cast<std::int64_t>(std::floor(fx));
     const auto iy = static_cast<std::int64_t>(std::floor(fy));
     const auto iz = static_cast<std::int64_t>(std::floor(fz));
-    const std::uint64_t bk = pack_key(ix >> kBlockShift, iy >> kBlockShift, iz >> kBlockShift);
-    if (bk != last_bk) {
-      bool inserted = false;
-      last_sb = s.scan_block_index.find_or_insert(
-          bk, static_cast<std::uint32_t>(s.scan_blocks.size()), inserted);
-      if (inserted) {
-        if (n_slots + kBlockVoxels > s.local_slots.size()) {
-          s.local_slots.resize(2 * s.local_slots.size());
-          local_slots = s.local_slots.data();
-        }
-        s.scan_blocks.push_back({bk, 0, n_slots});
-        std::fill_n(local_slots + n_slots, kBlockVoxels, -1);
-        n_slots += kBlockVoxels;
-      }
-      last_bk = bk;
-    }
-    MapStore::ScanBlock& sb = s.scan_blocks[last_sb];
-    const int l = static_cast<int>((ix & 3) | ((iy & 3) << 2) | ((iz & 3) << 4));
-    std::int32_t& slot = local_slots[sb.slot_base + static_cast<unsigned>(l)];
-    if (slot < 0) {
-      slot = static_cast<std::int32_t>(n_acc);
-      acc_count[n_acc] = 0;
-      std::fill_n(acc_prob + std::size_t{n_acc} * Cp, Cp, 0.f);
-      std::fill_n(acc_pos + std::size_t{n_acc} * 4, 4, 0.f);
-      ++n_acc;
-      sb.touched |= std::uint64_t{1} << l;
-    }
-    const auto a = static_cast<std::size_t>(slot);
+    const std::size_t a = voxels.of(ix, iy, iz);
     ++acc_count[a];
     accumulate_row(acc_prob + a * Cp, row, C, Cp);
     acc_pos[4 * a + 0] += x - static_cast<float>(ix) * vs;
@@ -429,17 +484,8 @@ void group_points(MapStore& s, const PointCloud& pts, const ClassProbabilities& 
   res.skipped_bad_probabilities += bad_rows;
   res.skipped_out_of_range += out_of_range;
   res.points_integrated += integrated;
-
-  // Eq. 8 for every voxel of the scan at once: L_k = log of the merged observation (mean of
-  // its points' rows), floored, in storage units (1/16 nat for window entries, else 1/128).
-  const std::size_t na = n_acc;
-  s.n_acc = n_acc;
-  const float floor_p = std::exp(kObservationFloorLog);
-  const float units = s.layout.has_window ? kEntryUnitsPerNat : kBaseUnitsPerNat;
-  for (std::size_t a = 0; a < na; ++a) {
-    const float inv_k = 1.f / static_cast<float>(acc_count[a]);
-    observation_row(acc_prob + a * Cp, inv_k, floor_p, units, s.obs.data() + a * Cp, Cp);
-  }
+  s.n_acc = voxels.n_acc;
+  merged_observations(s, Cp);
 }
 
 }  // namespace
@@ -573,10 +619,11 @@ Eigen::Vector3f SemanticMap::voxel_center(const VoxelIndex& index) const {
   return (index.cast<float>() + Eigen::Vector3f::Constant(0.5f)) * store_->config.voxel_size_m;
 }
 
-IntegrateResult SemanticMap::integrate(const PointCloud& points_W,
-                                       const ClassProbabilities& probabilities,
-                                       std::uint64_t scan_id, Stamp stamp) {
-  MapStore& s = *store_;
+namespace {
+
+/// Throws InputError for inconsistent arrays, and (bad_input = error) naming the first bad point.
+void check_scan(const MapStore& s, const PointCloud& points_W,
+                const ClassProbabilities& probabilities, std::uint64_t scan_id) {
   const std::size_t n = points_W.size();
   const std::uint32_t C = s.classes;
   ensure<InputError>(points_W.y.size() == n && points_W.z.size() == n,
@@ -627,9 +674,77 @@ IntegrateResult SemanticMap::integrate(const PointCloud& points_W,
       fail<InputError>("map integrate (scan {}): point {} {}", scan_id, i, what);
     }
   }
+}
 
+/// The scan's blocks in shard order (shard_begin, shard_order), with room for every new block in
+/// each shard so that block pointers stay valid during the update.
+void order_blocks_by_shard(MapStore& s) {
+  s.shard_begin.fill(0);
+  for (const auto& sb : s.scan_blocks) ++s.shard_begin[detail::shard_of(sb.key) + 1];
+  for (int k = 0; k < detail::kShards; ++k) s.shard_begin[k + 1] += s.shard_begin[k];
+  s.shard_order.resize(s.scan_blocks.size());
+  s.block_ptrs.resize(s.scan_blocks.size());
+  {
+    std::array<std::uint32_t, detail::kShards> fill{};
+    for (std::uint32_t b = 0; b < s.scan_blocks.size(); ++b) {
+      const int sh = detail::shard_of(s.scan_blocks[b].key);
+      s.shard_order[s.shard_begin[sh] + fill[sh]++] = b;
+    }
+  }
+  for (int sh = 0; sh < detail::kShards; ++sh) {
+    auto& t = s.shards[sh].blocks;
+    t.reserve(t.size() + (s.shard_begin[sh + 1] - s.shard_begin[sh]));
+  }
+}
+
+/// Every shard's blocks updated with scan seq (eq. 7–13 per voxel), in parallel when the map has
+/// threads.
+void update_shards(MapStore& s, std::uint32_t seq,
+                   std::array<detail::ShardStats, detail::kShards>& stats) {
+  if (s.arena) {
+    s.arena->execute([&] {
+      tbb::parallel_for(tbb::blocked_range<int>(0, detail::kShards, 1),
+                        [&](const tbb::blocked_range<int>& r) {
+                          for (int sh = r.begin(); sh < r.end(); ++sh) {
+                            s.update_blocks(s.shard_order.data(), s.shard_begin[sh],
+                                            s.shard_begin[sh + 1], seq, stats[sh]);
+                          }
+                        });
+    });
+  } else {
+    // One thread: in the order the blocks were first seen (scratch memory stays sequential).
+    s.update_blocks(nullptr, 0, static_cast<std::uint32_t>(s.scan_blocks.size()), seq, stats[0]);
+  }
+}
+
+/// Voxels that left the horizon: freed (window) or their window folded (both).
+detail::ShardStats expire_voxels(MapStore& s, std::uint32_t seq, Stamp stamp) {
+  detail::ShardStats expiry_stats;
+  if (s.layout.has_window && s.config.outside_horizon == OutsideHorizon::free) {
+    detail::ExpiryList list;
+    list.seq = seq;
+    list.stamp = stamp;
+    if (!s.spare_lists.empty()) {
+      list.blocks = std::move(s.spare_lists.back());
+      s.spare_lists.pop_back();
+    }
+    list.blocks.reserve(s.scan_blocks.size());
+    for (const auto& sb : s.scan_blocks) list.blocks.push_back(sb.key);
+    s.expiry.push_back(std::move(list));
+    s.expire_scans(expiry_stats);
+  }
+  return expiry_stats;
+}
+
+}  // namespace
+
+IntegrateResult SemanticMap::integrate(const PointCloud& points_W,
+                                       const ClassProbabilities& probabilities,
+                                       std::uint64_t scan_id, Stamp stamp) {
+  MapStore& s = *store_;
+  check_scan(s, points_W, probabilities, scan_id);
   IntegrateResult res;
-  res.points_in = n;
+  res.points_in = points_W.size();
 
   // 1. Group the scan's points by voxel (points of one scan in one voxel become one
   //    observation: the mean of their rows), and take the log of each merged row (eq. 8).
@@ -646,55 +761,13 @@ IntegrateResult SemanticMap::integrate(const PointCloud& points_W,
   s.scans.push_back({scan_id, stamp});
   s.latest_stamp = seq == 0 ? stamp : std::max(s.latest_stamp, stamp);
 
-  // 3. Sort the scan's blocks by shard, then update each shard (eq. 7–13 per voxel).
-  s.shard_begin.fill(0);
-  for (const auto& sb : s.scan_blocks) ++s.shard_begin[detail::shard_of(sb.key) + 1];
-  for (int k = 0; k < detail::kShards; ++k) s.shard_begin[k + 1] += s.shard_begin[k];
-  s.shard_order.resize(s.scan_blocks.size());
-  s.block_ptrs.resize(s.scan_blocks.size());
-  {
-    std::array<std::uint32_t, detail::kShards> fill{};
-    for (std::uint32_t b = 0; b < s.scan_blocks.size(); ++b) {
-      const int sh = detail::shard_of(s.scan_blocks[b].key);
-      s.shard_order[s.shard_begin[sh] + fill[sh]++] = b;
-    }
-  }
-  // Room for every new block, so that block pointers stay valid during the update.
-  for (int sh = 0; sh < detail::kShards; ++sh) {
-    auto& t = s.shards[sh].blocks;
-    t.reserve(t.size() + (s.shard_begin[sh + 1] - s.shard_begin[sh]));
-  }
+  // 3. Sort the scan's blocks by shard, then update each shard (eq. 6 as eq. 7–13 per voxel).
+  order_blocks_by_shard(s);
   std::array<detail::ShardStats, detail::kShards> stats{};
-  if (s.arena) {
-    s.arena->execute([&] {
-      tbb::parallel_for(tbb::blocked_range<int>(0, detail::kShards, 1),
-                        [&](const tbb::blocked_range<int>& r) {
-                          for (int sh = r.begin(); sh < r.end(); ++sh) {
-                            s.update_blocks(s.shard_order.data(), s.shard_begin[sh],
-                                            s.shard_begin[sh + 1], seq, stats[sh]);
-                          }
-                        });
-    });
-  } else {
-    // One thread: in the order the blocks were first seen (scratch memory stays sequential).
-    s.update_blocks(nullptr, 0, static_cast<std::uint32_t>(s.scan_blocks.size()), seq, stats[0]);
-  }
+  update_shards(s, seq, stats);
 
   // 4. Voxels that left the horizon: free them (window) or fold their window (both).
-  detail::ShardStats expiry_stats;
-  if (s.layout.has_window && s.config.outside_horizon == OutsideHorizon::free) {
-    detail::ExpiryList list;
-    list.seq = seq;
-    list.stamp = stamp;
-    if (!s.spare_lists.empty()) {
-      list.blocks = std::move(s.spare_lists.back());
-      s.spare_lists.pop_back();
-    }
-    list.blocks.reserve(s.scan_blocks.size());
-    for (const auto& sb : s.scan_blocks) list.blocks.push_back(sb.key);
-    s.expiry.push_back(std::move(list));
-    s.expire_scans(expiry_stats);
-  }
+  const detail::ShardStats expiry_stats = expire_voxels(s, seq, stamp);
 
   // 5. Keep hash-table growth incremental.
   s.pregrow();

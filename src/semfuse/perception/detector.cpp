@@ -289,8 +289,8 @@ void decode_nanodet(const std::vector<cv::Mat>& outputs, const DetectorConfig& c
 }
 
 /// SSD: rows of (image, class, score, x0, y0, x1, y1) relative to the input.
-void decode_ssd(const std::vector<cv::Mat>& outputs, const DetectorConfig& config, int C,
-                float thr, float W, float H, const BoxSink& sink) {
+void decode_ssd(const std::vector<cv::Mat>& outputs, const DetectorConfig& config, int C, float thr,
+                float W, float H, const BoxSink& sink) {
   const Rows r = as_rows(outputs[0]);
   for (int i = 0; i < r.rows; ++i) {
     const float* row = r.data + static_cast<std::size_t>(i) * 7;

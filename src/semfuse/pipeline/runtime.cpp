@@ -581,7 +581,7 @@ struct Runtime::Impl {
       cv::Mat depth;
       if (!f->image->depth_mm.empty()) {
         depth = f->image->depth_mm;
-        in.depth_m = &depth;
+        in.depth = &depth;
       }
       in.rgb_detections = f->detections.get();
       if (tf && tf->detections) {

@@ -402,7 +402,7 @@ struct CameraPass {
                                   packet.rayhit.ray.dir_z[l]);
           const std::uint64_t h = hash2(key, pix);
           Eigen::Vector3f colour = Eigen::Vector3f::Zero();  // RGB
-          float temperature_c = 0.f;                          // thermal
+          float temperature_c = 0.f;                         // thermal
           const Label label = shade(view, packet, l, pix, d, colour, temperature_c);
           write_pixel(u, v, pix, h, label, colour, temperature_c);
         }
@@ -411,8 +411,9 @@ struct CameraPass {
   }
 
   /// Label and colour (RGB) or temperature (thermal) of lane l's ray; records depth and object.
-  [[gnu::always_inline]] Label shade(const RayCaster::View& view, const RayPacket16& packet, int l, std::size_t pix,
-              const Eigen::Vector3f& d, Eigen::Vector3f& colour, float& temperature_c) const {
+  [[gnu::always_inline]] Label shade(const RayCaster::View& view, const RayPacket16& packet, int l,
+                                     std::size_t pix, const Eigen::Vector3f& d,
+                                     Eigen::Vector3f& colour, float& temperature_c) const {
     const Scene& sc = scene;
     Label label = sc.sky_label;
     if (packet.hit(l)) {
@@ -453,8 +454,9 @@ struct CameraPass {
   }
 
   /// Label, and the temperature (thermal) or the 8-bit colour with sensor noise (RGB).
-  [[gnu::always_inline]] void write_pixel(int u, int v, std::size_t pix, std::uint64_t h, Label label,
-                   const Eigen::Vector3f& colour, float temperature_c) const {
+  [[gnu::always_inline]] void write_pixel(int u, int v, std::size_t pix, std::uint64_t h,
+                                          Label label, const Eigen::Vector3f& colour,
+                                          float temperature_c) const {
     out.gt_labels.ptr<std::uint8_t>(v)[u] = label;
     if (thermal) {
       temp[pix] = temperature_c + tnoise * normal_float(h);
@@ -681,7 +683,6 @@ data::CameraFrame Simulator::render_image(std::size_t camera, std::size_t i) con
   add_gt_boxes(object, box_class_of_label_, config_, scene_, taxonomy_, out);
   return out;
 }
-
 
 // ---------------------------------------------------------------------------------------------
 // Whole sequence

@@ -129,14 +129,14 @@ inline void observation_row(const float* p, float inv_k, float floor_p, float un
   const __m256 half = _mm256_set1_ps(0.5f);
   for (std::uint32_t j = 0; j < cp; j += 8) {
     const __m256 v = _mm256_max_ps(_mm256_mul_ps(_mm256_loadu_ps(p + j), k), f);
-    const __m256i q = _mm256_cvttps_epi32(_mm256_fmadd_ps(log8(v), u, half));
+    const __m256i q = _mm256_cvttps_epi32(_mm256_fmadd_ps(log8(v), u, half));  // eq. 8
     _mm256_storeu_si256(reinterpret_cast<__m256i*>(o + j),
                         _mm256_max_epi32(q, _mm256_setzero_si256()));
   }
 #else
   for (std::uint32_t c = 0; c < cp; ++c) {
     const float v = std::max(p[c] * inv_k, floor_p);
-    o[c] = std::max(static_cast<std::int32_t>(-fast_log(v) * units + 0.5f), 0);
+    o[c] = std::max(static_cast<std::int32_t>(-fast_log(v) * units + 0.5f), 0);  // eq. 8
   }
 #endif
 }
@@ -156,6 +156,7 @@ inline void bayes_update(std::uint16_t* u, const std::int32_t* w, std::uint32_t 
     const __m256i on = lane_mask(j, classes);
     const __m256i uj =
         _mm256_cvtepu16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(u + j)));
+    // Eq. 9: C = L_{1:k−1} + L_k; eq. 10: M (the minimum of the neg-log values).
     __m256i v = _mm256_add_epi32(uj, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(w + j)));
     v = _mm256_blendv_epi8(big, v, on);
     _mm256_store_si256(reinterpret_cast<__m256i*>(c + j), v);
@@ -168,25 +169,26 @@ inline void bayes_update(std::uint16_t* u, const std::int32_t* w, std::uint32_t 
   for (std::uint32_t j = 0; j < cp; j += 8) {
     const __m256i d =
         _mm256_sub_epi32(_mm256_load_si256(reinterpret_cast<const __m256i*>(c + j)), mv);
-    sum = _mm256_add_ps(sum, exp8_neg(_mm256_mul_ps(_mm256_cvtepi32_ps(d), scale)));
+    sum = _mm256_add_ps(sum, exp8_neg(_mm256_mul_ps(_mm256_cvtepi32_ps(d), scale)));  // eq. 11
   }
   const float total = hsum8(sum);
 #else
   (void)cp;
   std::int32_t m = std::numeric_limits<std::int32_t>::max();
   for (std::uint32_t i = 0; i < classes; ++i) {
-    c[i] = static_cast<std::int32_t>(u[i]) + w[i];
-    m = std::min(m, c[i]);
+    c[i] = static_cast<std::int32_t>(u[i]) + w[i];  // eq. 9
+    m = std::min(m, c[i]);                          // eq. 10
   }
   float total = 0.f;
   for (std::uint32_t i = 0; i < classes; ++i) {
-    total += fast_exp_neg(static_cast<float>(m - c[i]) * (1.f / kBaseUnitsPerNat));
+    total += fast_exp_neg(static_cast<float>(m - c[i]) * (1.f / kBaseUnitsPerNat));  // eq. 11
   }
 #endif
+  // Eq. 11: N = log Σ_j exp(C_j − M).
   const auto n_units = static_cast<std::int32_t>(fast_log(total) * kBaseUnitsPerNat + 0.5f);
 #ifdef SEMFUSE_MAP_AVX2
   alignas(32) std::uint16_t out[256];
-  const __m256i shift = _mm256_set1_epi32(n_units - m);
+  const __m256i shift = _mm256_set1_epi32(n_units - m);  // eq. 12: L = C − (M + N)
   const __m256i capv = _mm256_set1_epi32(cap);
   for (std::uint32_t j = 0; j < cp; j += 16) {
     const __m256i a = _mm256_min_epi32(
@@ -204,7 +206,7 @@ inline void bayes_update(std::uint16_t* u, const std::int32_t* w, std::uint32_t 
   std::memcpy(u, out, classes * sizeof(std::uint16_t));
 #else
   for (std::uint32_t i = 0; i < classes; ++i) {
-    u[i] = static_cast<std::uint16_t>(std::min(c[i] - m + n_units, cap));
+    u[i] = static_cast<std::uint16_t>(std::min(c[i] - m + n_units, cap));  // eq. 12
   }
 #endif
 }
