@@ -84,6 +84,22 @@ const std::vector<cv::Mat>& InferenceBackend::forward(const cv::Mat& blob) {
   return outputs_;
 }
 
+const std::vector<cv::Mat>& InferenceBackend::forward(
+    const std::vector<std::pair<std::string, const cv::Mat*>>& inputs) {
+  std::string shapes;
+  for (const auto& [name, blob] : inputs) {
+    shapes += (shapes.empty() ? "" : ", ") + name + " " + shape_string(*blob);
+  }
+  try {
+    for (const auto& [name, blob] : inputs) net_.setInput(*blob, name);
+    net_.forward(outputs_, output_names_);
+  } catch (const cv::Exception& e) {
+    fail<InputError>("{}: forward pass on inputs {} failed: OpenCV DNN says: {}", describe(),
+                     shapes, e.err);
+  }
+  return outputs_;
+}
+
 cv::Mat to_bgr8(const cv::Mat& image, const std::string& what) {
   ensure<InputError>(!image.empty(), "{}: empty image", what);
   cv::Mat img = image;

@@ -8,6 +8,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/dnn.hpp>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "semfuse/perception/model_config.hpp"
@@ -23,6 +24,9 @@ class InferenceBackend {
   /// Runs one forward pass on an NCHW float blob; returns the outputs in output_names() order.
   /// The returned Mats stay valid until the next call.
   const std::vector<cv::Mat>& forward(const cv::Mat& blob);
+  /// Same for a network with several named inputs.
+  const std::vector<cv::Mat>& forward(
+      const std::vector<std::pair<std::string, const cv::Mat*>>& inputs);
 
   /// Names of the unconnected output layers, in the order forward() returns them.
   [[nodiscard]] const std::vector<std::string>& output_names() const { return output_names_; }

@@ -5,6 +5,7 @@
 #include <limits>
 
 #include "semfuse/core/error.hpp"
+#include "semfuse/perception/mininet_input.hpp"
 
 namespace semfuse::perception {
 
@@ -100,24 +101,32 @@ LidarSegmenter::LidarSegmenter(LidarSegmenterConfig config)
   backend_ = std::make_unique<InferenceBackend>(config_.files);
   if (config_.check_on_load) {
     image_ = projection_.project(PointCloud{});
-    make_range_blob(image_, config_, &blob_);
-    const cv::Mat& o = backend_->forward(blob_).front();
+    const cv::Mat& o = run_network();
     const auto& pc = config_.projection;
     ensure<InputError>(o.dims == 4 && o.size[1] == static_cast<int>(config_.native_names.size()) &&
                            o.size[2] == pc.height && o.size[3] == pc.width,
-                       "{}: for a 1x5x{}x{} input the network must give 1x{}x{}x{} class scores, "
-                       "it gives {} (check 'input' and 'classes')",
+                       "{}: for a {}x{} range image the network must give 1x{}x{}x{} class "
+                       "scores, it gives {} (check 'input' and 'classes')",
                        backend_->describe(), pc.height, pc.width, config_.native_names.size(),
                        pc.height, pc.width, shape_string(o));
   }
 }
 
+const cv::Mat& LidarSegmenter::run_network() {
+  if (config_.input_encoding == LidarInputEncoding::kMiniNet11) {
+    make_mininet_blobs(image_, {config_.mean, config_.std, config_.intensity_scale}, &blob_,
+                       &points_blob_);
+    return backend_->forward({{"proj", &blob_}, {"points", &points_blob_}}).front();
+  }
+  make_range_blob(image_, config_, &blob_);
+  return backend_->forward(blob_).front();
+}
+
 ClassProbabilities LidarSegmenter::segment(const PointCloud& points_L) {
   // Spherical projection (closest point per pixel)
   projection_.project(points_L, &image_);
-  // Normalised 5-channel input, network
-  make_range_blob(image_, config_, &blob_);
-  const cv::Mat& o = backend_->forward(blob_).front();
+  // Normalised input (5 channels, or 3D-MiniNet's 11-channel windows), network
+  const cv::Mat& o = run_network();
   const std::size_t C = config_.native_names.size();
   ensure<InputError>(o.dims == 4 && o.size[1] == static_cast<int>(C) &&
                          o.size[2] == image_.height && o.size[3] == image_.width,

@@ -18,7 +18,8 @@ namespace semfuse::perception {
 /// Runs one range-image segmentation network. Not thread-safe (one instance per thread).
 class LidarSegmenter {
  public:
-  /// Loads and checks the model: input 1×5×H×W, output 1×C×H×W with C native classes.
+  /// Loads and checks the model: input 1×5×H×W (or 3D-MiniNet's two tensors, see
+  /// mininet_input.hpp), output 1×C×H×W with C native classes.
   explicit LidarSegmenter(LidarSegmenterConfig config);
 
   /// Taxonomy probabilities for every point of `points_L` (rows in point order). Points outside
@@ -33,8 +34,11 @@ class LidarSegmenter {
   LidarSegmenterConfig config_;
   RangeProjection projection_;
   std::unique_ptr<InferenceBackend> backend_;
+  /// Builds the network input(s) of image_ for config_.input_encoding and runs the network.
+  const cv::Mat& run_network();
+
   RangeImage image_;
-  cv::Mat blob_;
+  cv::Mat blob_, points_blob_;
   std::vector<float> pixel_probs_;  // H·W × C native, interleaved
 };
 

@@ -146,10 +146,19 @@ enum class BackProjection {
   kKnnVote,       ///< RangeNet++ post-processing: vote of the k nearest in range in a window
 };
 
+/// What a LiDAR network takes as input (see mininet_input.hpp for the 11-channel one).
+enum class LidarInputEncoding {
+  kRange5,     ///< one 1×5×H×W tensor: range, x, y, z, intensity (SalsaNext / RangeNet++)
+  kMiniNet11,  ///< 'proj' [1,11,H,W] + 'points' [1,11,16,H·W/16] (3D-MiniNet)
+};
+
 /// Everything a LidarSegmenter needs (SalsaNext / RangeNet++ contract: input 1×5×H×W with
 /// channels range, x, y, z, intensity normalised as (v − mean) / std; empty pixels are 0).
 struct LidarSegmenterConfig {
   ModelFiles files;
+  LidarInputEncoding input_encoding = LidarInputEncoding::kRange5;
+  /// LidarModel preset the network was trained on ("" = not declared); see lidar_geometry.hpp.
+  std::string trained_lidar;
   RangeProjectionConfig projection;
   std::array<float, 5> mean{12.12f, 10.88f, 0.23f, -1.04f, 0.21f};  ///< SemanticKITTI
   std::array<float, 5> std{12.32f, 11.47f, 6.91f, 0.86f, 0.16f};
