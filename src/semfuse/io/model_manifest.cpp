@@ -43,11 +43,15 @@ fs::path model_file(const YAML::Node& files, const char* key, const Ctx& c, bool
       required<std::string>(files, key, c.source, "a path relative to the models root");
   fs::path p = fs::path(rel).is_absolute() ? fs::path(rel) : c.models_root / rel;
   std::error_code ec;
-  ensure<InputError>(fs::is_regular_file(p, ec),
+  if (fs::is_regular_file(p, ec)) return p;
+  // Exports made from the shared weights (scripts/export_*.py, run by the build) live under the
+  // generated-models root.
+  const fs::path g = generated_models_root() / rel;
+  ensure<InputError>(!fs::path(rel).is_absolute() && fs::is_regular_file(g, ec),
                      "{}: field 'files.{}': model file not found, tried '{}' (models root '{}': "
-                     "set --models-root or $SEMFUSE_MODELS_ROOT)",
-                     where(c.source, n), key, p.string(), c.models_root.string());
-  return p;
+                     "set --models-root or $SEMFUSE_MODELS_ROOT) and '{}' (generated models)",
+                     where(c.source, n), key, p.string(), c.models_root.string(), g.string());
+  return g;
 }
 
 ModelFiles parse_files(const YAML::Node& root, const Ctx& c, const std::string& name) {
@@ -262,7 +266,15 @@ void parse_lidar(const YAML::Node& root, const Ctx& c, ModelManifest* out) {
   const YAML::Node in = root["input"];
   ensure<InputError>(in.IsDefined() && in.IsMap(),
                      "{}: missing map 'input' (height, width, mean, std)", where(c.source, root));
-  check_keys(in, {"height", "width", "mean", "std", "intensity_scale"}, c.source, "input");
+  check_keys(in, {"height", "width", "mean", "std", "intensity_scale", "encoding"}, c.source,
+             "input");
+  const std::string enc =
+      optional<std::string>(in, "encoding", c.source, "range5|mininet11", "range5");
+  ensure<InputError>(enc == "range5" || enc == "mininet11",
+                     "{}: field 'input.encoding' = '{}' must be range5 or mininet11",
+                     where(c.source, in), enc);
+  cfg.input_encoding =
+      enc == "range5" ? LidarInputEncoding::kRange5 : LidarInputEncoding::kMiniNet11;
   out->lidar_input_height = required<int>(in, "height", c.source, "an integer (rows)");
   out->lidar_input_width = required<int>(in, "width", c.source, "an integer (columns)");
   ensure<InputError>(out->lidar_input_height > 0 && out->lidar_input_width > 0,
@@ -277,10 +289,16 @@ void parse_lidar(const YAML::Node& root, const Ctx& c, ModelManifest* out) {
   cfg.projection.width = out->lidar_input_width;
 
   if (const YAML::Node p = root["projection"]; p.IsDefined()) {
-    check_keys(p,
-               {"row_mode", "fov_up_deg", "fov_down_deg", "lidar", "ring_stride",
-                "azimuth_left_deg", "azimuth_right_deg", "min_range_m", "max_range_m"},
-               c.source, "projection");
+    check_keys(
+        p,
+        {"row_mode", "fov_up_deg", "fov_down_deg", "lidar", "ring_stride", "azimuth_left_deg",
+         "azimuth_right_deg", "min_range_m", "max_range_m", "trained_lidar"},
+        c.source, "projection");
+    if (const YAML::Node t = p["trained_lidar"]; t.IsDefined()) {
+      cfg.trained_lidar =
+          LidarModel::preset(as<std::string>(t, c.source, "trained_lidar", "a LiDAR preset name"))
+              .name;
+    }
     out->lidar_projection_given = true;
     RangeProjectionConfig& pr = cfg.projection;
     const std::string mode = optional<std::string>(
@@ -347,6 +365,11 @@ const char* task_name(ModelTask task) {
       return "lidar_segmentation";
   }
   return "?";
+}
+
+fs::path generated_models_root() {
+  if (const char* env = std::getenv("SEMFUSE_GENERATED_MODELS_ROOT"); env && *env) return env;
+  return fs::path(SEMFUSE_SOURCE_DIR) / "build" / "models";
 }
 
 fs::path resolve_models_root(const std::string& cli_value) {

@@ -32,6 +32,11 @@ struct ModelManifest {
 /// the repository this was built from.
 [[nodiscard]] std::filesystem::path resolve_models_root(const std::string& cli_value = {});
 
+/// Where exports generated from the shared weights are written (scripts/export_mininet3d.py, run
+/// by the build): $SEMFUSE_GENERATED_MODELS_ROOT, else build/models in the repository. A model
+/// file that is not under the models root is looked for here.
+[[nodiscard]] std::filesystem::path generated_models_root();
+
 /// Reads a manifest; model files are resolved under `models_root`, label-mapping files relative to
 /// the manifest's folder. Missing files name the manifest, the field and the path tried.
 [[nodiscard]] ModelManifest load_model_manifest(const std::filesystem::path& path,
