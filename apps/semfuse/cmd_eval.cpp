@@ -1,12 +1,16 @@
 // `semfuse eval`: evaluates outputs after a run. Two forms:
 //  - `--kitti DATA --clouds OUT/clouds`: fused KITTI clouds against the label_2 boxes (fraction of
 //    in-car-box points labelled car, false-car fraction away from every box);
-//  - `--metrics A.json [B.json ...]`: a side-by-side mIoU / timing table of runs.
+//  - `--metrics A.json [B.json ...]`: a side-by-side mIoU / timing table of runs;
+//  - `--squeezeseg DIR --model M`: a LiDAR network's per-point car / pedestrian IoU on SqueezeSeg's
+//    labelled KITTI range images.
 
 #include <fmt/format.h>
 #include <yaml-cpp/yaml.h>
 
+#include <algorithm>
 #include <filesystem>
+#include <opencv2/core.hpp>
 
 #include "commands.hpp"
 #include "semfuse/core/atomic_file.hpp"
@@ -14,9 +18,13 @@
 #include "semfuse/io/image_io.hpp"
 #include "semfuse/io/json_writer.hpp"
 #include "semfuse/io/kitti.hpp"
+#include "semfuse/io/model_manifest.hpp"
 #include "semfuse/io/ply.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
 #include "semfuse/io/yaml_util.hpp"
+#include "semfuse/perception/lidar_geometry.hpp"
+#include "semfuse/perception/lidar_segmenter.hpp"
+#include "semfuse/perception/squeezeseg_samples.hpp"
 
 namespace semfuse::app {
 namespace fs = std::filesystem;
@@ -29,6 +37,10 @@ struct EvalOptions {
   std::vector<std::string> metrics;
   std::string json_out;
   double margin_m = 0.25;
+  std::string frame;       ///< with --clouds FILE.ply: the KITTI frame it shows
+  std::string squeezeseg;  ///< SqueezeSeg .npy folder
+  std::string model;       ///< LiDAR manifest for --squeezeseg
+  std::string models_root;
 };
 
 void eval_kitti(const EvalOptions& o) {
@@ -39,9 +51,15 @@ void eval_kitti(const EvalOptions& o) {
   std::size_t frames = 0;
   fmt::print("{:<10} {:>9} {:>9} {:>8} {:>9} {:>8}\n", "frame", "car boxes", "in-box pts", "car %",
              "away pts", "car %");
+  // --clouds is a folder of <frame>.ply (semfuse run), or one .ply (segment-scan --ply) that
+  // shows frame --frame (default: the file's name).
+  const bool one_file = fs::is_regular_file(o.clouds);
+  const std::string one_id = o.frame.empty() ? fs::path(o.clouds).stem().string() : o.frame;
+  if (!one_file && !o.frame.empty()) throw UsageError("--frame goes with --clouds FILE.ply");
   for (const auto& f : io::list_kitti_object(o.kitti)) {
     if (!f.label) continue;
-    const fs::path ply = fs::path(o.clouds) / (f.id + ".ply");
+    if (one_file && f.id != one_id) continue;
+    const fs::path ply = one_file ? fs::path(o.clouds) : fs::path(o.clouds) / (f.id + ".ply");
     if (!fs::exists(ply)) {
       fmt::print("{:<10} missing {}\n", f.id, ply.string());
       continue;
@@ -72,6 +90,9 @@ void eval_kitti(const EvalOptions& o) {
     total += c;
     ++frames;
   }
+  if (frames == 0 && one_file)
+    fail<InputError>("'{}' has no labelled frame '{}' (name the frame the cloud shows: --frame ID)",
+                     o.kitti, one_id);
   if (frames == 0)
     fail<InputError>("no labelled frame of '{}' has a cloud in '{}'", o.kitti, o.clouds);
   fmt::print("{:<10} {:>9} {:>9} {:>8.1f} {:>9} {:>8.1f}\n", "all", total.car_boxes,
@@ -81,6 +102,62 @@ void eval_kitti(const EvalOptions& o) {
   j["away_car_percent"] = 100 * total.away_car_fraction();
   j["in_car_box_points"] = total.in_car_box;
   j["away_points"] = total.away;
+  if (!o.json_out.empty()) write_file_atomic(o.json_out, j.dump());
+}
+
+void eval_squeezeseg(const EvalOptions& o) {
+  const Taxonomy tax = io::default_taxonomy();
+  const io::ModelManifest m =
+      io::load_model_manifest(o.model, io::resolve_models_root(o.models_root), tax);
+  if (m.task != io::ModelTask::kLidarSegmentation) {
+    throw UsageError(
+        fmt::format("--model {}: task is '{}', --squeezeseg needs a lidar_segmentation "
+                    "model",
+                    o.model, io::task_name(m.task)));
+  }
+  cv::setNumThreads(1);
+  perception::LidarSegmenterConfig cfg = m.lidar_segmenter;
+  // SqueezeSeg's samples are KITTI raw HDL-64 scans.
+  const LidarModel lidar = LidarModel::velodyne_hdl64();
+  if (!m.lidar_projection_given) {
+    cfg.projection =
+        perception::projection_for_lidar(lidar, m.lidar_input_height, m.lidar_input_width);
+  }
+  (void)perception::require_lidar_geometry(lidar, cfg);
+  perception::LidarSegmenter seg(cfg);
+  std::vector<fs::path> files;
+  for (const auto& e : fs::directory_iterator(o.squeezeseg)) {
+    if (e.path().extension() == ".npy") files.push_back(e.path());
+  }
+  std::sort(files.begin(), files.end());
+  if (files.empty()) fail<InputError>("no .npy SqueezeSeg samples in '{}'", o.squeezeseg);
+  fmt::print("{} on SqueezeSeg samples (KITTI raw, front 90 deg, per point):\n", m.name);
+  fmt::print("{:<28} {:>7} {:>9} {:>9} {:>14} {:>9}\n", "sample", "points", "car pts", "car IoU",
+             "car+truck IoU", "ped. IoU");
+  const auto ped = [](const perception::IouCounts& c) {
+    return c.tp + c.fn == 0 ? std::string("n/a") : fmt::format("{:.1f}", 100 * c.iou());
+  };
+  perception::SqueezeSegScore total;
+  io::Json j;
+  for (const auto& f : files) {
+    const perception::SqueezeSegSample s = perception::read_squeezeseg_sample(f);
+    const std::vector<Label> labels = seg.segment(s.points).argmax();
+    const perception::SqueezeSegScore sc = perception::score_squeezeseg(s, labels, tax);
+    fmt::print("{:<28} {:>7} {:>9} {:>9.1f} {:>14.1f} {:>9}\n", s.name, sc.points,
+               sc.car.tp + sc.car.fn, 100 * sc.car.iou(), 100 * sc.vehicle.iou(),
+               ped(sc.pedestrian));
+    j["samples"][s.name]["car_iou"] = 100 * sc.car.iou();
+    j["samples"][s.name]["car_or_truck_iou"] = 100 * sc.vehicle.iou();
+    j["samples"][s.name]["pedestrian_iou"] = 100 * sc.pedestrian.iou();
+    total += sc;
+  }
+  fmt::print("{:<28} {:>7} {:>9} {:>9.1f} {:>14.1f} {:>9}\n", "all", total.points,
+             total.car.tp + total.car.fn, 100 * total.car.iou(), 100 * total.vehicle.iou(),
+             ped(total.pedestrian));
+  j["model"] = m.name;
+  j["car_iou"] = 100 * total.car.iou();
+  j["car_or_truck_iou"] = 100 * total.vehicle.iou();
+  j["pedestrian_iou"] = 100 * total.pedestrian.iou();
   if (!o.json_out.empty()) write_file_atomic(o.json_out, j.dump());
 }
 
@@ -146,8 +223,18 @@ void add_eval_command(CLI::App& app) {
       "runs' metrics.json files (--metrics)");
   cmd->add_option("--kitti", opt->kitti, "KITTI object folder (velodyne/, calib/, label_2/)")
       ->check(CLI::ExistingDirectory);
-  cmd->add_option("--clouds", opt->clouds, "Folder with <frame>.ply from `semfuse run`")
+  cmd->add_option("--clouds", opt->clouds,
+                  "Folder with <frame>.ply from `semfuse run`, or one .ply (e.g. from "
+                  "`semfuse segment-scan --ply`)")
+      ->check(CLI::ExistingPath);
+  cmd->add_option("--frame", opt->frame,
+                  "With --clouds FILE.ply: the KITTI frame it shows (default: the file's name)");
+  cmd->add_option("--squeezeseg", opt->squeezeseg,
+                  "SqueezeSeg .npy samples: per-point car / pedestrian IoU of --model")
       ->check(CLI::ExistingDirectory);
+  cmd->add_option("--model", opt->model, "LiDAR segmentation manifest for --squeezeseg")
+      ->check(CLI::ExistingFile);
+  cmd->add_option("--models-root", opt->models_root, "Folder with the model files");
   cmd->add_option("--metrics", opt->metrics, "metrics.json files to compare")
       ->check(CLI::ExistingFile);
   cmd->add_option("--json", opt->json_out, "Write the KITTI box figures as JSON");
@@ -155,7 +242,10 @@ void add_eval_command(CLI::App& app) {
                   "Points farther than this outside every box count as 'away' (m)")
       ->check(CLI::Range(0.0, 10.0));
   cmd->callback([opt] {
-    if (!opt->kitti.empty() || !opt->clouds.empty()) {
+    if (!opt->squeezeseg.empty()) {
+      if (opt->model.empty()) throw UsageError("--squeezeseg needs --model");
+      eval_squeezeseg(*opt);
+    } else if (!opt->kitti.empty() || !opt->clouds.empty()) {
       if (opt->kitti.empty() || opt->clouds.empty()) {
         throw UsageError("--kitti and --clouds go together");
       }
