@@ -13,9 +13,12 @@
 #include "semfuse/core/atomic_file.hpp"
 #include "semfuse/eval/timing.hpp"
 #include "semfuse/io/json_writer.hpp"
+#include "semfuse/io/kitti.hpp"
 #include "semfuse/io/model_manifest.hpp"
 #include "semfuse/io/pipeline_config.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
+#include "semfuse/perception/lidar_geometry.hpp"
+#include "semfuse/perception/lidar_segmenter.hpp"
 #include "semfuse/pipeline/models_sim.hpp"
 #include "semfuse/pipeline/pipeline.hpp"
 #include "semfuse/pipeline/source.hpp"
@@ -206,6 +209,30 @@ void run_bench(const BenchOptions& o) {
         cfg.perception = io::PerceptionKind::kModels;
         cfg.models.models_root = root.string();
         const io::ModelManifest mf = io::load_model_manifest(path, root, tax);
+        if (mf.task == io::ModelTask::kLidarSegmentation) {
+          // Real LiDAR networks are timed on a real scan of the sensor they were trained for.
+          const fs::path scan_file = root / "kitti_object_samples" / "velodyne" / "000002.bin";
+          if (!fs::exists(scan_file)) {
+            spdlog::warn("model {} not timed: no KITTI scan at {}", path.filename().string(),
+                         scan_file.string());
+            continue;
+          }
+          perception::LidarSegmenterConfig lc = mf.lidar_segmenter;
+          const LidarModel hdl64 = LidarModel::velodyne_hdl64();
+          if (!mf.lidar_projection_given) {
+            lc.projection = perception::projection_for_lidar(hdl64, mf.lidar_input_height,
+                                                             mf.lidar_input_width);
+          }
+          (void)perception::require_lidar_geometry(hdl64, lc);
+          perception::LidarSegmenter net(lc);
+          const PointCloud scan = io::read_kitti_velodyne(scan_file);
+          (void)net.segment(scan);  // warm-up
+          record(mf.name, "lidar_segmentation",
+                 fmt::format("KITTI HDL-64 scan ({} pts) at {}x{}", scan.size(),
+                             mf.lidar_input_height, mf.lidar_input_width),
+                 time_calls(std::max(2, n / 2), [&](int) { (void)net.segment(scan); }));
+          continue;
+        }
         const bool thermal = mf.name.find("thermal") != std::string::npos;
         const auto& frames = thermal && !thermal_msgs.empty() ? thermal_msgs : rgb_msgs;
         if (frames.empty()) continue;

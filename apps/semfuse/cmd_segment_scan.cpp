@@ -6,6 +6,7 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <chrono>
 #include <fstream>
 #include <memory>
@@ -16,8 +17,10 @@
 #include "semfuse/io/model_manifest.hpp"
 #include "semfuse/io/ply.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
+#include "semfuse/perception/lidar_geometry.hpp"
 #include "semfuse/perception/lidar_segmenter.hpp"
 #include "semfuse/perception/range_projection.hpp"
+#include "semfuse/pipeline/stage_stats.hpp"
 
 namespace semfuse::app {
 
@@ -30,6 +33,8 @@ struct SegmentScanOptions {
   std::string ply_out;
   std::string models_root;
   int threads = 1;
+  bool allow_other_lidar = false;
+  int repeat = 1;
 };
 
 void run_segment_scan(const SegmentScanOptions& opt) {
@@ -49,19 +54,38 @@ void run_segment_scan(const SegmentScanOptions& opt) {
     cfg.projection = perception::projection_for_lidar(lidar, manifest.lidar_input_height,
                                                       manifest.lidar_input_width);
   }
+  // A network trained on another sensor's geometry is refused unless --allow-other-lidar.
+  if (const std::string w = perception::require_lidar_geometry(lidar, cfg, opt.allow_other_lidar);
+      !w.empty()) {
+    spdlog::warn("{} (--allow-other-lidar: labels are unmeasured for this sensor)", w);
+  }
   cv::setNumThreads(opt.threads);  // process-wide: set by the front-end only
   perception::LidarSegmenter segmenter(cfg);
   SemanticCloud cloud;
   cloud.points = io::read_kitti_velodyne(opt.scan);
-  const auto t0 = std::chrono::steady_clock::now();
-  cloud.probabilities = segmenter.segment(cloud.points);
-  const double ms =
-      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  // Median over --repeat calls of the wall time and of the process CPU time (on a busy machine
+  // the CPU time is the better estimate of what a free core needs).
+  std::vector<double> wall_ms, cpu_ms;
+  for (int r = 0; r < opt.repeat; ++r) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const double c0 = pipeline::process_cpu_seconds();
+    cloud.probabilities = segmenter.segment(cloud.points);
+    cpu_ms.push_back((pipeline::process_cpu_seconds() - c0) * 1e3);
+    wall_ms.push_back(
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+  }
+  std::sort(wall_ms.begin(), wall_ms.end());
+  std::sort(cpu_ms.begin(), cpu_ms.end());
+  const double ms = wall_ms[wall_ms.size() / 2], cpu = cpu_ms[cpu_ms.size() / 2];
   cloud.update_labels();
   const perception::RangeImage& img = segmenter.last_range_image();
-  fmt::print("{} on {} ({} points, {}): {}x{} range image, {} pixels filled, {:.1f} ms\n",
-             manifest.name, opt.scan, cloud.size(), lidar.name, img.height, img.width, img.filled(),
-             ms);
+  const auto in_window = static_cast<std::size_t>(
+      std::count_if(img.point_row.begin(), img.point_row.end(), [](int r) { return r >= 0; }));
+  fmt::print(
+      "{} on {} ({} points, {}): {}x{} range image, {} pixels filled, {} points in the "
+      "projection window, {:.1f} ms wall, {:.1f} ms CPU ({} thread{}, median of {})\n",
+      manifest.name, opt.scan, cloud.size(), lidar.name, img.height, img.width, img.filled(),
+      in_window, ms, cpu, opt.threads, opt.threads > 1 ? "s" : "", opt.repeat);
   std::vector<std::size_t> counts(taxonomy.size(), 0);
   for (Label l : cloud.labels) ++counts[l];
   fmt::print("  {:<14} {:>7}\n", "class", "points");
@@ -74,7 +98,8 @@ void run_segment_scan(const SegmentScanOptions& opt) {
     io::SemanticPlyOptions ply;
     ply.with_intensity = true;
     io::write_semantic_ply(opt.ply_out, cloud, taxonomy, ply);
-    spdlog::info("wrote {}", opt.ply_out);
+    spdlog::info("wrote {} (KITTI object frame? `semfuse eval --kitti DIR --clouds {} --frame ID`)",
+                 opt.ply_out, opt.ply_out);
   }
 }
 
@@ -130,6 +155,11 @@ void add_segment_scan_command(CLI::App& app) {
                   "$SEMFUSE_MODELS_ROOT, else ../shared/data next to the repository)");
   cmd->add_option("--threads", opt->threads, "OpenCV inference threads (default 1)")
       ->check(CLI::Range(1, 256));
+  cmd->add_option("--repeat", opt->repeat, "Run the network this often, report the median time")
+      ->check(CLI::Range(1, 1000));
+  cmd->add_flag("--allow-other-lidar", opt->allow_other_lidar,
+                "Run a network on a sensor other than the one it was trained for (a warning "
+                "instead of an error; its labels are unmeasured there)");
   cmd->callback([opt] { run_segment_scan(*opt); });
 
   auto st = std::make_shared<LidarStatsOptions>();

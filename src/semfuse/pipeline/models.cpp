@@ -6,6 +6,7 @@
 #include "semfuse/io/model_manifest.hpp"
 #include "semfuse/perception/detector.hpp"
 #include "semfuse/perception/image_segmenter.hpp"
+#include "semfuse/perception/lidar_geometry.hpp"
 #include "semfuse/perception/lidar_segmenter.hpp"
 #include "semfuse/pipeline/models_sim.hpp"
 
@@ -17,7 +18,10 @@ class NetLidar final : public LidarSegmentationModel {
  public:
   NetLidar(perception::LidarSegmenterConfig c, std::string name)
       : net_(std::move(c)), name_(std::move(name)) {}
-  ClassProbabilities segment(const SequenceScan& scan, const SequenceCalibration&) override {
+  ClassProbabilities segment(const SequenceScan& scan, const SequenceCalibration& calib) override {
+    // A network trained on another sensor's geometry is refused (lidar_geometry.hpp).
+    if (!geometry_checked_) (void)perception::require_lidar_geometry(calib.lidar, net_.config());
+    geometry_checked_ = true;
     return net_.segment(scan.cloud);
   }
   std::string name() const override { return name_; }
@@ -25,6 +29,7 @@ class NetLidar final : public LidarSegmentationModel {
  private:
   perception::LidarSegmenter net_;
   std::string name_;
+  bool geometry_checked_ = false;
 };
 
 class NetImage final : public ImageSegmentationModel {
