@@ -117,10 +117,13 @@ class KittiSequenceSource final : public Source {
       } catch (const InputError&) {
       }
     }
-    calibration_ = kitti_calibration(seq_.calib, w, h);
-    if (!seq_.has_calib || std::none_of(seq_.frames.begin(), seq_.frames.end(),
-                                        [](const auto& f) { return f.image.has_value(); })) {
-      calibration_->cameras.clear();
+    if (seq_.has_calib && std::any_of(seq_.frames.begin(), seq_.frames.end(),
+                                      [](const auto& f) { return f.image.has_value(); })) {
+      calibration_ = kitti_calibration(seq_.calib, w, h);
+    } else {  // LiDAR only (no calib.txt means no camera model to build)
+      calibration_ = std::make_shared<SequenceCalibration>();
+      calibration_->lidar = LidarModel::velodyne_hdl64();
+      calibration_->T_B_L = Pose();
     }
     if (seq_.trajectory.empty()) {
       trajectory_ = identity_trajectory(seq_.frames.front().stamp - kNanosPerSecond,
