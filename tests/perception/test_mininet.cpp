@@ -178,6 +178,8 @@ TEST(LidarGeometry, AnotherSensorIsRefusedWithTheReason) {
   EXPECT_FALSE(c.matches);
   EXPECT_NE(c.message.find("os0-128"), std::string::npos) << c.message;
   EXPECT_NE(c.message.find("top / bottom row"), std::string::npos) << c.message;  // ±45° > +3/−25
+  EXPECT_NE(c.message.find("rows left empty"), std::string::npos)
+      << c.message;  // 40 beams, 64 rows
   EXPECT_THROW((void)require_lidar_geometry(LidarModel::ouster_os0_128(), hdl64_trained()),
                InputError);
   // Allowed explicitly: the reason comes back as a warning.

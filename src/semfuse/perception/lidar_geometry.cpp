@@ -42,14 +42,21 @@ LidarGeometryCheck check_lidar_geometry(const LidarModel& sensor,
           "; beams above {:+.1f}° or below {:+.1f}° would all land in the top / bottom row", up,
           down);
     }
+    // Beams inside the projection's elevation range, against the rows they span.
+    int beams_in = 0;
+    for (double e : sensor.beam_elevation_rad) {
+      beams_in += e <= p.fov_up_rad && e >= p.fov_down_rad ? 1 : 0;
+    }
     const double covered = std::max(0.0, std::min(s_up, up) - std::max(s_down, down));
     const double rows_hit = covered / (up - down) * p.height;
-    if (sensor.rings() < rows_hit * 0.9) {
-      what += fmt::format("; {} beams cannot fill the ~{:.0f} rows they span (rows left empty)",
-                          sensor.rings(), rows_hit);
-    } else if (sensor.rings() > rows_hit * 1.1) {
+    if (beams_in < rows_hit * 0.9) {
+      what += fmt::format(
+          "; {} beams inside it cannot fill the ~{:.0f} rows they span (rows left "
+          "empty)",
+          beams_in, rows_hit);
+    } else if (beams_in > rows_hit * 1.1) {
       what += fmt::format("; ~{:.1f} beams would share each row (the far ones dropped)",
-                          sensor.rings() / std::max(1.0, rows_hit));
+                          beams_in / std::max(1.0, rows_hit));
     }
   } else {
     what = fmt::format("the network's projection has {} rows", p.height);
