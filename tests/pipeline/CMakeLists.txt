@@ -1,2 +1,2 @@
-semfuse_test(test_pipeline SOURCES test_queue.cpp test_config.cpp test_pipeline.cpp
+semfuse_test(test_pipeline SOURCES test_queue.cpp test_config.cpp test_pipeline.cpp test_kitti_fusion.cpp
   DEPS semfuse::pipeline semfuse::io semfuse::eval semfuse::sim semfuse::core)

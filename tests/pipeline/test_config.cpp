@@ -23,9 +23,15 @@ TEST(PipelineConfig, ShippedConfigsLoad) {
   const PipelineConfig k =
       load_pipeline_config(std::string(SEMFUSE_SOURCE_DIR) + "/configs/kitti-object.yaml");
   EXPECT_EQ(k.perception, PerceptionKind::kModels);
-  EXPECT_FALSE(k.modules.lidar_segmentation);
-  EXPECT_FLOAT_EQ(k.cloud_fusion.w_img, 1.f);
+  EXPECT_TRUE(k.modules.lidar_segmentation);  // LiDAR network fused with the cameras
+  EXPECT_FLOAT_EQ(k.cloud_fusion.w_img, 0.5f);
+  EXPECT_NE(k.models.lidar_segmenter.find("mininet3d-tiny-fov.yaml"), std::string::npos);
   EXPECT_NE(k.models.image_segmenter.find("enet-cityscapes.yaml"), std::string::npos);
+  const PipelineConfig s =
+      load_pipeline_config(std::string(SEMFUSE_SOURCE_DIR) + "/configs/semantickitti.yaml");
+  EXPECT_TRUE(s.modules.lidar_segmentation);
+  EXPECT_NE(s.models.lidar_segmenter.find("mininet3d-tiny.yaml"), std::string::npos);
+  EXPECT_TRUE(s.eval.enabled);
 }
 
 TEST(PipelineConfig, UnknownKeyNamesFileLineAndKey) {
