@@ -15,7 +15,7 @@ models:
   # ENet: on KITTI 000000-000002 fused with the LiDAR network 98.7 % of the in-box points come out
   # car (ESPNet q8 512x256, 4x faster: 92.1 %; docs/perception.md has the table).
   image_segmenter: models/enet-cityscapes.yaml
-  rgb_detector: models/yolo-fastest-1.1.yaml   # 1.1-XL calls the 000002 car a truck: in-box 51 %
+  rgb_detector: models/yolo-fastest-1.1.yaml   # 1.1-XL: 97.4 % (it boxes the 000002 car as truck too)
 modules:
   lidar_segmentation: true
   image_segmentation: true
