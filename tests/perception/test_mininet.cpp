@@ -344,6 +344,15 @@ TEST(MiniNetReal, WorksOnCameraFovOnlyReducedScans) {
               s.in_box, s.away_car, s.away);
   EXPECT_GE(s.in_box_car, 0.70 * s.in_box);
   EXPECT_LE(s.away_car, 0.05 * s.away);
+  if (fov_export_present(data)) {  // a reduced scan is what the FoV export sees anyway
+    LidarSegmenter fov(
+        io::load_model_manifest(manifest("mininet3d-tiny-fov"), data, tax).lidar_segmenter);
+    const BoxScore f = kitti_box_score(fov, data, tax, /*reduced_scan=*/true);
+    std::printf("reduced scans, FoV: %d/%d in-box car, %d/%d away car\n", f.in_box_car, f.in_box,
+                f.away_car, f.away);
+    EXPECT_GE(f.in_box_car, 0.70 * f.in_box);
+    EXPECT_LE(f.away_car, 0.05 * f.away);
+  }
 }
 
 SqueezeSegScore squeezeseg_score(LidarSegmenterConfig cfg, const fs::path& data,
