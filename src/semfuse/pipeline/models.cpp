@@ -7,6 +7,7 @@
 #include "semfuse/io/taxonomy_yaml.hpp"
 #include "semfuse/perception/detector.hpp"
 #include "semfuse/perception/image_segmenter.hpp"
+#include "semfuse/perception/lidar_geometry.hpp"
 #include "semfuse/perception/lidar_segmenter.hpp"
 #include "semfuse/pipeline/simulated.hpp"
 
@@ -18,7 +19,11 @@ class NetLidar final : public data::LidarSegmentationModel {
  public:
   NetLidar(perception::LidarSegmenterConfig c, std::string name)
       : net_(std::move(c)), name_(std::move(name)) {}
-  ClassProbabilities segment(const data::LidarScan& scan, const data::RigCalibration&) override {
+  ClassProbabilities segment(const data::LidarScan& scan,
+                             const data::RigCalibration& calib) override {
+    // A network trained on another sensor's geometry is refused (lidar_geometry.hpp).
+    if (!geometry_checked_) (void)perception::require_lidar_geometry(calib.lidar, net_.config());
+    geometry_checked_ = true;
     return net_.segment(scan.cloud);
   }
   std::string name() const override { return name_; }
@@ -26,6 +31,7 @@ class NetLidar final : public data::LidarSegmentationModel {
  private:
   perception::LidarSegmenter net_;
   std::string name_;
+  bool geometry_checked_ = false;
 };
 
 class NetImage final : public data::ImageSegmentationModel {
