@@ -10,19 +10,19 @@
 #include <opencv2/core.hpp>
 
 #include "commands.hpp"
-#include "semfuse/io/atomic_file.hpp"
-#include "semfuse/eval/timing.hpp"
-#include "semfuse/io/json_writer.hpp"
 #include "semfuse/config/model_manifest.hpp"
 #include "semfuse/config/pipeline_config.hpp"
+#include "semfuse/eval/timing.hpp"
+#include "semfuse/io/atomic_file.hpp"
+#include "semfuse/io/json_writer.hpp"
 #include "semfuse/io/kitti.hpp"
+#include "semfuse/io/sources.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
 #include "semfuse/perception/lidar_geometry.hpp"
 #include "semfuse/perception/lidar_segmenter.hpp"
-#include "semfuse/pipeline/simulated.hpp"
-#include "semfuse/pipeline/pipeline.hpp"
-#include "semfuse/io/sources.hpp"
 #include "semfuse/pipeline/models.hpp"
+#include "semfuse/pipeline/pipeline.hpp"
+#include "semfuse/pipeline/simulated.hpp"
 #include "semfuse/sim/simulator.hpp"
 #include "semfuse/sim/simulator_source.hpp"
 
@@ -114,9 +114,8 @@ void run_bench(const BenchOptions& o) {
     for (const int t : o.threads) {
       cfg.runtime.threads = t;
       auto models = pipeline::make_perception_models(cfg, tax, 0);
-      auto src =
-          io::make_memory_source(messages, sim_source->calibration(), simulator.trajectory(),
-                                 "pre-rendered scene", true);
+      auto src = io::make_memory_source(messages, sim_source->calibration(), simulator.trajectory(),
+                                        "pre-rendered scene", true);
       pipeline::Pipeline p(cfg, tax, std::move(models));
       pipeline::RunOptions ro;
       ro.progress = false;

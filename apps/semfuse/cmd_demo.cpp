@@ -107,7 +107,9 @@ std::string comparison_md(
   };
   for (std::size_t k = 0; k < 5; ++k) {
     row("cloud " + runs.front().second->report.cloud.rows()[k].name,
-        [k](const pipeline::RunSummary& r) { return r.report.cloud.rows()[k].result.miou_percent; });
+        [k](const pipeline::RunSummary& r) {
+          return r.report.cloud.rows()[k].result.miou_percent;
+        });
   }
   using S = const pipeline::RunSummary&;
   row("map infinite", [](S r) { return r.report.map.infinite.miou_percent; });

@@ -12,10 +12,10 @@
 #include <opencv2/imgproc.hpp>
 
 #include "commands.hpp"
+#include "semfuse/config/model_manifest.hpp"
 #include "semfuse/io/atomic_file.hpp"
 #include "semfuse/io/image_io.hpp"
 #include "semfuse/io/json_writer.hpp"
-#include "semfuse/config/model_manifest.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
 #include "semfuse/perception/detector.hpp"
 

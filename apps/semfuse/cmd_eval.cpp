@@ -13,15 +13,15 @@
 #include <opencv2/core.hpp>
 
 #include "commands.hpp"
-#include "semfuse/io/atomic_file.hpp"
+#include "semfuse/config/model_manifest.hpp"
+#include "semfuse/core/yaml_util.hpp"
 #include "semfuse/eval/kitti_boxes.hpp"
+#include "semfuse/io/atomic_file.hpp"
 #include "semfuse/io/image_io.hpp"
 #include "semfuse/io/json_writer.hpp"
 #include "semfuse/io/kitti.hpp"
-#include "semfuse/config/model_manifest.hpp"
 #include "semfuse/io/ply.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
-#include "semfuse/core/yaml_util.hpp"
 #include "semfuse/perception/lidar_geometry.hpp"
 #include "semfuse/perception/lidar_segmenter.hpp"
 #include "semfuse/perception/squeezeseg_samples.hpp"

@@ -9,8 +9,8 @@
 
 #include "commands.hpp"
 #include "semfuse/config/pipeline_config.hpp"
-#include "semfuse/io/taxonomy_yaml.hpp"
 #include "semfuse/io/sources.hpp"
+#include "semfuse/io/taxonomy_yaml.hpp"
 #include "semfuse/pipeline/models.hpp"
 #include "semfuse/pipeline/pipeline.hpp"
 
@@ -45,8 +45,8 @@ void run_run(const RunOptions& o) {
     }
   }
   if (!o.perception.empty()) {
-    cfg.perception =
-        o.perception == "models" ? config::PerceptionKind::kModels : config::PerceptionKind::kSimulated;
+    cfg.perception = o.perception == "models" ? config::PerceptionKind::kModels
+                                              : config::PerceptionKind::kSimulated;
   }
   if (!o.models_root.empty()) cfg.models.models_root = o.models_root;
   if (o.realtime) cfg.runtime.realtime = true;
@@ -68,8 +68,8 @@ void run_run(const RunOptions& o) {
   if (cfg.output.report) {
     pipeline::write_report(o.out, s, taxonomy, "semfuse run");
   }
-  fmt::print("{}\nOutputs in {} (report.md, metrics.json, clouds/, images/)\n",
-             s.report.to_text(), o.out);
+  fmt::print("{}\nOutputs in {} (report.md, metrics.json, clouds/, images/)\n", s.report.to_text(),
+             o.out);
 }
 
 }  // namespace

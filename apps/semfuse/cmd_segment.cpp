@@ -11,8 +11,8 @@
 #include <opencv2/imgproc.hpp>
 
 #include "commands.hpp"
-#include "semfuse/io/image_io.hpp"
 #include "semfuse/config/model_manifest.hpp"
+#include "semfuse/io/image_io.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
 #include "semfuse/perception/image_segmenter.hpp"
 

@@ -13,8 +13,8 @@
 #include <opencv2/core.hpp>
 
 #include "commands.hpp"
-#include "semfuse/io/kitti.hpp"
 #include "semfuse/config/model_manifest.hpp"
+#include "semfuse/io/kitti.hpp"
 #include "semfuse/io/ply.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
 #include "semfuse/perception/lidar_geometry.hpp"

@@ -12,8 +12,8 @@
 #include "commands.hpp"
 #include "semfuse/eval/gt_voxel_map.hpp"
 #include "semfuse/io/sequence.hpp"
-#include "semfuse/sim/config_yaml.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
+#include "semfuse/sim/config_yaml.hpp"
 #include "semfuse/sim/simulator.hpp"
 
 namespace semfuse::app {
@@ -46,7 +46,7 @@ class WriterSink : public sim::SequenceSink {
     writer_.write_image(camera, image);
   }
 
- [[nodiscard]] data::GtVoxelMap gt_map() const { return gt_.result(); }
+  [[nodiscard]] data::GtVoxelMap gt_map() const { return gt_.result(); }
 
  private:
   io::SequenceWriter& writer_;
@@ -129,8 +129,7 @@ void run_sim(const SimOptions& opt, bool seed_given, bool seconds_given) {
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   spdlog::info("sim: wrote {} ({} scans, {} images, {:.1f} M points, GT map {} voxels) in {:.1f} s",
                opt.out, result.scans, result.images,
-               static_cast<double>(result.lidar_points) * 1e-6, gt_map.voxels.size(),
-               total_s);
+               static_cast<double>(result.lidar_points) * 1e-6, gt_map.voxels.size(), total_s);
 }
 
 }  // namespace

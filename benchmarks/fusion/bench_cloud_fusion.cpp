@@ -79,9 +79,9 @@ void fast(benchmark::State& state, const CloudScene& scene, int threads, bool in
 void naive(benchmark::State& state, const CloudScene& scene) {
   CloudFusionResult result;
   for (auto _ : state) {
-    result = semfuse::fusion::testing::naive_cloud_fusion(CloudFusionConfig{}, scene.lidar.classes(),
-                                                  scene.points_L, &scene.lidar, scene.T_W_B,
-                                                  scene.T_B_L, scene.cameras);
+    result = semfuse::fusion::testing::naive_cloud_fusion(
+        CloudFusionConfig{}, scene.lidar.classes(), scene.points_L, &scene.lidar, scene.T_W_B,
+        scene.T_B_L, scene.cameras);
     benchmark::DoNotOptimize(result.cloud.labels.data());
   }
   set_counters(state, scene, result);

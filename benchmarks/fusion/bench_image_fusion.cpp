@@ -204,15 +204,17 @@ int main(int argc, char** argv) {
   fast("image_fusion/semfuse/u16", ImageStateStorage::kUint16, true, true);
   fast("image_fusion/semfuse/f32", ImageStateStorage::kFloat32, true, false);
   fast("image_fusion/semfuse/u8_labels_only", ImageStateStorage::kUint8, false, true);
-  benchmark::RegisterBenchmark("image_fusion/naive",
-                               [&scene](benchmark::State& s) { semfuse::fusion::bench_naive(s, scene); })
+  benchmark::RegisterBenchmark(
+      "image_fusion/naive",
+      [&scene](benchmark::State& s) { semfuse::fusion::bench_naive(s, scene); })
       ->Arg(1)
       ->ArgName("threads")
       ->UseRealTime()
       ->Unit(benchmark::kMillisecond);
   benchmark::RegisterBenchmark("image_fusion/limit/f32", semfuse::fusion::bench_limit<float>)
       ->Unit(benchmark::kMillisecond);
-  benchmark::RegisterBenchmark("image_fusion/limit/u16", semfuse::fusion::bench_limit<std::uint16_t>)
+  benchmark::RegisterBenchmark("image_fusion/limit/u16",
+                               semfuse::fusion::bench_limit<std::uint16_t>)
       ->Unit(benchmark::kMillisecond);
   benchmark::RegisterBenchmark("image_fusion/limit/u8", semfuse::fusion::bench_limit<std::uint8_t>)
       ->Unit(benchmark::kMillisecond);

@@ -165,8 +165,8 @@ int main(int argc, char** argv) {
     register_forward("timing_random/salsanext/64x512_forward", t / "salsanext_64x512.onnx",
                      {1, 5, 64, 512});
     if (fs::exists(kitti)) {  // whole stage on a real HDL-64 scan: projection + net + kNN
-      auto m =
-          config::load_model_manifest(models / "salsanext-timing-random.yaml", t.parent_path(), tax);
+      auto m = config::load_model_manifest(models / "salsanext-timing-random.yaml", t.parent_path(),
+                                           tax);
       m.lidar_segmenter.projection =
           perception::projection_for_lidar(LidarModel::velodyne_hdl64(), 64, 512);
       auto seg = std::make_shared<perception::LidarSegmenter>(m.lidar_segmenter);

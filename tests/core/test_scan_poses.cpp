@@ -24,8 +24,8 @@ TEST(TimeBins, BinsOfASweepAreEqualAndExactIn64Bits) {
   EXPECT_EQ(b.of(0), 0);
   EXPECT_EQ(b.of(from_millis(100) - 1), 63);
   EXPECT_EQ(b.of(from_millis(50)), 32);
-  EXPECT_EQ(b.of(-5), 0);                     // before the sweep: first bin
-  EXPECT_EQ(b.of(from_millis(250)), 63);      // after: last bin
+  EXPECT_EQ(b.of(-5), 0);                 // before the sweep: first bin
+  EXPECT_EQ(b.of(from_millis(250)), 63);  // after: last bin
   EXPECT_EQ(b.centre(0), from_millis(100) / 128);
 }
 
@@ -54,7 +54,8 @@ TEST(ScanPoses, EachBinGetsThePoseAtItsMeanCaptureTime) {
   // A 200 ms sweep: one point every 10 ms, the platform moving at 10 m/s.
   PointCloud c;
   c.stamp = from_seconds(1.0);
-  for (int k = 0; k < 20; ++k) c.push_back(1.f, 0.f, 0.f, 0.f, k * 10'000'000, 0, static_cast<std::uint16_t>(k));
+  for (int k = 0; k < 20; ++k)
+    c.push_back(1.f, 0.f, 0.f, 0.f, k * 10'000'000, 0, static_cast<std::uint16_t>(k));
   const Trajectory traj = straight_line(from_seconds(0.5), from_seconds(2.0), 10.0);
   ScanPoses poses;
   poses.compute(c, TimeBins::over_points(c, 20), ScanPoses::BinTime::kMean, traj);
@@ -70,7 +71,8 @@ TEST(ScanPoses, EachBinGetsThePoseAtItsMeanCaptureTime) {
 TEST(ScanPoses, BinsOutsideTheTrajectoryHaveNoPose) {
   PointCloud c;
   c.stamp = from_seconds(1.95);
-  for (int k = 0; k < 10; ++k) c.push_back(1.f, 0.f, 0.f, 0.f, k * 20'000'000, 0, static_cast<std::uint16_t>(k));
+  for (int k = 0; k < 10; ++k)
+    c.push_back(1.f, 0.f, 0.f, 0.f, k * 20'000'000, 0, static_cast<std::uint16_t>(k));
   const Trajectory traj = straight_line(from_seconds(0.5), from_seconds(2.0), 1.0);
   ScanPoses poses;
   poses.compute(c, TimeBins::over_points(c, 10), ScanPoses::BinTime::kMean, traj);

@@ -4,8 +4,8 @@
 #include <fstream>
 #include <sstream>
 
-#include "semfuse/io/atomic_file.hpp"
 #include "semfuse/core/error.hpp"
+#include "semfuse/io/atomic_file.hpp"
 
 namespace semfuse {
 namespace {
@@ -26,10 +26,10 @@ TEST(AtomicFile, FailedWriterLeavesOldFileAndNoTemporaries) {
   io::write_file_atomic(p, "old contents");
   EXPECT_EQ(slurp(p), "old contents");
   EXPECT_THROW(io::write_file_atomic(p,
-                                 [](std::ostream& out) {
-                                   out << "half of the new";
-                                   throw Error("interrupted");
-                                 }),
+                                     [](std::ostream& out) {
+                                       out << "half of the new";
+                                       throw Error("interrupted");
+                                     }),
                Error);
   EXPECT_EQ(slurp(p), "old contents");
   int files = 0;

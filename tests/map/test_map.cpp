@@ -30,7 +30,6 @@ void load_file(semfuse::map::SemanticMap& map, const std::filesystem::path& path
   map.load(in, fingerprint, path.string());
 }
 
-
 namespace fs = std::filesystem;
 constexpr std::size_t kC = 15;
 

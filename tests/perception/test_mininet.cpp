@@ -8,8 +8,8 @@
 #include <cmath>
 
 #include "kitti_fixture.hpp"
-#include "semfuse/core/error.hpp"
 #include "semfuse/config/model_manifest.hpp"
+#include "semfuse/core/error.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
 #include "semfuse/perception/lidar_geometry.hpp"
 #include "semfuse/perception/lidar_segmenter.hpp"
@@ -278,7 +278,8 @@ BoxScore kitti_box_score(LidarSegmenter& seg, const fs::path& data, const Taxono
 TEST(MiniNetReal, LabelsMostLidarPointsInKittiCarBoxesCar) {
   REQUIRE_SHARED_DATA();
   const Taxonomy tax = io::default_taxonomy();
-  const config::ModelManifest m = config::load_model_manifest(manifest("mininet3d-tiny"), data, tax);
+  const config::ModelManifest m =
+      config::load_model_manifest(manifest("mininet3d-tiny"), data, tax);
   EXPECT_EQ(m.lidar_segmenter.input_encoding, LidarInputEncoding::kMiniNet11);
   EXPECT_EQ(m.lidar_segmenter.trained_lidar, "velodyne-hdl64");
   LidarSegmenter seg(m.lidar_segmenter);

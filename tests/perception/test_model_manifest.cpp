@@ -5,8 +5,8 @@
 
 #include <filesystem>
 
-#include "semfuse/core/error.hpp"
 #include "semfuse/config/model_manifest.hpp"
+#include "semfuse/core/error.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
 #include "semfuse/perception/detector.hpp"
 #include "semfuse/perception/image_segmenter.hpp"
@@ -98,7 +98,8 @@ input: {width: 64, height: 32}
 classes: {mapping: {native_classes: [person], mapping: {person: person}}}
 detector: {head: nanodet}
 )");
-  const config::ModelManifest m = config::load_model_manifest(path, testing::fixture_dir(), default_taxonomy());
+  const config::ModelManifest m =
+      config::load_model_manifest(path, testing::fixture_dir(), default_taxonomy());
   try {
     perception::Detector d(m.detector);
     FAIL() << "expected an InputError";

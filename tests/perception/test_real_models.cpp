@@ -87,7 +87,8 @@ TEST(RealModels, KittiDetectionFindsThePedestrianCarsAndTruck) {
 TEST(RealModels, EnetLabelsMostLidarPointsInsideCarBoxesCar) {
   REQUIRE_SHARED_DATA();
   const Taxonomy tax = io::default_taxonomy();
-  const config::ModelManifest m = config::load_model_manifest(manifest("enet-cityscapes"), data, tax);
+  const config::ModelManifest m =
+      config::load_model_manifest(manifest("enet-cityscapes"), data, tax);
   ImageSegmenter seg(m.image_segmenter);
   const Label car = tax.index_of("car");
   int in_box = 0, labelled_car = 0;

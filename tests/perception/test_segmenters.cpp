@@ -5,8 +5,8 @@
 
 #include <opencv2/imgproc.hpp>
 
-#include "semfuse/core/error.hpp"
 #include "semfuse/config/model_manifest.hpp"
+#include "semfuse/core/error.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
 #include "semfuse/perception/image_segmenter.hpp"
 #include "semfuse/perception/lidar_segmenter.hpp"

@@ -1,7 +1,7 @@
 #include <gtest/gtest.h>
 
-#include "semfuse/core/error.hpp"
 #include "semfuse/config/pipeline_config.hpp"
+#include "semfuse/core/error.hpp"
 
 namespace semfuse::config {
 namespace {

@@ -54,8 +54,7 @@ class PipelineOnSim : public ::testing::Test {
       }
       msgs = filtered;
     }
-    return io::make_memory_source(msgs, *calib_, sim_->trajectory(), "test scene", true,
-                                  *gt_map_);
+    return io::make_memory_source(msgs, *calib_, sim_->trajectory(), "test scene", true, *gt_map_);
   }
 
   static RunSummary run(config::PipelineConfig cfg, const fs::path& out = {},
@@ -162,7 +161,8 @@ TEST_F(PipelineOnSim, ThermalDropoutDegradesWithAWarningAndDoesNotStall) {
                            }));
   EXPECT_GT(s.report.counts.scans, 10u);
   bool warned = false;
-  for (const auto& w : s.report.warnings) warned = warned || w.find("'thermal'") != std::string::npos;
+  for (const auto& w : s.report.warnings)
+    warned = warned || w.find("'thermal'") != std::string::npos;
   EXPECT_TRUE(warned);
   EXPECT_GT(s.report.cloud.fused.evaluated, 0u);
 }

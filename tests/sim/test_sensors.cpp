@@ -7,8 +7,8 @@
 #include <map>
 #include <tuple>
 
-#include "semfuse/eval/gt_voxel_map.hpp"
 #include "semfuse/core/error.hpp"
+#include "semfuse/eval/gt_voxel_map.hpp"
 #include "semfuse/sim/random.hpp"
 #include "sim_test_util.hpp"
 
@@ -233,10 +233,10 @@ TEST(GtVoxelMap, MatchesNaiveMajorityVote) {
     mismatches += (v.label != best) || (static_cast<int>(v.points) != total);
   }
   EXPECT_EQ(mismatches, 0u);
-  EXPECT_TRUE(
-      std::is_sorted(map.voxels.begin(), map.voxels.end(), [](const data::GtVoxel& a, const data::GtVoxel& b) {
-        return std::tie(a.ix, a.iy, a.iz) < std::tie(b.ix, b.iy, b.iz);
-      }));
+  EXPECT_TRUE(std::is_sorted(map.voxels.begin(), map.voxels.end(),
+                             [](const data::GtVoxel& a, const data::GtVoxel& b) {
+                               return std::tie(a.ix, a.iy, a.iz) < std::tie(b.ix, b.iy, b.iz);
+                             }));
 }
 
 }  // namespace

@@ -10,8 +10,8 @@
 #include <functional>
 #include <sstream>
 
-#include "semfuse/eval/gt_voxel_map.hpp"
 #include "semfuse/core/error.hpp"
+#include "semfuse/eval/gt_voxel_map.hpp"
 #include "semfuse/io/sequence.hpp"
 #include "sim_test_util.hpp"
 

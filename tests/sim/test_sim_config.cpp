@@ -4,8 +4,8 @@
 #include <gtest/gtest.h>
 
 #include "semfuse/core/error.hpp"
-#include "semfuse/sim/config_yaml.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
+#include "semfuse/sim/config_yaml.hpp"
 
 namespace semfuse::sim {
 namespace {

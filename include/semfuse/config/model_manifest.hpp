@@ -28,7 +28,6 @@ struct ModelManifest {
   bool lidar_projection_given = false;  ///< the manifest fixes the projection (else per sensor)
 };
 
-
 /// Where exports generated from the shared weights are written (scripts/export_mininet3d.py, run
 /// by the build): $SEMFUSE_GENERATED_MODELS_ROOT, else build/models in the repository. A model
 /// file that is not under the models root is looked for here.

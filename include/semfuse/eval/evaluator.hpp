@@ -47,8 +47,8 @@ struct ScanResult {
 struct FrameResult {
   std::size_t camera = 0;  ///< index into the rig's cameras
   const data::CameraCalibration* calibration = nullptr;
-  const data::CameraFrame* frame = nullptr;  ///< the input, with GT labels when known
-  const ProbabilityImage* raw = nullptr;     ///< segmentation output
+  const data::CameraFrame* frame = nullptr;   ///< the input, with GT labels when known
+  const ProbabilityImage* raw = nullptr;      ///< segmentation output
   const std::vector<Label>* fused = nullptr;  ///< fused labels at raw's resolution
   const Trajectory* trajectory = nullptr;
 };
@@ -57,11 +57,11 @@ struct FrameResult {
 class Evaluator {
  public:
   /// `cameras`: cameras of the rig (for per-camera flip state). `reference`: a variant of the
-  /// LiDAR model scored alongside (borrowed, may be null). `gt_map`: the GT voxel map when known before
-  /// the run; otherwise it is accumulated from the scores' scans and used for the map rows.
+  /// LiDAR model scored alongside (borrowed, may be null). `gt_map`: the GT voxel map when known
+  /// before the run; otherwise it is accumulated from the scores' scans and used for the map rows.
   Evaluator(const Taxonomy& taxonomy, EvaluatorConfig config, std::size_t cameras,
-            data::LidarSegmentationModel* reference,
-            const data::GtVoxelMap* gt_map, double gt_voxel_size_m);
+            data::LidarSegmentationModel* reference, const data::GtVoxelMap* gt_map,
+            double gt_voxel_size_m);
   ~Evaluator();
   Evaluator(const Evaluator&) = delete;
   Evaluator& operator=(const Evaluator&) = delete;

@@ -49,7 +49,7 @@ struct ImageScores {
 
 /// Whole-run timing.
 struct RunTiming {
-  std::vector<StageTiming> stages;   ///< enabled stages in pipeline order
+  std::vector<StageTiming> stages;  ///< enabled stages in pipeline order
   double wall_s = 0.0;
   double data_s = 0.0;               ///< time span of the data processed
   double process_cpu_percent = 0.0;  ///< whole process CPU / wall × 100

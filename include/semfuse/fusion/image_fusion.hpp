@@ -11,13 +11,13 @@
 #include <string>
 #include <vector>
 
-#include "semfuse/fusion/image_fusion_config.hpp"
 #include "semfuse/core/camera.hpp"
 #include "semfuse/core/detection.hpp"
 #include "semfuse/core/pose.hpp"
 #include "semfuse/core/probabilities.hpp"
 #include "semfuse/core/stamp.hpp"
 #include "semfuse/core/trajectory.hpp"
+#include "semfuse/fusion/image_fusion_config.hpp"
 
 namespace semfuse::fusion {
 

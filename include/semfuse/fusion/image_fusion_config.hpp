@@ -3,8 +3,8 @@
 
 #include <cstdint>
 
-#include "semfuse/core/stamp.hpp"
 #include <vector>
+#include "semfuse/core/stamp.hpp"
 
 namespace semfuse::fusion {
 

@@ -82,7 +82,7 @@ class SequenceReader {
   }
   /// Frame i of a camera with the requested parts (GT boxes are always filled when present).
   [[nodiscard]] data::CameraFrame load_image(std::size_t camera, std::size_t i,
-                                         const ImageParts& parts = {}) const;
+                                             const ImageParts& parts = {}) const;
   /// GT boxes of frame i (empty when none).
   [[nodiscard]] const std::vector<data::GtBox>& gt_boxes(std::size_t camera, std::size_t i) const;
   /// Path of one image part: part is "image", "depth", "raw" or "labels".

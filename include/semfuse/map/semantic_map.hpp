@@ -11,18 +11,18 @@
 #include <filesystem>
 #include <functional>
 #include <iosfwd>
-#include <string>
 #include <memory>
 #include <optional>
 #include <span>
+#include <string>
 #include <vector>
 
-#include "semfuse/map/map_config.hpp"
 #include "semfuse/core/point_cloud.hpp"
 #include "semfuse/core/probabilities.hpp"
 #include "semfuse/core/semantic_cloud.hpp"
 #include "semfuse/core/stamp.hpp"
 #include "semfuse/core/voxel_key.hpp"
+#include "semfuse/map/map_config.hpp"
 
 namespace semfuse::map {
 

@@ -22,8 +22,8 @@ namespace semfuse::pipeline {
 /// The simulated scene of one seed (procedural town, UAV flight, sensors).
 struct SimulatedSceneOptions {
   std::uint64_t seed = 7;
-  double seconds = 15.0;          ///< length of the flight
-  std::filesystem::path config;   ///< simulator config YAML (empty: built-in defaults)
+  double seconds = 15.0;         ///< length of the flight
+  std::filesystem::path config;  ///< simulator config YAML (empty: built-in defaults)
 };
 
 /// Owns a simulator; sources made from it must not outlive it.

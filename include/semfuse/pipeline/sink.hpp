@@ -49,7 +49,7 @@ struct FusedFrame {
   const ProbabilityImage* raw = nullptr;             ///< segmentation (null: none)
   const fusion::ImageFusionResult* fused = nullptr;  ///< null when image fusion is off or failed
   const std::vector<Label>* labels = nullptr;  ///< fused labels (else raw arg-max; null: no raw)
-  const std::vector<Detection>* detections = nullptr;  ///< RGB detector output (null: none)
+  const std::vector<Detection>* detections = nullptr;          ///< RGB detector output (null: none)
   const std::vector<Detection>* thermal_detections = nullptr;  ///< thermal boxes fused (or null)
   const Trajectory* trajectory = nullptr;
 };
@@ -72,7 +72,7 @@ struct StageTable {
 
 /// The end of a run: the final map (extracted once for all sinks) and the stage table.
 struct RunEnd {
-  const map::SemanticMap* map = nullptr;               ///< null when the map is off
+  const map::SemanticMap* map = nullptr;                  ///< null when the map is off
   std::optional<SemanticCloud> map_infinite, map_window;  ///< the horizons the map keeps
   StageTable stats;
 };

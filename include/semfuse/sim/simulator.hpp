@@ -6,8 +6,9 @@
 ///
 /// Usage (in-process, what the pipeline does without a folder):
 ///   sim::Simulator sim(config, io::default_taxonomy());
-///   for (std::size_t i = 0; i < sim.num_scans(); ++i) { data::LidarScan s = sim.render_scan(i); ... }
-///   data::CameraFrame img = sim.render_image(sim.calibration().find_camera("rgb0").value(), k);
+///   for (std::size_t i = 0; i < sim.num_scans(); ++i) { data::LidarScan s = sim.render_scan(i);
+///   ... } data::CameraFrame img = sim.render_image(sim.calibration().find_camera("rgb0").value(),
+///   k);
 /// To disk: sim::generate_sequence(sim, sink, options) (the `semfuse sim` command).
 
 #include <array>
@@ -20,10 +21,10 @@
 
 #include "semfuse/core/taxonomy.hpp"
 #include "semfuse/core/trajectory.hpp"
+#include "semfuse/data/sensor_data.hpp"
 #include "semfuse/sim/config.hpp"
 #include "semfuse/sim/ray_caster.hpp"
 #include "semfuse/sim/scene.hpp"
-#include "semfuse/data/sensor_data.hpp"
 
 namespace semfuse::sim {
 
@@ -120,7 +121,8 @@ struct GenerateResult {
 };
 
 /// Renders every scan and image of the simulator in parallel and hands them to `sink`; builds the
-/// The caller builds the GT voxel map from the scans it receives (eval::GtVoxelAccumulator). Exceptions from the sink (e.g. disk full) stop it and propagate.
+/// The caller builds the GT voxel map from the scans it receives (eval::GtVoxelAccumulator).
+/// Exceptions from the sink (e.g. disk full) stop it and propagate.
 [[nodiscard]] GenerateResult generate_sequence(const Simulator& sim, SequenceSink& sink,
                                                const GenerateOptions& options = {});
 

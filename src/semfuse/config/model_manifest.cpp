@@ -6,8 +6,8 @@
 #include <numbers>
 
 #include "semfuse/core/lidar_model.hpp"
-#include "semfuse/io/taxonomy_yaml.hpp"
 #include "semfuse/core/yaml_util.hpp"
+#include "semfuse/io/taxonomy_yaml.hpp"
 
 namespace semfuse::config {
 

@@ -8,15 +8,13 @@
 namespace semfuse {
 
 TimeBins TimeBins::over_range(std::int64_t t_min, std::int64_t t_max, int bins) {
-  ensure<InputError>(bins >= 1 && bins <= 65535, "time bins: bin count {} out of [1, 65535]",
-                     bins);
+  ensure<InputError>(bins >= 1 && bins <= 65535, "time bins: bin count {} out of [1, 65535]", bins);
   ensure<InputError>(t_max >= t_min, "time bins: empty range [{}, {}]", t_min, t_max);
   return {t_min, t_max - t_min + 1, bins};
 }
 
 TimeBins TimeBins::over_sweep(Stamp sweep_ns, int bins) {
-  ensure<InputError>(bins >= 1 && bins <= 65535, "time bins: bin count {} out of [1, 65535]",
-                     bins);
+  ensure<InputError>(bins >= 1 && bins <= 65535, "time bins: bin count {} out of [1, 65535]", bins);
   return {0, std::max<Stamp>(sweep_ns, 1), bins};
 }
 

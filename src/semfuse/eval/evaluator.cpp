@@ -55,8 +55,8 @@ double flip_rate(const std::vector<std::unique_ptr<LabelFlipRate>>& rates) {
 }  // namespace
 
 Evaluator::Evaluator(const Taxonomy& taxonomy, EvaluatorConfig config, std::size_t cameras,
-                     data::LidarSegmentationModel* reference,
-                     const data::GtVoxelMap* gt_map, double gt_voxel_size_m)
+                     data::LidarSegmentationModel* reference, const data::GtVoxelMap* gt_map,
+                     double gt_voxel_size_m)
     : tax_(taxonomy),
       config_(config),
       reference_(reference),

@@ -133,14 +133,14 @@ data::GtVoxelMap GtVoxelAccumulator::result() const {
     }
     map.voxels.push_back(v);
   }
-  std::sort(map.voxels.begin(), map.voxels.end(), [](const data::GtVoxel& a, const data::GtVoxel& b) {
-    if (a.ix != b.ix) return a.ix < b.ix;
-    if (a.iy != b.iy) return a.iy < b.iy;
-    return a.iz < b.iz;
-  });
+  std::sort(map.voxels.begin(), map.voxels.end(),
+            [](const data::GtVoxel& a, const data::GtVoxel& b) {
+              if (a.ix != b.ix) return a.ix < b.ix;
+              if (a.iy != b.iy) return a.iy < b.iy;
+              return a.iz < b.iz;
+            });
   return map;
 }
-
 
 data::GtVoxelMap accumulate_gt_voxel_map(data::Source& scans, double voxel_size_m,
                                          std::size_t classes) {

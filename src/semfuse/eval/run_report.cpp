@@ -97,9 +97,9 @@ std::string RunReport::to_text() const {
     out += iou_summary_text(map.rows());
     out += "images vs GT pixels (mIoU %):\n";
     out += iou_summary_text(image.rows());
-    out += fmt::format(
-        "  label flips between frames on static structure: raw {} %, fused {} %\n",
-        num(100 * image.flip_rate_raw, "{:.2f}"), num(100 * image.flip_rate_fused, "{:.2f}"));
+    out += fmt::format("  label flips between frames on static structure: raw {} %, fused {} %\n",
+                       num(100 * image.flip_rate_raw, "{:.2f}"),
+                       num(100 * image.flip_rate_fused, "{:.2f}"));
   }
   out += "\nstages:\n" + timing_table_text(timing.stages);
   if (!warnings.empty()) {
@@ -139,8 +139,7 @@ std::string ground_truth_markdown(const RunReport& r, const Taxonomy& taxonomy) 
 std::string RunReport::to_markdown(const Taxonomy& taxonomy, const std::string& title,
                                    const std::string& extra_md, bool map_png) const {
   std::string md = "# " + title + "\n\n";
-  md += fmt::format("- Data: {}\n- Perception: **{}**\n- Modules: {}\n", data, perception,
-                    modules);
+  md += fmt::format("- Data: {}\n- Perception: **{}**\n- Modules: {}\n", data, perception, modules);
   md += fmt::format(
       "- Processed {} LiDAR scans and {} camera images in {:.1f} s wall time ({:.1f} s of data, "
       "{:.2f}x real time); whole-process CPU load {:.0f} % (100 % = one core).\n",

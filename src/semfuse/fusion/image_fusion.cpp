@@ -619,8 +619,8 @@ void ImageFusion::Impl::gather_row_depth(RowScratch& s, const FramePlan& f, int 
         depth_img->ptr<float>(dv), depth_cols.data(), f.W, 1.f, zmin, zmax, z, f.depth_at_probs);
   } else {
     s.counters.pixels_with_depth +=
-        simd::gather_depth_row(depth_img->ptr<std::uint16_t>(dv), depth_cols.data(), f.W, 1e-3f, zmin,
-                               zmax, z, f.depth_at_probs);
+        simd::gather_depth_row(depth_img->ptr<std::uint16_t>(dv), depth_cols.data(), f.W, 1e-3f,
+                               zmin, zmax, z, f.depth_at_probs);
   }
 }
 

@@ -3,8 +3,8 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "semfuse/io/atomic_file.hpp"
 #include "semfuse/core/error.hpp"
+#include "semfuse/io/atomic_file.hpp"
 
 namespace semfuse::io {
 

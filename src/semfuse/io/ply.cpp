@@ -5,8 +5,8 @@
 #include <fstream>
 #include <sstream>
 
-#include "semfuse/io/atomic_file.hpp"
 #include "semfuse/core/error.hpp"
+#include "semfuse/io/atomic_file.hpp"
 
 namespace semfuse::io {
 

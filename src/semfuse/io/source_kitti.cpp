@@ -21,7 +21,7 @@ Trajectory identity_trajectory(Stamp t0, Stamp t1) {
 }
 
 std::shared_ptr<data::RigCalibration> kitti_calibration(const io::KittiCalib& calib, int width,
-                                                       int height) {
+                                                        int height) {
   auto cal = std::make_shared<data::RigCalibration>();
   cal->lidar = LidarModel::velodyne_hdl64();
   cal->T_B_L = Pose();  // base = velodyne
@@ -189,8 +189,9 @@ std::unique_ptr<data::Source> make_kitti_object_source(const fs::path& dir) {
   return std::make_unique<KittiObjectSource>(dir);
 }
 
-std::unique_ptr<data::Source> make_kitti_sequence_source(const fs::path& dir, const Taxonomy& taxonomy,
-                                                   const fs::path& semantic_kitti_yaml) {
+std::unique_ptr<data::Source> make_kitti_sequence_source(const fs::path& dir,
+                                                         const Taxonomy& taxonomy,
+                                                         const fs::path& semantic_kitti_yaml) {
   return std::make_unique<KittiSequenceSource>(dir, taxonomy, semantic_kitti_yaml);
 }
 

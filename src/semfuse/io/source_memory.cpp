@@ -38,10 +38,10 @@ class MemorySource final : public data::Source {
 
 }  // namespace
 
-std::unique_ptr<data::Source> make_memory_source(std::shared_ptr<const std::vector<data::SourceMessage>> m,
-                                           std::shared_ptr<const data::RigCalibration> c,
-                                           Trajectory t, std::string d, bool gt,
-                                           std::shared_ptr<const data::GtVoxelMap> map) {
+std::unique_ptr<data::Source> make_memory_source(
+    std::shared_ptr<const std::vector<data::SourceMessage>> m,
+    std::shared_ptr<const data::RigCalibration> c, Trajectory t, std::string d, bool gt,
+    std::shared_ptr<const data::GtVoxelMap> map) {
   return std::make_unique<MemorySource>(std::move(m), std::move(c), std::move(t), std::move(d), gt,
                                         std::move(map));
 }

@@ -2,14 +2,12 @@
 #include "semfuse/io/kitti.hpp"
 #include "semfuse/io/sources.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
-#include "semfuse/io/sources.hpp"
 
 namespace semfuse::io {
 namespace fs = std::filesystem;
 
-
 std::unique_ptr<data::Source> open_source(const fs::path& dir, const std::string& format,
-                                    const Taxonomy& taxonomy, const fs::path& sk_yaml) {
+                                          const Taxonomy& taxonomy, const fs::path& sk_yaml) {
   const io::DatasetFormat f = format.empty() ? io::detect_format(dir) : io::parse_format(format);
   switch (f) {
     case io::DatasetFormat::kKittiObject:

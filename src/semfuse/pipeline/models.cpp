@@ -2,8 +2,8 @@
 
 #include <fmt/format.h>
 
-#include "semfuse/core/error.hpp"
 #include "semfuse/config/model_manifest.hpp"
+#include "semfuse/core/error.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
 #include "semfuse/perception/detector.hpp"
 #include "semfuse/perception/image_segmenter.hpp"
@@ -38,7 +38,8 @@ class NetImage final : public data::ImageSegmentationModel {
  public:
   NetImage(perception::ImageSegmenterConfig c, std::string name)
       : net_(std::move(c)), name_(std::move(name)) {}
-  ProbabilityImage segment(const data::CameraFrame& image, const data::CameraCalibration&) override {
+  ProbabilityImage segment(const data::CameraFrame& image,
+                           const data::CameraCalibration&) override {
     return net_.segment(image.image);
   }
   std::string name() const override { return name_; }
@@ -52,7 +53,8 @@ class NetDetector final : public data::DetectionModel {
  public:
   NetDetector(perception::DetectorConfig c, std::string name)
       : net_(std::move(c)), name_(std::move(name)) {}
-  std::vector<Detection> detect(const data::CameraFrame& image, const data::CameraCalibration&) override {
+  std::vector<Detection> detect(const data::CameraFrame& image,
+                                const data::CameraCalibration&) override {
     return net_.detect(image.image);
   }
   std::string name() const override { return name_; }
@@ -62,8 +64,9 @@ class NetDetector final : public data::DetectionModel {
   std::string name_;
 };
 
-config::ModelManifest load(const std::string& path, config::ModelTask task, const std::string& field,
-                       const std::filesystem::path& root, const Taxonomy& taxonomy) {
+config::ModelManifest load(const std::string& path, config::ModelTask task,
+                           const std::string& field, const std::filesystem::path& root,
+                           const Taxonomy& taxonomy) {
   config::ModelManifest m = config::load_model_manifest(path, root, taxonomy);
   ensure<InputError>(m.task == task, "models.{}: manifest '{}' is a {} model, expected {}", field,
                      path, config::task_name(m.task), config::task_name(task));
@@ -72,8 +75,8 @@ config::ModelManifest load(const std::string& path, config::ModelTask task, cons
 
 }  // namespace
 
-data::PerceptionModels make_perception_models(const config::PipelineConfig& cfg, const Taxonomy& taxonomy,
-                                        std::uint64_t seed) {
+data::PerceptionModels make_perception_models(const config::PipelineConfig& cfg,
+                                              const Taxonomy& taxonomy, std::uint64_t seed) {
   if (cfg.perception == config::PerceptionKind::kSimulated) {
     return make_simulated_perception(cfg, taxonomy, seed);
   }
@@ -88,14 +91,14 @@ data::PerceptionModels make_network_models(const config::PipelineConfig& cfg,
   const std::filesystem::path root = io::resolve_models_root(mc.models_root);
   std::vector<std::string> names;
   if (mod.lidar_segmentation && !mc.lidar_segmenter.empty()) {
-    auto m = load(mc.lidar_segmenter, config::ModelTask::kLidarSegmentation, "lidar_segmenter", root,
-                  taxonomy);
+    auto m = load(mc.lidar_segmenter, config::ModelTask::kLidarSegmentation, "lidar_segmenter",
+                  root, taxonomy);
     pm.lidar = std::make_unique<NetLidar>(m.lidar_segmenter, m.name);
     names.push_back("lidar: " + m.name);
   }
   if (mod.image_segmentation && !mc.image_segmenter.empty()) {
-    auto m = load(mc.image_segmenter, config::ModelTask::kImageSegmentation, "image_segmenter", root,
-                  taxonomy);
+    auto m = load(mc.image_segmenter, config::ModelTask::kImageSegmentation, "image_segmenter",
+                  root, taxonomy);
     pm.image = std::make_unique<NetImage>(m.image_segmenter, m.name);
     names.push_back("image: " + m.name);
   }

@@ -28,7 +28,9 @@ struct DataSpan {
     if (first == kNoStamp) first = t;
     last = std::max(last, t);
   }
-  [[nodiscard]] double seconds() const { return first == kNoStamp ? 0.0 : to_seconds(last - first); }
+  [[nodiscard]] double seconds() const {
+    return first == kNoStamp ? 0.0 : to_seconds(last - first);
+  }
 };
 
 /// Replays `source` into `runtime`: paced by the data's stamps in real-time mode, stopping after
@@ -45,9 +47,9 @@ DataSpan replay(data::Source& source, Runtime& runtime, const config::RuntimeCon
     const bool first = span.first == kNoStamp;
     span.add(m->stamp);
     if (rc.realtime && !first) {
-      const auto due = wall_start + std::chrono::nanoseconds(static_cast<Stamp>(
-                                        static_cast<double>(m->stamp - span.first) /
-                                        rc.realtime_speed));
+      const auto due =
+          wall_start + std::chrono::nanoseconds(static_cast<Stamp>(
+                           static_cast<double>(m->stamp - span.first) / rc.realtime_speed));
       std::this_thread::sleep_until(due);
     }
     runtime.push(*m);

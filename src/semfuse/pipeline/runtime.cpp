@@ -454,8 +454,8 @@ struct Runtime::Impl {
     if (cloud_fusion) {
       StageTimer timer(st_cloud);
       try {
-        cloud_fusion->fuse_into(pts, s->lidar.get(), *s->traj, s->calib->T_B_L,
-                                outp->observations, &outp->fused);
+        cloud_fusion->fuse_into(pts, s->lidar.get(), *s->traj, s->calib->T_B_L, outp->observations,
+                                &outp->fused);
         timer.finish();
       } catch (const std::exception& e) {
         st_cloud.add_failure();
@@ -586,8 +586,8 @@ struct Runtime::Impl {
       in.rgb_detections = f->detections.get();
       if (tf && tf->detections) {
         const data::CameraCalibration& tc = f->calib->cameras[tf->camera];
-        in.thermal =
-            fusion::ImageFusionInput::Thermal{tc.camera, tc.T_B_C, tf->image->stamp, tf->detections.get()};
+        in.thermal = fusion::ImageFusionInput::Thermal{tc.camera, tc.T_B_C, tf->image->stamp,
+                                                       tf->detections.get()};
         item->thermal_detections = *tf->detections;
         item->have_thermal = true;
       }
@@ -621,9 +621,9 @@ struct Runtime::Impl {
     }
     std::sort(keys.begin(), keys.end());
     keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
-    const map::Horizon h =
-        semantic_map->has_horizon(map::Horizon::infinite) ? map::Horizon::infinite
-                                                           : map::Horizon::window;
+    const map::Horizon h = semantic_map->has_horizon(map::Horizon::infinite)
+                               ? map::Horizon::infinite
+                               : map::Horizon::window;
     for (const std::uint64_t k : keys) {
       const auto v = semantic_map->voxel_at(semantic_map->voxel_center(unpack_voxel_key(k)), h);
       if (v) out->push_back(*v);
@@ -733,7 +733,8 @@ struct Runtime::Impl {
   /// on_stats every options.stats_interval_s (force: now).
   void maybe_stats(bool force) {
     const auto now = std::chrono::steady_clock::now();
-    if (!force && std::chrono::duration<double>(now - last_stats).count() < options.stats_interval_s)
+    if (!force &&
+        std::chrono::duration<double>(now - last_stats).count() < options.stats_interval_s)
       return;
     last_stats = now;
     const StageTable t = stage_table();
@@ -787,8 +788,8 @@ struct Runtime::Impl {
     store_cv.notify_all();
   }
 
-  void emit_image(const data::SourceMessage& m, const std::shared_ptr<const data::RigCalibration>& calib,
-                  std::size_t cam) {
+  void emit_image(const data::SourceMessage& m,
+                  const std::shared_ptr<const data::RigCalibration>& calib, std::size_t cam) {
     {
       const std::optional<std::size_t> k = cam;
       ++images_seen;
@@ -945,7 +946,6 @@ struct Runtime::Impl {
     q_sink->close();
     join(7);
   }
-
 };
 
 Runtime::Runtime(config::PipelineConfig config, Taxonomy taxonomy, data::PerceptionModels& models,

@@ -9,7 +9,8 @@
 namespace semfuse::pipeline {
 
 SimulatedScene::SimulatedScene(const SimulatedSceneOptions& options, const Taxonomy& taxonomy) {
-  sim::SimConfig sc = options.config.empty() ? sim::SimConfig{} : sim::load_sim_config(options.config);
+  sim::SimConfig sc =
+      options.config.empty() ? sim::SimConfig{} : sim::load_sim_config(options.config);
   sc.seed = options.seed;
   sc.seconds = options.seconds;
   simulator_ = std::make_unique<sim::Simulator>(sc, taxonomy);

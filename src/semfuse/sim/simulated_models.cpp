@@ -30,7 +30,8 @@ class SimLidar final : public data::LidarSegmentationModel {
 class SimImage final : public data::ImageSegmentationModel {
  public:
   SimImage(SimulatedImageSegmenterConfig c, const Taxonomy& t) : m_(std::move(c), t) {}
-  ProbabilityImage segment(const data::CameraFrame& image, const data::CameraCalibration&) override {
+  ProbabilityImage segment(const data::CameraFrame& image,
+                           const data::CameraCalibration&) override {
     ensure<InputError>(!image.gt_labels.empty(),
                        "simulated image segmentation needs ground-truth label images ({} frame {} "
                        "has none): use --perception models on real data",
@@ -47,7 +48,8 @@ class SimDetector final : public data::DetectionModel {
  public:
   SimDetector(SimulatedDetectorConfig c, const Taxonomy& t, std::string name)
       : m_(std::move(c), t), name_(std::move(name)) {}
-  std::vector<Detection> detect(const data::CameraFrame& image, const data::CameraCalibration& cc) override {
+  std::vector<Detection> detect(const data::CameraFrame& image,
+                                const data::CameraCalibration& cc) override {
     return m_
         .detect(image.gt_boxes, cc.camera.width(), cc.camera.height(), image.stamp, image.camera)
         .detections;
@@ -62,8 +64,8 @@ class SimDetector final : public data::DetectionModel {
 }  // namespace
 
 data::PerceptionModels make_simulated_models(SimPerceptionConfig pc,
-                                            const SimulatedModules& modules,
-                                            const Taxonomy& taxonomy, std::uint64_t seed) {
+                                             const SimulatedModules& modules,
+                                             const Taxonomy& taxonomy, std::uint64_t seed) {
   if (seed != 0) {
     // Different runs of the demo (other seeds) get other perception noise too.
     pc.lidar_segmenter.seed += seed * 1000;

@@ -110,7 +110,7 @@ class SimulatorSource final : public data::Source {
 }  // namespace
 
 std::unique_ptr<data::Source> make_simulator_source(const Simulator& simulator,
-                                              SimulatorSourceOptions options) {
+                                                    SimulatorSourceOptions options) {
   return std::make_unique<SimulatorSource>(simulator, options);
 }
 

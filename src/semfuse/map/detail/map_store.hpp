@@ -23,7 +23,7 @@ namespace semfuse::map::detail {
 // ---- keys --------------------------------------------------------------------------------
 
 inline constexpr float kMaxIndex = static_cast<float>(kVoxelKeyOffset - 1);  // |p / voxel| bound
-inline constexpr int kBlockShift = 2;                                         // blocks of 4³ voxels
+inline constexpr int kBlockShift = 2;                                        // blocks of 4³ voxels
 inline constexpr int kBlockVoxels = 64;
 
 /// Packs voxel (or block) coordinates into 63 bits; coordinates must be within range.
