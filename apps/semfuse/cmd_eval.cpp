@@ -64,20 +64,10 @@ void eval_kitti(const EvalOptions& o) {
       fmt::print("{:<10} missing {}\n", f.id, ply.string());
       continue;
     }
-    const io::PlyData d = io::read_ply(ply);
-    PointCloud pts;
-    const auto& x = d.column("x");
-    const auto& y = d.column("y");
-    const auto& z = d.column("z");
-    const auto& l = d.column("label");
-    std::vector<Label> labels(d.vertex_count);
-    for (std::size_t i = 0; i < d.vertex_count; ++i) {
-      pts.push_back(static_cast<float>(x[i]), static_cast<float>(y[i]), static_cast<float>(z[i]));
-      labels[i] = static_cast<Label>(l[i]);
-    }
+    const io::LabelledPoints cloud = io::read_labelled_ply(ply);
     const cv::Mat img = io::read_image(f.image, 1);
     const auto c =
-        eval::check_kitti_boxes(pts, labels, car, io::read_kitti_labels(*f.label),
+        eval::check_kitti_boxes(cloud.points, cloud.labels, car, io::read_kitti_labels(*f.label),
                                 io::read_kitti_calib(f.calib), img.cols, img.rows, o.margin_m);
     fmt::print("{:<10} {:>9} {:>9} {:>8.1f} {:>9} {:>8.1f}\n", f.id, c.car_boxes, c.in_car_box,
                100 * c.in_box_car_fraction(), c.away, 100 * c.away_car_fraction());

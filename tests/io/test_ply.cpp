@@ -38,6 +38,28 @@ TEST(Ply, SemanticCloudRoundTrip) {
   EXPECT_EQ(ply.column("intensity")[1], 10.0);
   EXPECT_NE(std::find(ply.comments.begin(), ply.comments.end(), "class 6 person"),
             ply.comments.end());
+  const LabelledPoints lp = read_labelled_ply(p);
+  ASSERT_EQ(lp.points.size(), 3u);
+  EXPECT_EQ(lp.labels, cloud.labels);
+  EXPECT_EQ(lp.points.y[2], -4.f);
+  fs::remove(p);
+}
+
+TEST(Ply, LabelledReadNamesTheMissingProperty) {
+  const fs::path p =
+      fs::temp_directory_path() / ("semfuse_ply_nolabel_" + std::to_string(::getpid()) + ".ply");
+  {
+    std::ofstream out(p);
+    out << "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\n"
+           "property float z\nend_header\n1 2 3\n";
+  }
+  try {
+    (void)read_labelled_ply(p);
+    ADD_FAILURE() << "expected InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("'label'"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find(p.string()), std::string::npos) << e.what();
+  }
   fs::remove(p);
 }
 

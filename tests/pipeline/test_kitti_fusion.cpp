@@ -28,18 +28,11 @@ eval::KittiBoxCounts score_clouds(const fs::path& kitti, const fs::path& clouds,
   eval::KittiBoxCounts total;
   for (const auto& f : io::list_kitti_object(kitti)) {
     if (!f.label) continue;
-    const io::PlyData d = io::read_ply(clouds / (f.id + ".ply"));
-    PointCloud pts;
-    std::vector<Label> labels(d.vertex_count);
-    for (std::size_t i = 0; i < d.vertex_count; ++i) {
-      pts.push_back(static_cast<float>(d.column("x")[i]), static_cast<float>(d.column("y")[i]),
-                    static_cast<float>(d.column("z")[i]));
-      labels[i] = static_cast<Label>(d.column("label")[i]);
-    }
+    const io::LabelledPoints cloud = io::read_labelled_ply(clouds / (f.id + ".ply"));
     const cv::Mat img = io::read_image(f.image, 1);
-    total +=
-        eval::check_kitti_boxes(pts, labels, tax.index_of("car"), io::read_kitti_labels(*f.label),
-                                io::read_kitti_calib(f.calib), img.cols, img.rows);
+    total += eval::check_kitti_boxes(cloud.points, cloud.labels, tax.index_of("car"),
+                                     io::read_kitti_labels(*f.label), io::read_kitti_calib(f.calib),
+                                     img.cols, img.rows);
   }
   return total;
 }

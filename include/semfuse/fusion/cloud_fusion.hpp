@@ -150,6 +150,10 @@ class CloudFusion {
   // Stage 1 (prepare_points): validity, time bins, bin poses, points into the reference frame.
   void prepare_points(const PointCloud& points_L, const Trajectory& T_W_B, const Pose& T_B_L,
                       CloudFusionStats* stats);
+  /// Mean capture time and pose T_W_L of each time bin; points of bins the trajectory does not
+  /// cover become invalid (motion compensation on).
+  void bin_poses(const PointCloud& points_L, const Trajectory& T_W_B, const Pose& T_B_L,
+                 const TimeBins& time_bins, CloudFusionStats* stats);
   void points_to_reference(const PointCloud& points_L);
   // Stage 2 (process_camera, per camera): checks, projection, occlusion, sampling, boxes.
   void process_camera(std::size_t k, const CameraObservation& cam, const PointCloud& points_L,

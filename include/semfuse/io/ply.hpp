@@ -40,4 +40,13 @@ struct PlyData {
 /// InputError names the file and what is wrong (truncated, unknown type, ...).
 [[nodiscard]] PlyData read_ply(const std::filesystem::path& path);
 
+/// Points and labels of a labelled cloud (write_semantic_ply, or any PLY with x, y, z, label).
+struct LabelledPoints {
+  PointCloud points;
+  std::vector<Label> labels;
+};
+/// Reads x, y, z and label of every vertex; InputError names the file and a missing property
+/// or a label outside 0..255.
+[[nodiscard]] LabelledPoints read_labelled_ply(const std::filesystem::path& path);
+
 }  // namespace semfuse::io

@@ -404,6 +404,14 @@ void CloudFusion::prepare_points(const PointCloud& points_L, const Trajectory& T
     stats->skipped_out_of_range += chunk_skipped_[2 * ch + 1];
   }
 
+  bin_poses(points_L, T_W_B, T_B_L, time_bins, stats);
+  points_to_reference(points_L);
+}
+
+void CloudFusion::bin_poses(const PointCloud& points_L, const Trajectory& T_W_B, const Pose& T_B_L,
+                            const TimeBins& time_bins, CloudFusionStats* stats) {
+  const std::size_t n = points_L.size();
+  std::uint16_t* bin_of = point_bin_.data();
   // Mean capture time and pose T_W_L of each bin (eq. 1, the scan's half: the one deskew).
   const bool need_poses = config_.motion_compensation || config_.ground_test;
   scan_poses_.compute_from_counts(points_L.stamp, time_bins, ScanPoses::BinTime::kMean, bin_count_,
@@ -432,8 +440,6 @@ void CloudFusion::prepare_points(const PointCloud& points_L, const Trajectory& T
       if (bin_of[i] != kInvalidBin && !bin_valid_[bin_of[i]]) bin_of[i] = kInvalidBin;
     }
   }
-
-  points_to_reference(points_L);
 }
 
 void CloudFusion::points_to_reference(const PointCloud& points_L) {

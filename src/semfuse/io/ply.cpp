@@ -179,4 +179,25 @@ PlyData read_ply(const std::filesystem::path& path) {
   return ply;
 }
 
+LabelledPoints read_labelled_ply(const std::filesystem::path& path) {
+  const PlyData d = read_ply(path);
+  for (const char* name : {"x", "y", "z", "label"}) {
+    ensure<InputError>(d.has(name), "PLY '{}': no vertex property '{}'", path.string(), name);
+  }
+  const auto& x = d.column("x");
+  const auto& y = d.column("y");
+  const auto& z = d.column("z");
+  const auto& l = d.column("label");
+  LabelledPoints out;
+  out.labels.resize(d.vertex_count);
+  for (std::size_t i = 0; i < d.vertex_count; ++i) {
+    out.points.push_back(static_cast<float>(x[i]), static_cast<float>(y[i]),
+                         static_cast<float>(z[i]));
+    ensure<InputError>(l[i] >= 0 && l[i] <= 255, "PLY '{}': vertex {} has label {}", path.string(),
+                       i, l[i]);
+    out.labels[i] = static_cast<Label>(l[i]);
+  }
+  return out;
+}
+
 }  // namespace semfuse::io
