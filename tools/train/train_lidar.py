@@ -1,0 +1,237 @@
+#!/usr/bin/env python3
+"""Trains the OS0-128 range-image segmenter (models.RangeDSNet) on exported simulator data.
+
+  nice -n 19 /usr/bin/python3 tools/train/train_lidar.py --data tools/train/data \
+      --out tools/train/runs/lidar --minutes 60
+
+Training time is the budget: the learning rate follows a cosine over --minutes of wall time (one
+thread), so the same command fits a slow or fast machine. Inputs are exactly what
+perception::LidarSegmenter builds (range, x, y, z, intensity normalised with the training set's
+statistics, empty pixels 0). Augmentation: random 512-column crops (azimuth), mirror (y -> -y),
+intensity gain / offset / noise, random point dropout, range jitter. Loss: class-weighted cross
+entropy + Lovasz-softmax. Writes last.pt (the model that ships: no selection on held-out data) and best.pt (best on the
+validation seed, for information), stats.json; evaluate_lidar.py evaluates on the test seed and
+exports ONNX.
+"""
+import argparse
+import json
+import math
+import os
+import sys
+import time
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+import lidar_common as lc  # noqa: E402
+import semfuse_data as sd  # noqa: E402
+from models import RangeDSNet, count_params  # noqa: E402
+
+NC = len(sd.LIDAR_CLASSES)
+
+
+def lovasz_softmax(probs, labels, ignore=255):
+    """Lovasz-softmax loss (Berman et al. 2018) over the present classes, flattened."""
+    C = probs.shape[1]
+    p = probs.permute(0, 2, 3, 1).reshape(-1, C)
+    y = labels.reshape(-1)
+    keep = y != ignore
+    p, y = p[keep], y[keep]
+    if y.numel() == 0:
+        return probs.sum() * 0
+    losses = []
+    for c in torch.unique(y):
+        fg = (y == c).float()
+        err = (fg - p[:, c]).abs()
+        err_s, perm = torch.sort(err, descending=True)
+        fg_s = fg[perm]
+        gts = fg_s.sum()
+        inter = gts - fg_s.cumsum(0)
+        union = gts + (1 - fg_s).cumsum(0)
+        jac = 1 - inter / union
+        jac[1:] = jac[1:] - jac[:-1]
+        losses.append(torch.dot(err_s, jac))
+    return torch.stack(losses).mean()
+
+
+def make_batch(P, L, idx, mean, std, width, rng, augment=True):
+    """P, L: arrays (S,5,H,W) / (S,H,W), or lists of such arrays with idx = (list, scan) pairs."""
+    if isinstance(P, list):
+        x = np.stack([P[a][b] for a, b in idx]).astype(np.float32)   # B,5,H,W
+        y = np.stack([L[a][b] for a, b in idx])                      # B,H,W
+    else:
+        x = P[idx].astype(np.float32)
+        y = L[idx].copy()
+    B, _, H, W = x.shape
+    if augment:
+        for b in range(B):
+            s = rng.integers(0, W)
+            x[b] = np.roll(x[b], -s, axis=2)
+            y[b] = np.roll(y[b], -s, axis=1)
+        x, y = x[..., :width], y[..., :width]
+        filled = x[:, 0] > 0
+        for b in range(B):
+            if rng.random() < 0.5:         # mirror: y -> -y reverses the column order
+                x[b] = x[b, :, :, ::-1]
+                y[b] = y[b, :, ::-1]
+                x[b, 2] = -x[b, 2]
+        filled = x[:, 0] > 0
+        # intensity: gain, offset, noise (remission models differ between sensors)
+        gain = rng.uniform(0.7, 1.3, (B, 1, 1)).astype(np.float32)
+        off = rng.uniform(-0.05, 0.05, (B, 1, 1)).astype(np.float32)
+        noise = rng.normal(0, 1, x[:, 4].shape).astype(np.float32) * \
+            rng.uniform(0, 0.05, (B, 1, 1)).astype(np.float32)
+        x[:, 4] = np.clip(x[:, 4] * gain + off + noise, 0, 1.5)
+        # range jitter along the ray
+        j = 1 + rng.normal(0, 1, x[:, 0].shape).astype(np.float32) * 0.002
+        x[:, :4] *= j[:, None]
+        # point dropout: 0-15 % of the returns, plus occasionally whole beams
+        drop = rng.random(x[:, 0].shape) < rng.uniform(0, 0.15, (B, 1, 1))
+        beams = rng.random((B, H, 1)) < rng.uniform(0, 0.05, (B, 1, 1))
+        drop |= beams
+        x[:, :, :, :][np.broadcast_to(drop[:, None], x.shape)] = 0
+        y[drop] = sd.IGNORE
+        filled = x[:, 0] > 0
+    else:
+        filled = x[:, 0] > 0
+    xn = (x - mean[None, :, None, None]) / std[None, :, None, None]
+    xn *= filled[:, None]
+    return torch.from_numpy(np.ascontiguousarray(xn, np.float32)), \
+        torch.from_numpy(np.ascontiguousarray(y).astype(np.int64))
+
+
+def evaluate_pixels(model, P, L, mean, std, batch=4):
+    model.eval()
+    conf = np.zeros((NC, NC), np.int64)
+    with torch.no_grad():
+        for i in range(0, len(P), batch):
+            idx = np.arange(i, min(len(P), i + batch))
+            x, y = make_batch(P, L, idx, mean, std, P.shape[-1], None, augment=False)
+            pred = model(x).argmax(1).numpy()
+            y = y.numpy()
+            m = y != sd.IGNORE
+            np.add.at(conf, (y[m], pred[m]), 1)
+    model.train()
+    tp = np.diag(conf).astype(float)
+    present = conf.sum(1) > 0
+    iou = tp / np.maximum(1, conf.sum(1) + conf.sum(0) - tp)
+    return float(iou[present].mean() * 100), {sd.LIDAR_CLASSES[c]: round(100 * iou[c], 1)
+                                              for c in range(NC) if present[c]}
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--data", default=os.path.join(HERE, "data"))
+    ap.add_argument("--out", default=os.path.join(HERE, "runs", "lidar"))
+    ap.add_argument("--test-seed", type=int, default=11, help="held out, never read here")
+    ap.add_argument("--val-seed", type=int, default=20, help="held out, periodic check")
+    ap.add_argument("--minutes", type=float, default=60)
+    ap.add_argument("--batch", type=int, default=4)
+    ap.add_argument("--crop-width", type=int, default=256)
+    ap.add_argument("--lr", type=float, default=3e-3)
+    ap.add_argument("--lovasz", type=float, default=1.0)
+    ap.add_argument("--eval-every-min", type=float, default=10)
+    ap.add_argument("--arch", default="{}", help="JSON kwargs of RangeDSNet")
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(args.seed)
+    rng = np.random.default_rng(args.seed)
+    os.makedirs(args.out, exist_ok=True)
+
+    # Training seeds: every lidar_seed*.npz but the test and validation seeds; files that appear
+    # while training runs (the export still going) are added every few minutes.
+    excl = (args.test_seed, args.val_seed)
+    P, L, meta = lc.load_lidar(args.data, exclude=excl, concat=False)
+    if not P:
+        raise SystemExit("no training data")
+    Pe, Le, _ = lc.load_lidar(args.data, seeds=[args.val_seed])
+    Pe, Le = Pe[::4], Le[::4]   # 1 in 4 validation scans for the periodic check
+    mean, std = lc.channel_stats(np.concatenate([p[::4] for p in P]))
+    mean, std = mean.astype(np.float32), std.astype(np.float32)
+    Ls = np.concatenate([l[::8] for l in L])
+    freq = np.bincount(Ls[Ls != sd.IGNORE].ravel(), minlength=NC).astype(np.float64)
+    freq /= freq.sum()
+    weights = np.clip(1.0 / np.sqrt(freq + 1e-4), 1.0, 50.0)
+    weights /= weights[freq > 0].min()
+    weights = np.minimum(weights, 20.0)
+    arch = json.loads(args.arch)
+    model = RangeDSNet(NC, **arch)
+    stats = {"stats_from_seeds": [m["seed"] for m in meta],
+             "test_seed": args.test_seed, "val_seed": args.val_seed, "mean": mean.tolist(), "std": std.tolist(),
+             "class_freq": freq.round(5).tolist(), "class_weights": weights.round(3).tolist(),
+             "classes": sd.LIDAR_CLASSES, "arch": arch, "params": count_params(model),
+             "args": vars(args)}
+    print(json.dumps(stats), flush=True)
+    opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=1e-4)
+    wt = torch.tensor(weights, dtype=torch.float32)
+    budget = args.minutes * 60
+    t0 = time.time()
+    next_eval = args.eval_every_min * 60
+    best = -1.0
+    it = 0
+    hist = []
+    next_reload = 180
+    while True:
+        el = time.time() - t0
+        if el >= budget:
+            break
+        if el >= next_reload:
+            next_reload += 180
+            P2, L2, m2 = lc.load_lidar(args.data, exclude=excl, concat=False,
+                                       skip=[m["seed"] for m in meta])
+            if m2:
+                P += P2
+                L += L2
+                meta += m2
+                print(f"added seeds {[m['seed'] for m in m2]}: {len(meta)} seeds, "
+                      f"{sum(len(p) for p in P)} scans", flush=True)
+        frac = el / budget
+        warm = min(1.0, it / 100)
+        lr = args.lr * warm * (0.02 + 0.98 * 0.5 * (1 + math.cos(math.pi * frac)))
+        for g in opt.param_groups:
+            g["lr"] = lr
+        sizes = np.array([len(p) for p in P])
+        a = rng.choice(len(P), args.batch, p=sizes / sizes.sum())
+        idx = [(int(k), int(rng.integers(0, sizes[k]))) for k in a]
+        x, y = make_batch(P, L, idx, mean, std, args.crop_width, rng)
+        logits = model(x)
+        loss = F.cross_entropy(logits, y, weight=wt, ignore_index=sd.IGNORE)
+        if args.lovasz > 0:
+            loss = loss + args.lovasz * lovasz_softmax(F.softmax(logits, 1), y)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        it += 1
+        hist.append(float(loss))
+        if it % 25 == 0:
+            print(f"it {it} t {el / 60:.1f} min lr {lr:.2e} loss {np.mean(hist[-25:]):.4f}",
+                  flush=True)
+        if el >= next_eval or time.time() - t0 >= budget:
+            next_eval += args.eval_every_min * 60
+            miou, per = evaluate_pixels(model, Pe, Le, mean, std)
+            print(f"EVAL it {it} t {el / 60:.1f} min pixel mIoU(val seed {args.val_seed})"
+                  f" {miou:.2f} {per}", flush=True)
+            torch.save({"model": model.state_dict(), "arch": arch, "mean": mean, "std": std,
+                        "it": it, "train_seeds": [m["seed"] for m in meta]}, os.path.join(args.out, "last.pt"))
+            if miou > best:
+                best = miou
+                torch.save({"model": model.state_dict(), "arch": arch, "mean": mean, "std": std,
+                            "it": it, "train_seeds": [m["seed"] for m in meta]}, os.path.join(args.out, "best.pt"))
+    miou, per = evaluate_pixels(model, Pe, Le, mean, std)
+    print(f"EVAL final it {it} pixel mIoU {miou:.2f} {per}", flush=True)
+    torch.save({"model": model.state_dict(), "arch": arch, "mean": mean, "std": std, "it": it, "train_seeds": [m["seed"] for m in meta]},
+               os.path.join(args.out, "last.pt"))
+    stats.update(train_seeds=[m["seed"] for m in meta],
+                 train_scans=int(sum(len(p) for p in P)), iterations=it,
+                 minutes=(time.time() - t0) / 60, final_val_pixel_miou=miou)
+    with open(os.path.join(args.out, "stats.json"), "w") as f:
+        json.dump(stats, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()

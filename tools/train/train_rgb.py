@@ -1,0 +1,198 @@
+#!/usr/bin/env python3
+"""Trains the compact RGB segmenter (models.ImageDSNet) on exported simulator frames (rgb0 and
+rgb1, 212x120 area-downscaled) at a 224x128 network input, and exports it.
+
+  nice -n 19 /usr/bin/python3 tools/train/train_rgb.py --minutes 45 --out tools/train/runs/rgb
+
+Inputs as perception::ImageSegmenter builds them (stretch to 224x128, BGR, /255, minus mean, over
+std). Augmentation (domain randomisation on top of the per-seed lighting of the export):
+brightness, contrast, gamma, per-channel gain, saturation, Gaussian noise, blur, mirror, random
+scale / crop. Weighted cross entropy + Lovasz-softmax. The cosine schedule runs over --minutes.
+"""
+import argparse
+import glob
+import json
+import math
+import os
+import sys
+import time
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+import semfuse_data as sd  # noqa: E402
+from models import ImageDSNet, count_params  # noqa: E402
+from train_lidar import lovasz_softmax  # noqa: E402
+
+RGB_CLASSES = [c for c in sd.CLASSES if c != "unlabeled"]
+NC = len(RGB_CLASSES)
+LUT = np.full(256, sd.IGNORE, np.uint8)
+for k, n in enumerate(RGB_CLASSES):
+    LUT[sd.CLASSES.index(n)] = k
+IN_W, IN_H = 224, 128
+
+
+def load(data_dir, seeds=None, exclude=()):
+    I, L, used = [], [], []
+    for f in sorted(glob.glob(os.path.join(data_dir, "cams_seed*.npz"))):
+        seed = int(os.path.basename(f)[len("cams_seed"):-4])
+        if (seeds is not None and seed not in seeds) or seed in exclude:
+            continue
+        z = np.load(f)
+        for cam in ("rgb0", "rgb1"):
+            if f"{cam}_img" in z:
+                I.append(z[f"{cam}_img"])
+                L.append(LUT[z[f"{cam}_lab"]])
+        used.append(seed)
+    return np.concatenate(I), np.concatenate(L), used
+
+
+def to_tensor(img, lab):
+    x = torch.from_numpy(img).permute(0, 3, 1, 2).float() / 255.0
+    y = torch.from_numpy(lab.astype(np.int64))
+    return x, y
+
+
+def augment(x, y, rng):
+    """x B,3,h,w in 0..1 (BGR), y B,h,w -> augmented at the network size."""
+    B = x.shape[0]
+    outx, outy = [], []
+    for b in range(B):
+        xi, yi = x[b:b + 1], y[b:b + 1, None].float()
+        s = rng.uniform(1.0, 1.5)
+        h, w = xi.shape[2:]
+        ch, cw = int(h / s), int(w / s)
+        oy, ox = rng.integers(0, h - ch + 1), rng.integers(0, w - cw + 1)
+        xi = xi[:, :, oy:oy + ch, ox:ox + cw]
+        yi = yi[:, :, oy:oy + ch, ox:ox + cw]
+        xi = F.interpolate(xi, size=(IN_H, IN_W), mode="bilinear", align_corners=False)
+        yi = F.interpolate(yi, size=(IN_H, IN_W), mode="nearest")
+        if rng.random() < 0.5:
+            xi, yi = xi.flip(3), yi.flip(3)
+        outx.append(xi)
+        outy.append(yi)
+    x = torch.cat(outx)
+    y = torch.cat(outy)[:, 0].long()
+    g = lambda a, b, shape=(B, 1, 1, 1): torch.from_numpy(rng.uniform(a, b, shape)).float()
+    gray = x.mean(1, keepdim=True)
+    x = gray + (x - gray) * g(0.5, 1.5)                      # saturation
+    x = x * g(0.85, 1.15, (B, 3, 1, 1))                       # white balance
+    m = x.mean((1, 2, 3), keepdim=True)
+    x = (x - m) * g(0.6, 1.4) + m * g(0.5, 1.5)               # contrast, brightness
+    x = x.clamp(0, 1) ** g(0.7, 1.4)                          # gamma
+    blur = rng.random(B) < 0.3
+    if blur.any():
+        k = torch.tensor([1.0, 2.0, 1.0])
+        k = (k[:, None] * k[None]) / 16
+        xb = F.conv2d(F.pad(x, (1, 1, 1, 1), mode="replicate"), k.expand(3, 1, 3, 3), groups=3)
+        x = torch.where(torch.from_numpy(blur)[:, None, None, None], xb, x)
+    x = x + torch.randn_like(x) * g(0, 0.025)                 # sensor noise
+    return x.clamp(0, 1), y
+
+
+def prep_eval(x):
+    return F.interpolate(x, size=(IN_H, IN_W), mode="bilinear", align_corners=False)
+
+
+def evaluate(model, I, L, mean, std, batch=16):
+    """Pixel IoU at the exported label resolution (212x120): logits upsampled bilinearly."""
+    model.eval()
+    conf = np.zeros((NC, NC), np.int64)
+    with torch.no_grad():
+        for i in range(0, len(I), batch):
+            x, y = to_tensor(I[i:i + batch], L[i:i + batch])
+            lg = model((prep_eval(x) - mean) / std)
+            lg = F.interpolate(lg, size=y.shape[1:], mode="bilinear", align_corners=False)
+            p = lg.argmax(1).numpy()
+            y = y.numpy()
+            k = y != sd.IGNORE
+            np.add.at(conf, (y[k], p[k]), 1)
+    model.train()
+    tp = np.diag(conf).astype(float)
+    present = conf.sum(1) > 0
+    iou = tp / np.maximum(1, conf.sum(1) + conf.sum(0) - tp)
+    return float(iou[present].mean() * 100), {RGB_CLASSES[c]: round(100 * iou[c], 1)
+                                              for c in range(NC) if present[c]}, conf
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--data", default=os.path.join(HERE, "data"))
+    ap.add_argument("--out", default=os.path.join(HERE, "runs", "rgb"))
+    ap.add_argument("--test-seed", type=int, default=11)
+    ap.add_argument("--val-seed", type=int, default=20)
+    ap.add_argument("--minutes", type=float, default=45)
+    ap.add_argument("--batch", type=int, default=8)
+    ap.add_argument("--lr", type=float, default=3e-3)
+    ap.add_argument("--eval-every-min", type=float, default=10)
+    ap.add_argument("--arch", default="{}")
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(args.seed)
+    rng = np.random.default_rng(args.seed)
+    os.makedirs(args.out, exist_ok=True)
+    I, L, seeds = load(args.data, exclude=(args.test_seed, args.val_seed))
+    Iv, Lv, _ = load(args.data, seeds=[args.val_seed])
+    Iv, Lv = Iv[::4], Lv[::4]
+    x0 = I[::10].reshape(-1, 3).astype(np.float64) / 255
+    mean = torch.tensor(x0.mean(0), dtype=torch.float32).view(1, 3, 1, 1)
+    std = torch.tensor(x0.std(0), dtype=torch.float32).view(1, 3, 1, 1)
+    freq = np.bincount(L[::4][L[::4] != sd.IGNORE].ravel(), minlength=NC).astype(np.float64)
+    freq /= freq.sum()
+    w = np.clip(1.0 / np.sqrt(freq + 1e-4), 1.0, 1e9)
+    w = np.minimum(w / w[freq > 0].min(), 20.0)
+    arch = json.loads(args.arch)
+    model = ImageDSNet(NC, **arch)
+    info = {"train_seeds": seeds, "frames": int(len(I)), "val_seed": args.val_seed,
+            "test_seed": args.test_seed, "mean_bgr": mean.flatten().tolist(),
+            "std_bgr": std.flatten().tolist(), "class_freq": freq.round(5).tolist(),
+            "class_weights": w.round(3).tolist(), "classes": RGB_CLASSES, "arch": arch,
+            "params": count_params(model), "input": [IN_W, IN_H], "args": vars(args)}
+    print(json.dumps(info), flush=True)
+    opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=1e-4)
+    wt = torch.tensor(w, dtype=torch.float32)
+    budget, t0, it, hist = args.minutes * 60, time.time(), 0, []
+    next_eval = args.eval_every_min * 60
+    save = lambda name: torch.save({"model": model.state_dict(), "arch": arch, "mean": mean,
+                                    "std": std, "it": it, "train_seeds": seeds},
+                                   os.path.join(args.out, name))
+    while time.time() - t0 < budget:
+        el = time.time() - t0
+        lr = args.lr * min(1.0, it / 100) * (0.02 + 0.98 * 0.5 * (1 + math.cos(math.pi * el / budget)))
+        for gr in opt.param_groups:
+            gr["lr"] = lr
+        idx = rng.integers(0, len(I), args.batch)
+        x, y = to_tensor(I[idx], L[idx])
+        x, y = augment(x, y, rng)
+        logits = model((x - mean) / std)
+        yd = F.interpolate(y[:, None].float(), size=logits.shape[2:], mode="nearest")[:, 0].long()
+        loss = F.cross_entropy(logits, yd, weight=wt, ignore_index=sd.IGNORE) + \
+            lovasz_softmax(F.softmax(logits, 1), yd)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        it += 1
+        hist.append(float(loss))
+        if it % 25 == 0:
+            print(f"it {it} t {el / 60:.1f} min lr {lr:.2e} loss {np.mean(hist[-25:]):.4f}",
+                  flush=True)
+        if el >= next_eval:
+            next_eval += args.eval_every_min * 60
+            miou, per, _ = evaluate(model, Iv, Lv, mean, std)
+            print(f"EVAL it {it} t {el / 60:.1f} min val mIoU {miou:.2f} {per}", flush=True)
+            save("last.pt")
+    miou, per, _ = evaluate(model, Iv, Lv, mean, std)
+    print(f"EVAL final it {it} val mIoU {miou:.2f} {per}", flush=True)
+    save("last.pt")
+    info.update(iterations=it, minutes=(time.time() - t0) / 60, final_val_miou=miou)
+    with open(os.path.join(args.out, "stats.json"), "w") as f:
+        json.dump(info, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()
