@@ -101,7 +101,7 @@ def main():
     man = MANIFEST.format(
         name=args.name, desc="Range-image segmenter for the Ouster OS0-128, 128x1024, trained on "
         "the semfuse simulator (RangeDSNet)", seeds=" ".join(map(str, train_seeds)) or "see card",
-        licence="Apache-2.0 (weights trained here on simulated data)", h=128, w=1024,
+        licence="same as the semfuse repository (trained from scratch here on simulated data, no third-party data or weights)", h=128, w=1024,
         mean=f(mean), std=f(std), stride=1, bp=args.back_projection,
         native=", ".join(sd.LIDAR_CLASSES), mapping=mapping)
     man_path = os.path.join(args.models, args.name + ".yaml")

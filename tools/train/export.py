@@ -61,6 +61,15 @@ def randomised_config(seed):
     }
 
 
+def save_npz(path, **arrays):
+    """np.savez_compressed to a temporary name + rename: a reader (training that picks up new
+    seeds while the export runs) never sees half a file."""
+    tmp = path + ".part"
+    with open(tmp, "wb") as f:
+        np.savez_compressed(f, **arrays)
+    os.replace(tmp, path)
+
+
 def export_lidar(seq, out_path, keep_points, stride=1):
     calib = sd.read_yaml(os.path.join(seq, "calibration.yaml"))
     proj = sd.lidar_projection_from_calibration(calib)
@@ -83,7 +92,7 @@ def export_lidar(seq, out_path, keep_points, stride=1):
     if keep_points:
         extra = {"pts": np.concatenate(pts), "plabel": np.concatenate(plab),
                  "offsets": np.array(offs, np.int64)}
-    np.savez_compressed(out_path, proj=P, label=L, files=np.array(files),
+    save_npz(out_path, proj=P, label=L, files=np.array(files),
                         beams=np.array(calib["lidar"]["beam_elevation_rad"]), **extra)
     return S
 
@@ -112,7 +121,7 @@ def export_cams(seq, out_path, frame_stride=1):
         boxes[:, 0] = [fmap[f] for f in boxes[:, 0]]
         arrays[f"{name}_boxes"] = boxes
         arrays[f"{name}_size"] = np.array([cam["width"], cam["height"]])
-    np.savez_compressed(out_path, cams=np.array([c["name"] for c in calib["cameras"]]), **arrays)
+    save_npz(out_path, cams=np.array([c["name"] for c in calib["cameras"]]), **arrays)
 
 
 def main():

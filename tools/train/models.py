@@ -197,3 +197,54 @@ class ImageDSNet(nn.Module):
         d2 = self.dec2b(self.dec2(torch.cat([up(d3), s2], 1)))
         d1 = self.dec1b(self.dec1(torch.cat([up(d2), s1], 1)))
         return self.head(d1)
+
+
+class TinyDet(nn.Module):
+    """Anchor-free detector with NanoDet's output contract (perception head `nanodet`): per
+    stride an (N, C) sigmoid score map and an (N, 4*(reg_max+1)) GFL side-distance map, N = cells
+    row-major. Depthwise-separable encoder to 1/16 (ImageDSNet's), heads at strides 8 and 16."""
+
+    def __init__(self, classes, reg_max=7, c1=16, c2=32, c3=64, c4=128, n3=2, n4=3, ch=64):
+        super().__init__()
+        self.reg_max = reg_max
+        self.stem = cbr(3, c1, 3, 2)
+        self.down2 = cbr(c1, c2, 3, 2)
+        self.enc2 = DSRes(c2)
+        self.down3 = ds_down(c2, c3)
+        self.enc3 = nn.Sequential(*[DSRes(c3) for _ in range(n3)])
+        self.down4 = ds_down(c3, c4)
+        self.enc4 = nn.Sequential(*[DSRes(c4) for _ in range(n4)])
+        self.lat16 = cbr(c4, ch, 1)
+        self.lat8 = cbr(c3 + ch, ch, 1)
+        self.heads = nn.ModuleList()
+        for _ in range(2):
+            self.heads.append(nn.Sequential(cbr(ch, ch, 3, groups=ch), cbr(ch, ch, 1),
+                                            cbr(ch, ch, 3, groups=ch), cbr(ch, ch, 1)))
+        self.cls = nn.ModuleList([conv1x1(ch, classes, bias=True) for _ in range(2)])
+        self.box = nn.ModuleList([conv1x1(ch, 4 * (reg_max + 1), bias=True) for _ in range(2)])
+        for c in self.cls:
+            nn.init.constant_(c.bias, -4.6)   # prior 0.01
+
+    def features(self, x):
+        s2 = self.enc2(self.down2(self.stem(x)))
+        s3 = self.enc3(self.down3(s2))
+        s4 = self.enc4(self.down4(s3))
+        p16 = self.lat16(s4)
+        p8 = self.lat8(torch.cat([F.interpolate(p16, scale_factor=2.0, mode="nearest"), s3], 1))
+        return [p8, p16]
+
+    def forward_raw(self, x):
+        """Training: per level (cls logits B,C,h,w; box logits B,4*(R+1),h,w)."""
+        out = []
+        for k, f in enumerate(self.features(x)):
+            h = self.heads[k](f)
+            out.append((self.cls[k](h), self.box[k](h)))
+        return out
+
+    def forward(self, x):
+        """Export: scores8, boxes8, scores16, boxes16 as (1, N, C) / (1, N, 4*(R+1))."""
+        outs = []
+        for c, b in self.forward_raw(x):
+            outs.append(torch.sigmoid(c).flatten(2).permute(0, 2, 1))
+            outs.append(b.flatten(2).permute(0, 2, 1))
+        return tuple(outs)

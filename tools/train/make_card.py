@@ -1,0 +1,164 @@
+#!/usr/bin/env python3
+"""Measures speed and writes models/NAME/MODEL_CARD.md from the run's stats.json and eval JSON
+(every number in the card comes from those files or from the timing run here).
+
+  /usr/bin/python3 tools/train/make_card.py lidar --run tools/train/runs/lidar --name rangeds-os0-128
+  /usr/bin/python3 tools/train/make_card.py rgb --run tools/train/runs/rgb --name imageds-sim-224x128
+"""
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.abspath(os.path.join(HERE, "..", ".."))
+
+
+def run(cmd):
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    return (r.stdout + r.stderr).strip()
+
+
+def load_avg():
+    with open("/proc/loadavg") as f:
+        return " ".join(f.read().split()[:3])
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("kind", choices=["lidar", "rgb"])
+    ap.add_argument("--run", required=True)
+    ap.add_argument("--name", required=True)
+    ap.add_argument("--models", default=os.path.join(ROOT, "models"))
+    ap.add_argument("--command", default="", help="the exact training command, for the card")
+    ap.add_argument("--repeats", type=int, default=50)
+    args = ap.parse_args()
+    stats = json.load(open(os.path.join(args.run, "stats.json")))
+    ev = json.load(open(os.path.join(args.run, "eval_seed11.json")))
+    onnx = os.path.join(args.models, args.name, args.name + ".onnx")
+    manifest = os.path.join(args.models, args.name + ".yaml")
+    cpu = run(["sh", "-c", "grep -m1 'model name' /proc/cpuinfo | cut -d: -f2"])
+    la0 = load_avg()
+    if args.kind == "lidar":
+        fwd = run([os.path.join(ROOT, "build", "time_onnx"), onnx, "1", "5", "128", "1024",
+                   str(args.repeats)])
+        scans = sorted(f for f in os.listdir("/tmp/semfuse-eval-bins") if f.endswith(".bin"))[:5]
+        stage = run([os.path.join(ROOT, "build", "time_stage"), manifest, args.models, "10"]
+                    + [os.path.join("/tmp/semfuse-eval-bins", s) for s in scans])
+    else:
+        fwd = run([os.path.join(ROOT, "build", "time_onnx"), onnx, "1", "3", "128", "224",
+                   str(args.repeats)])
+        stage = ""
+    la1 = load_avg()
+    timing = {"forward": fwd, "stage": stage, "load_average_before": la0,
+              "load_average_after": la1, "cpu": cpu}
+    json.dump(timing, open(os.path.join(args.run, "timing.json"), "w"), indent=1)
+    size_mb = os.path.getsize(onnx) / 1e6
+    L = []
+    w = L.append
+    if args.kind == "lidar":
+        w(f"# {args.name}: range-image LiDAR segmenter for the Ouster OS0-128 (simulated)\n")
+        w("Compact range-image network (`RangeDSNet` in `tools/train/models.py`) for one CPU core "
+          "in OpenCV 4.6 DNN, trained only on data of semfuse's built-in simulator. Contract of "
+          "`perception::LidarSegmenter`: input 1x5x128x1024 (range, x, y, z, intensity, each "
+          "`(v - mean) / std` with the manifest's training-set statistics, empty pixels 0), "
+          "output 1x13x128x1024 logits; classes = uav15 without sky and unlabeled.\n")
+        w("## Architecture\n")
+        w(f"Dense 3x3 stride-2 stem (1/2) and 3x3 stride-2 conv (1/4), depthwise-separable "
+          f"residual blocks at 1/4, 1/8 and 1/16, 1x1 decoder with skips up to 1/2, classifier at "
+          f"1/2, logits bilinearly upsampled to 128x1024 (no full-resolution convolution; the kNN "
+          f"back-projection uses full-resolution ranges). Arch kwargs {stats['arch']}, "
+          f"{stats['params']} parameters, ONNX {size_mb:.2f} MB.\n")
+        w("## Data\n")
+        w(f"- Sensor geometry: OS0-128 preset (128 beams uniform over +45..-45 deg, 1024 columns, "
+          f"0.3-50 m), one row per beam (`projection: beam_table, ring_stride 1`), column 0 "
+          f"behind the sensor, as the simulator and `perception::RangeProjection` define it.\n")
+        w(f"- Training: `semfuse sim` seeds {sorted(stats['train_seeds'])}, 10 s each "
+          f"({stats['train_scans']} scans), each with a randomised scene / lighting / LiDAR "
+          f"noise config (`export.py randomised_config`: town size, object counts, sun, range "
+          f"noise 1-3 cm, dropout 0.5-3 %, intensity noise 0.01-0.05).\n")
+        w(f"- Validation (periodic check only): seed {stats['val_seed']}, default config, 10 s.\n")
+        w(f"- Test (held out, never used in training or selection; the shipped model is the "
+          f"last checkpoint): seed {ev['test_seed']}, default config "
+          f"(`configs/sim/default.yaml`), 20 s, {ev['scans']} scans, {ev['points']} labelled "
+          f"points.\n")
+        w("- Augmentation: random azimuth crops (256 columns), mirror, intensity gain / offset / "
+          "noise, range jitter, random point and beam dropout.\n")
+        w(f"- Input statistics (training scans): mean {[round(v, 4) for v in stats['mean']]}, "
+          f"std {[round(v, 4) for v in stats['std']]}.\n")
+        w("## Training\n")
+        w(f"CPU only, one thread (`torch.set_num_threads(1)`, `nice -n 19`, on a shared 2-core "
+          f"machine), batch {stats['args']['batch']} crops of 128x{stats['args']['crop_width']}, "
+          f"AdamW lr {stats['args']['lr']} with a cosine over the wall-time budget, class-weighted "
+          f"cross entropy + Lovasz-softmax: {stats['iterations']} iterations in "
+          f"{stats['minutes']:.1f} min. Command:\n")
+        w("```\n" + (args.command or "see tools/train/README.md") + "\n```\n")
+        w(f"## Accuracy on the held-out seed {ev['test_seed']} (per point, whole scan)\n")
+        w("Every point of every scan; IoU per class over all points (classes absent from the "
+          "ground truth are not scored, unlabeled ignored: as `eval/confusion.cpp`).\n")
+        w("| class | IoU kNN (shipped) | IoU nearest |\n|---|---:|---:|")
+        for n, v in ev["knn"]["iou"].items():
+            w(f"| {n} | {v:.1f} | {ev['nearest']['iou'].get(n, float('nan')):.1f} |")
+        w(f"| **mIoU** | **{ev['knn']['miou']:.1f}** | {ev['nearest']['miou']:.1f} |")
+        w(f"| accuracy | {ev['knn']['accuracy']:.1f} | {ev['nearest']['accuracy']:.1f} |\n")
+        if "cpp_check" in ev:
+            c = ev["cpp_check"]
+            w(f"C++ check (`build/time_stage`: the real `RangeProjection` + `LidarSegmenter` with "
+              f"this manifest, OpenCV 4.6) on the first {c['scans']} test scans: mIoU "
+              f"{c['miou']:.1f}, per-point label agreement with the Python evaluation "
+              f"{100 * c['agreement_with_python']:.2f} %.\n")
+    else:
+        w(f"# {args.name}: compact RGB segmenter (simulated)\n")
+        w("`ImageDSNet` (`tools/train/models.py`): dense stride-2 stem, depthwise-separable "
+          "encoder to 1/16, 1x1 decoder with skips, logits at 1/2 of the 224x128 input "
+          f"(112x64); `perception::ImageSegmenter` resizes the probabilities to 424x240. "
+          f"{stats['params']} parameters, ONNX {size_mb:.2f} MB. Classes: uav15 without "
+          f"unlabeled (14).\n")
+        w("## Data\n")
+        w(f"- Training: rgb0 + rgb1 frames of `semfuse sim` seeds {sorted(stats['train_seeds'])} "
+          f"(10 s each, cameras at 3 Hz, randomised scene / lighting per seed), {stats['frames']} "
+          f"frames, area-downscaled 848x480 -> 212x120, labels nearest.\n")
+        w(f"- Test (held out): seed {ev['test_seed']}, default config, every 3rd frame of 20 s, "
+          f"{ev['frames']} frames (rgb0 + rgb1).\n")
+        w("- Augmentation: scale / crop, mirror, saturation, white balance, contrast, brightness, "
+          "gamma, blur, noise.\n")
+        w("## Training\n")
+        w(f"CPU, one thread, nice 19, batch {stats['args']['batch']}, AdamW lr "
+          f"{stats['args']['lr']}, cosine over the wall-time budget, weighted CE + Lovasz: "
+          f"{stats['iterations']} iterations in {stats['minutes']:.1f} min. Command:\n")
+        w("```\n" + (args.command or "see tools/train/README.md") + "\n```\n")
+        w(f"## Accuracy on the held-out seed {ev['test_seed']} (per pixel, {ev['resolution']})\n")
+        w("| class | IoU |\n|---|---:|")
+        for n, v in ev["iou"].items():
+            w(f"| {n} | {v:.1f} |")
+        w(f"| **mIoU** | **{ev['miou']:.1f}** |\n")
+        if "cpp_check" in ev:
+            c = ev["cpp_check"]
+            w(f"C++ check (`semfuse segment`, camera resolution 848x480) on {c['frames']} test "
+              f"frames: mIoU {c['miou']:.1f}, accuracy {c['accuracy']:.1f}: " +
+              ", ".join(f"{k} {v:.1f}" for k, v in c["iou"].items()) + ".\n")
+    w("## Speed (one OpenCV thread)\n")
+    w(f"Measured on the shared 2-core development machine ({cpu.strip()}) while other jobs ran "
+      f"(load average {la0} before, {la1} after): thread-CPU time is the better estimate of a "
+      f"free core, wall time includes waiting for the CPU.\n")
+    w("```\n" + fwd + ("\n" + stage if stage else "") + "\n```\n")
+    w("Forward: `build/time_onnx` (tools/train/time_onnx.cpp, OpenCV DNN, DNN_BACKEND_OPENCV / "
+      "CPU, 3 warm-up calls)." + (" Stage: `build/time_stage` (tools/train/time_stage.cpp): "
+      "the whole `LidarSegmenter::segment` call on 5 test scans x 10 (projection, normalisation, "
+      "network, C++ softmax, kNN back-projection, taxonomy mapping)." if stage else "") + "\n")
+    w("## Licence and limits\n")
+    w("Weights: the semfuse repository's licence; trained here from random initialisation on "
+      "simulated data only (no third-party data or weights). Not evaluated on real data: the simulator's town, materials "
+      "and sensor models are the whole training distribution.\n")
+    out = os.path.join(args.models, args.name, "MODEL_CARD.md")
+    with open(out, "w") as f:
+        f.write("\n".join(L))
+    print("wrote", out)
+    print(fwd)
+    print(stage)
+
+
+if __name__ == "__main__":
+    main()

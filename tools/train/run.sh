@@ -1,0 +1,54 @@
+#!/bin/sh
+# Reproduces a shipped model end to end: build, simulate + export data, train, evaluate on the
+# held-out seed 11, export ONNX + manifest into models/, measure speed, write the model card.
+#
+#   tools/train/run.sh lidar [MINUTES]     # models/rangeds-os0-128{.yaml,/}   (default 65 min)
+#   tools/train/run.sh rgb [MINUTES]       # models/imageds-sim-224x128{.yaml,/} (default 50 min)
+#   tools/train/run.sh data                # only the dataset export (tools/train/data/)
+#
+# Everything runs at nice 19 on one thread per process (CPU only). Run it in the background:
+#   nohup tools/train/run.sh lidar > /tmp/train-lidar.log 2>&1 &
+set -e
+cd "$(dirname "$0")/../.."
+KIND=${1:?usage: tools/train/run.sh lidar|rgb|data [MINUTES]}
+PY="nice -n 19 /usr/bin/python3"
+DATA=tools/train/data
+TRAIN_SEEDS="1 2 3 4 5 6 7 8 9 10 12 13 14 15 16 17 18 19 21 22 23 24 25 26"
+
+if [ ! -x build/release/semfuse ]; then
+  export CCACHE_BASEDIR="$(cd .. && pwd)"
+  cmake --preset release -DCMAKE_CXX_COMPILER_LAUNCHER=ccache
+  nice -n 10 cmake --build --preset release --target semfuse -j2
+fi
+[ -x build/time_stage ] || nice -n 10 tools/train/build_tools.sh
+
+# Data: 24 randomised training seeds (10 s), validation seed 20 and test seed 11 (default config).
+missing=""
+for s in $TRAIN_SEEDS; do [ -f $DATA/lidar_seed$s.npz ] || missing="$missing $s"; done
+[ -z "$missing" ] || $PY tools/train/export.py sim --seeds $missing --seconds 10 --randomise --threads 2
+[ -f $DATA/lidar_seed20.npz ] || $PY tools/train/export.py sim --seeds 20 --seconds 10 --threads 2
+[ -f $DATA/lidar_seed11.npz ] || $PY tools/train/export.py sim --seeds 11 --seconds 20 --threads 2 \
+  --keep-points --frame-stride 3
+
+case "$KIND" in
+  data) ;;
+  lidar)
+    MIN=${2:-65}
+    CMD="nice -n 19 /usr/bin/python3 tools/train/train_lidar.py --out tools/train/runs/lidar --minutes $MIN --arch '{\"n3\": 3, \"n4\": 3}'"
+    $PY tools/train/train_lidar.py --out tools/train/runs/lidar --minutes "$MIN" --arch '{"n3": 3, "n4": 3}'
+    $PY tools/train/evaluate_lidar.py --ckpt tools/train/runs/lidar/last.pt --name rangeds-os0-128 \
+      --models models --cpp-check 20
+    $PY tools/train/make_card.py lidar --run tools/train/runs/lidar --name rangeds-os0-128 --command "$CMD"
+    ;;
+  rgb)
+    MIN=${2:-50}
+    CMD="nice -n 19 /usr/bin/python3 tools/train/train_rgb.py --out tools/train/runs/rgb --minutes $MIN"
+    $PY tools/train/train_rgb.py --out tools/train/runs/rgb --minutes "$MIN"
+    SEQ=/tmp/semfuse-seed11-3s
+    [ -f $SEQ/sequence.yaml ] || nice -n 19 build/release/semfuse sim --seed 11 --seconds 3 --out $SEQ --no-progress
+    $PY tools/train/evaluate_rgb.py --ckpt tools/train/runs/rgb/last.pt --name imageds-sim-224x128 \
+      --models models --cpp-seq $SEQ --cpp-frames 10
+    $PY tools/train/make_card.py rgb --run tools/train/runs/rgb --name imageds-sim-224x128 --command "$CMD"
+    ;;
+  *) echo "unknown kind $KIND (lidar | rgb | data)" >&2; exit 2 ;;
+esac
