@@ -143,7 +143,7 @@ def main():
     res = {"ckpt": args.ckpt, "test_seed": args.test_seed, "scans": len(scans),
            "points": int(conf_knn.sum()), "knn": {"miou": miou_k, "accuracy": acc_k, "iou": iou_k},
            "nearest": {"miou": miou_n, "accuracy": acc_n, "iou": iou_n},
-           "onnx_bytes": size, "eval_seconds": time.time() - t0}
+           "onnx_bytes": size, "logit_adjust_alpha": ck.get("logit_adjust_alpha"), "eval_seconds": time.time() - t0}
     print(f"seed {args.test_seed}: {len(scans)} scans, {res['points']} points | kNN mIoU "
           f"{miou_k:.2f} (acc {acc_k:.1f}) | nearest mIoU {miou_n:.2f} (acc {acc_n:.1f})")
     for n in iou_k:

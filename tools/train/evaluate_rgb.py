@@ -106,7 +106,7 @@ def main():
     miou, per, conf = tr.evaluate(model, I, L, mean, std)
     res = {"ckpt": args.ckpt, "test_seed": args.test_seed, "frames": int(len(I)),
            "resolution": "212x120 (labels nearest-downscaled)", "miou": miou, "iou": per,
-           "onnx_bytes": size, "eval_seconds": time.time() - t0}
+           "onnx_bytes": size, "logit_adjust_alpha": ck.get("logit_adjust_alpha"), "eval_seconds": time.time() - t0}
     print(f"seed {args.test_seed}: {len(I)} frames (rgb0+rgb1) at 212x120: mIoU {miou:.2f}")
     for n, v in per.items():
         print(f"  {n:<14} {v:6.1f}")

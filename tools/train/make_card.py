@@ -28,12 +28,14 @@ def load_avg():
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("kind", choices=["lidar", "rgb"])
+    ap.add_argument("kind", choices=["lidar", "rgb", "det"])
     ap.add_argument("--run", required=True)
     ap.add_argument("--name", required=True)
     ap.add_argument("--models", default=os.path.join(ROOT, "models"))
     ap.add_argument("--command", default="", help="the exact training command, for the card")
     ap.add_argument("--repeats", type=int, default=50)
+    ap.add_argument("--phases", default="", help="comma list of earlier run dirs (pre-training "
+                    "phases of a fine-tuned run), oldest first")
     args = ap.parse_args()
     stats = json.load(open(os.path.join(args.run, "stats.json")))
     ev = json.load(open(os.path.join(args.run, "eval_seed11.json")))
@@ -47,7 +49,7 @@ def main():
         scans = sorted(f for f in os.listdir("/tmp/semfuse-eval-bins") if f.endswith(".bin"))[:5]
         stage = run([os.path.join(ROOT, "build", "time_stage"), manifest, args.models, "10"]
                     + [os.path.join("/tmp/semfuse-eval-bins", s) for s in scans])
-    else:
+    else:   # rgb / det: 224x128 input
         fwd = run([os.path.join(ROOT, "build", "time_onnx"), onnx, "1", "3", "128", "224",
                    str(args.repeats)])
         stage = ""
@@ -56,6 +58,23 @@ def main():
               "load_average_after": la1, "cpu": cpu}
     json.dump(timing, open(os.path.join(args.run, "timing.json"), "w"), indent=1)
     size_mb = os.path.getsize(onnx) / 1e6
+    phases = [json.load(open(os.path.join(d, "stats.json"))) for d in args.phases.split(",") if d]
+    phases.append(stats)
+
+    def phase_text():
+        if len(phases) == 1:
+            return ""
+        parts = []
+        for k, ph in enumerate(phases):
+            a = ph["args"]
+            extra = ", ".join(f"{n} {a[n]}" for n in ("rare_crop", "rare_zoom") if a.get(n))
+            parts.append(f"phase {k + 1}: {ph['iterations']} iterations in {ph['minutes']:.1f} "
+                         f"min, lr {a['lr']}" + (f", {extra}" if extra else "") +
+                         (f", from {a['init']}" if a.get("init") else ""))
+        total_it = sum(ph["iterations"] for ph in phases)
+        total_min = sum(ph["minutes"] for ph in phases)
+        return (f" In {len(phases)} phases, {total_it} iterations in {total_min:.1f} min in "
+                f"all: " + "; ".join(parts) + ".")
     L = []
     w = L.append
     if args.kind == "lidar":
@@ -93,7 +112,10 @@ def main():
           f"machine), batch {stats['args']['batch']} crops of 128x{stats['args']['crop_width']}, "
           f"AdamW lr {stats['args']['lr']} with a cosine over the wall-time budget, class-weighted "
           f"cross entropy + Lovasz-softmax: {stats['iterations']} iterations in "
-          f"{stats['minutes']:.1f} min. Command:\n")
+          f"{stats['minutes']:.1f} min (last phase).{phase_text()}" +
+          (f" Logit adjustment alpha {ev['logit_adjust_alpha']} (chosen on the validation "
+           f"seed, `tune_bias.py`)." if ev.get("logit_adjust_alpha") is not None else "") +
+          " Commands:\n")
         w("```\n" + (args.command or "see tools/train/README.md") + "\n```\n")
         w(f"## Accuracy on the held-out seed {ev['test_seed']} (per point, whole scan)\n")
         w("Every point of every scan; IoU per class over all points (classes absent from the "
@@ -109,6 +131,40 @@ def main():
               f"this manifest, OpenCV 4.6) on the first {c['scans']} test scans: mIoU "
               f"{c['miou']:.1f}, per-point label agreement with the Python evaluation "
               f"{100 * c['agreement_with_python']:.2f} %.\n")
+    elif args.kind == "det":
+        w(f"# {args.name}: tiny RGB detector (simulated)\n")
+        w("`TinyDet` (`tools/train/models.py`): ImageDSNet's depthwise-separable encoder, a 1x1 "
+          "top-down path to stride 8, and NanoDet-style heads at strides 8 and 16 (sigmoid class "
+          "scores, GFL side distributions with reg_max 7) — the `nanodet` head of "
+          "`perception::Detector` decodes them (C++ decode + NMS). Input 224x128 (BGR, "
+          f"stretched). Classes person, bicycle, car, truck. {stats['params']} parameters, ONNX "
+          f"{size_mb:.2f} MB.\n")
+        w("## Data\n")
+        w(f"- Training: rgb0 + rgb1 frames of `semfuse sim` seeds {sorted(stats['train_seeds'])} "
+          f"(randomised configs, cameras at 3 Hz), {stats['frames']} frames at 212x120, GT boxes "
+          f"(visible extent) per class {dict(zip(stats['classes'], stats['boxes_per_class']))}.\n")
+        w(f"- Test (held out): seed {ev['test_seed']}, default config, every 3rd frame of 20 s, "
+          f"{ev['frames']} frames.\n")
+        w("## Training\n")
+        w(f"CPU, one thread, nice 19, batch {stats['args']['batch']}, AdamW lr "
+          f"{stats['args']['lr']}, cosine over the wall-time budget; focal loss + GIoU + DFL: "
+          f"{stats['iterations']} iterations in {stats['minutes']:.1f} min. Command:\n")
+        w("```\n" + (args.command or "see tools/train/README.md") + "\n```\n")
+        w(f"## Accuracy on the held-out seed {ev['test_seed']}\n")
+        w("AP at IoU 0.5 (VOC all-point) at the network scale, GT boxes with both sides >= 3 "
+          "input px (about 11 px at 848x480):\n")
+        w("| class | AP50 | recall | GT boxes |\n|---|---:|---:|---:|")
+        pc = ev["per_class"]
+        for n in stats["classes"]:
+            if n in pc:
+                w(f"| {n} | {pc[n]:.1f} | {pc[n + '_recall']:.1f} | {pc[n + '_gt']} |")
+        w(f"| **mAP50** | **{ev['map50']:.1f}** | | |\n")
+        if "cpp_check" in ev:
+            c = ev["cpp_check"]
+            w(f"C++ check (`semfuse detect` at 848x480, manifest threshold) on {c['frames']} test "
+              f"frames, GT sides >= {c['min_gt_side_px']} px, IoU {c['iou']}: " +
+              "; ".join(f"{k} {v['tp']}/{v['gt']} found, {v['detections']} detections"
+                        for k, v in c["per_class"].items()) + ".\n")
     else:
         w(f"# {args.name}: compact RGB segmenter (simulated)\n")
         w("`ImageDSNet` (`tools/train/models.py`): dense stride-2 stem, depthwise-separable "
@@ -127,7 +183,11 @@ def main():
         w("## Training\n")
         w(f"CPU, one thread, nice 19, batch {stats['args']['batch']}, AdamW lr "
           f"{stats['args']['lr']}, cosine over the wall-time budget, weighted CE + Lovasz: "
-          f"{stats['iterations']} iterations in {stats['minutes']:.1f} min. Command:\n")
+          f"{stats['iterations']} iterations in {stats['minutes']:.1f} min (last phase)."
+          f"{phase_text()}" +
+          (f" Logit adjustment alpha {ev['logit_adjust_alpha']} (chosen on the validation "
+           f"seed, `tune_bias.py`)." if ev.get("logit_adjust_alpha") is not None else "") +
+          " Commands:\n")
         w("```\n" + (args.command or "see tools/train/README.md") + "\n```\n")
         w(f"## Accuracy on the held-out seed {ev['test_seed']} (per pixel, {ev['resolution']})\n")
         w("| class | IoU |\n|---|---:|")

@@ -57,7 +57,11 @@ def lovasz_softmax(probs, labels, ignore=255):
     return torch.stack(losses).mean()
 
 
-def make_batch(P, L, idx, mean, std, width, rng, augment=True):
+RARE = [sd.LIDAR_CLASSES.index(n) for n in
+        ("person", "bicycle", "truck", "object", "traffic-sign", "barrier", "pole")]
+
+
+def make_batch(P, L, idx, mean, std, width, rng, augment=True, rare_crop=0.0):
     """P, L: arrays (S,5,H,W) / (S,H,W), or lists of such arrays with idx = (list, scan) pairs."""
     if isinstance(P, list):
         x = np.stack([P[a][b] for a, b in idx]).astype(np.float32)   # B,5,H,W
@@ -69,6 +73,13 @@ def make_batch(P, L, idx, mean, std, width, rng, augment=True):
     if augment:
         for b in range(B):
             s = rng.integers(0, W)
+            if rare_crop > 0 and rng.random() < rare_crop:
+                # centre the crop on a pixel of a rare class (a random one of those in the scan) (people are ~1e-4 of the pixels)
+                present = [c for c in RARE if (y[b] == c).any()]
+                cols = np.nonzero((y[b] == rng.choice(present)).any(0))[0] if present else []
+                if len(cols):
+                    s = (int(rng.choice(cols)) - width // 2 + int(rng.integers(-width // 4,
+                                                                               width // 4))) % W
             x[b] = np.roll(x[b], -s, axis=2)
             y[b] = np.roll(y[b], -s, axis=1)
         x, y = x[..., :width], y[..., :width]
@@ -133,10 +144,14 @@ def main():
     ap.add_argument("--crop-width", type=int, default=256)
     ap.add_argument("--lr", type=float, default=3e-3)
     ap.add_argument("--lovasz", type=float, default=1.0)
+    ap.add_argument("--rare-crop", type=float, default=0.0,
+                    help="share of crops centred on a rare-class pixel")
+    ap.add_argument("--warmup", type=int, default=100)
     ap.add_argument("--eval-every-min", type=float, default=10)
     ap.add_argument("--arch", default="{}", help="JSON kwargs of RangeDSNet")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--init", default="", help="start from this checkpoint (fine-tuning)")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
@@ -152,6 +167,9 @@ def main():
     Pe, Le, _ = lc.load_lidar(args.data, seeds=[args.val_seed])
     Pe, Le = Pe[::4], Le[::4]   # 1 in 4 validation scans for the periodic check
     mean, std = lc.channel_stats(np.concatenate([p[::4] for p in P]))
+    if args.init:   # keep the normalisation the model was trained with
+        ck0 = torch.load(args.init)
+        mean, std = np.asarray(ck0["mean"]), np.asarray(ck0["std"])
     mean, std = mean.astype(np.float32), std.astype(np.float32)
     Ls = np.concatenate([l[::8] for l in L])
     freq = np.bincount(Ls[Ls != sd.IGNORE].ravel(), minlength=NC).astype(np.float64)
@@ -161,6 +179,8 @@ def main():
     weights = np.minimum(weights, 20.0)
     arch = json.loads(args.arch)
     model = RangeDSNet(NC, **arch)
+    if args.init:
+        model.load_state_dict(torch.load(args.init)["model"])
     stats = {"stats_from_seeds": [m["seed"] for m in meta],
              "test_seed": args.test_seed, "val_seed": args.val_seed, "mean": mean.tolist(), "std": std.tolist(),
              "class_freq": freq.round(5).tolist(), "class_weights": weights.round(3).tolist(),
@@ -191,14 +211,14 @@ def main():
                 print(f"added seeds {[m['seed'] for m in m2]}: {len(meta)} seeds, "
                       f"{sum(len(p) for p in P)} scans", flush=True)
         frac = el / budget
-        warm = min(1.0, it / 100)
+        warm = min(1.0, it / max(1, args.warmup))
         lr = args.lr * warm * (0.02 + 0.98 * 0.5 * (1 + math.cos(math.pi * frac)))
         for g in opt.param_groups:
             g["lr"] = lr
         sizes = np.array([len(p) for p in P])
         a = rng.choice(len(P), args.batch, p=sizes / sizes.sum())
         idx = [(int(k), int(rng.integers(0, sizes[k]))) for k in a]
-        x, y = make_batch(P, L, idx, mean, std, args.crop_width, rng)
+        x, y = make_batch(P, L, idx, mean, std, args.crop_width, rng, rare_crop=args.rare_crop)
         logits = model(x)
         loss = F.cross_entropy(logits, y, weight=wt, ignore_index=sd.IGNORE)
         if args.lovasz > 0:

@@ -56,16 +56,33 @@ def to_tensor(img, lab):
     return x, y
 
 
-def augment(x, y, rng):
-    """x B,3,h,w in 0..1 (BGR), y B,h,w -> augmented at the network size."""
+RARE = [RGB_CLASSES.index(n) for n in
+        ("person", "bicycle", "truck", "object", "traffic-sign", "barrier", "pole")]
+
+
+def augment(x, y, rng, rare_zoom=0.0):
+    """x B,3,h,w in 0..1 (BGR), y B,h,w -> augmented at the network size. With probability
+    rare_zoom a crop is zoomed 1.5-2.5x around a pixel of a rare class present in the frame."""
     B = x.shape[0]
     outx, outy = [], []
     for b in range(B):
         xi, yi = x[b:b + 1], y[b:b + 1, None].float()
         s = rng.uniform(1.0, 1.5)
         h, w = xi.shape[2:]
+        centre = None
+        if rare_zoom > 0 and rng.random() < rare_zoom:
+            yb = y[b].numpy()
+            present = [c for c in RARE if (yb == c).any()]
+            if present:
+                vv, uu = np.nonzero(yb == rng.choice(present))
+                j = rng.integers(0, len(vv))
+                centre = (vv[j], uu[j])
+                s = rng.uniform(1.5, 2.5)
         ch, cw = int(h / s), int(w / s)
         oy, ox = rng.integers(0, h - ch + 1), rng.integers(0, w - cw + 1)
+        if centre is not None:
+            oy = int(np.clip(centre[0] - ch // 2 + rng.integers(-ch // 4, ch // 4 + 1), 0, h - ch))
+            ox = int(np.clip(centre[1] - cw // 2 + rng.integers(-cw // 4, cw // 4 + 1), 0, w - cw))
         xi = xi[:, :, oy:oy + ch, ox:ox + cw]
         yi = yi[:, :, oy:oy + ch, ox:ox + cw]
         xi = F.interpolate(xi, size=(IN_H, IN_W), mode="bilinear", align_corners=False)
@@ -128,9 +145,12 @@ def main():
     ap.add_argument("--batch", type=int, default=8)
     ap.add_argument("--lr", type=float, default=3e-3)
     ap.add_argument("--eval-every-min", type=float, default=10)
+    ap.add_argument("--rare-zoom", type=float, default=0.0)
+    ap.add_argument("--warmup", type=int, default=100)
     ap.add_argument("--arch", default="{}")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--init", default="", help="start from this checkpoint (fine-tuning)")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
@@ -142,12 +162,17 @@ def main():
     x0 = I[::10].reshape(-1, 3).astype(np.float64) / 255
     mean = torch.tensor(x0.mean(0), dtype=torch.float32).view(1, 3, 1, 1)
     std = torch.tensor(x0.std(0), dtype=torch.float32).view(1, 3, 1, 1)
+    if args.init:   # keep the normalisation the model was trained with
+        ck0 = torch.load(args.init)
+        mean, std = ck0["mean"], ck0["std"]
     freq = np.bincount(L[::4][L[::4] != sd.IGNORE].ravel(), minlength=NC).astype(np.float64)
     freq /= freq.sum()
     w = np.clip(1.0 / np.sqrt(freq + 1e-4), 1.0, 1e9)
     w = np.minimum(w / w[freq > 0].min(), 20.0)
     arch = json.loads(args.arch)
     model = ImageDSNet(NC, **arch)
+    if args.init:
+        model.load_state_dict(torch.load(args.init)["model"])
     info = {"train_seeds": seeds, "frames": int(len(I)), "val_seed": args.val_seed,
             "test_seed": args.test_seed, "mean_bgr": mean.flatten().tolist(),
             "std_bgr": std.flatten().tolist(), "class_freq": freq.round(5).tolist(),
@@ -163,12 +188,12 @@ def main():
                                    os.path.join(args.out, name))
     while time.time() - t0 < budget:
         el = time.time() - t0
-        lr = args.lr * min(1.0, it / 100) * (0.02 + 0.98 * 0.5 * (1 + math.cos(math.pi * el / budget)))
+        lr = args.lr * min(1.0, it / max(1, args.warmup)) * (0.02 + 0.98 * 0.5 * (1 + math.cos(math.pi * el / budget)))
         for gr in opt.param_groups:
             gr["lr"] = lr
         idx = rng.integers(0, len(I), args.batch)
         x, y = to_tensor(I[idx], L[idx])
-        x, y = augment(x, y, rng)
+        x, y = augment(x, y, rng, args.rare_zoom)
         logits = model((x - mean) / std)
         yd = F.interpolate(y[:, None].float(), size=logits.shape[2:], mode="nearest")[:, 0].long()
         loss = F.cross_entropy(logits, yd, weight=wt, ignore_index=sd.IGNORE) + \
