@@ -34,6 +34,8 @@ def main():
     ap.add_argument("--models", default=os.path.join(ROOT, "models"))
     ap.add_argument("--command", default="", help="the exact training command, for the card")
     ap.add_argument("--repeats", type=int, default=50)
+    ap.add_argument("--seq", default="/tmp/semfuse-seed11-3s",
+                    help="a semfuse sim --seed 11 folder (rgb / det stage timing)")
     ap.add_argument("--phases", default="", help="comma list of earlier run dirs (pre-training "
                     "phases of a fine-tuned run), oldest first")
     args = ap.parse_args()
@@ -49,10 +51,13 @@ def main():
         scans = sorted(f for f in os.listdir("/tmp/semfuse-eval-bins") if f.endswith(".bin"))[:5]
         stage = run([os.path.join(ROOT, "build", "time_stage"), manifest, args.models, "10"]
                     + [os.path.join("/tmp/semfuse-eval-bins", s) for s in scans])
-    else:   # rgb / det: 224x128 input
+    else:   # rgb / det: 224x128 input; stage on 848x480 frames of the seed-11 sequence
         fwd = run([os.path.join(ROOT, "build", "time_onnx"), onnx, "1", "3", "128", "224",
                    str(args.repeats)])
-        stage = ""
+        d = os.path.join(args.seq, "rgb0", "image")
+        imgs = [os.path.join(d, f) for f in sorted(os.listdir(d))[::10][:5]]
+        stage = run([os.path.join(ROOT, "build", "time_stage"), manifest, args.models, "10"]
+                    + imgs)
     la1 = load_avg()
     timing = {"forward": fwd, "stage": stage, "load_average_before": la0,
               "load_average_after": la1, "cpu": cpu}
@@ -161,8 +166,8 @@ def main():
         w(f"| **mAP50** | **{ev['map50']:.1f}** | | |\n")
         if "cpp_check" in ev:
             c = ev["cpp_check"]
-            w(f"C++ check (`semfuse detect` at 848x480, manifest threshold) on {c['frames']} test "
-              f"frames, GT sides >= {c['min_gt_side_px']} px, IoU {c['iou']}: " +
+            w(f"C++ check (`semfuse detect` at 848x480, manifest threshold) on {c['frames']} "
+              f"frames of the first 3 s of seed 11, GT sides >= {c['min_gt_side_px']} px, IoU {c['iou']}: " +
               "; ".join(f"{k} {v['tp']}/{v['gt']} found, {v['detections']} detections"
                         for k, v in c["per_class"].items()) + ".\n")
     else:
@@ -196,18 +201,24 @@ def main():
         w(f"| **mIoU** | **{ev['miou']:.1f}** |\n")
         if "cpp_check" in ev:
             c = ev["cpp_check"]
-            w(f"C++ check (`semfuse segment`, camera resolution 848x480) on {c['frames']} test "
-              f"frames: mIoU {c['miou']:.1f}, accuracy {c['accuracy']:.1f}: " +
+            w(f"C++ check (`semfuse segment`, camera resolution 848x480, full-resolution GT labels) "
+              f"on {c['frames']} frames of the first 3 s of seed 11 (`semfuse sim --seed 11 "
+              f"--seconds 3`, the same frames as the test sequence's start): mIoU {c['miou']:.1f}, accuracy {c['accuracy']:.1f}: " +
               ", ".join(f"{k} {v:.1f}" for k, v in c["iou"].items()) + ".\n")
     w("## Speed (one OpenCV thread)\n")
     w(f"Measured on the shared 2-core development machine ({cpu.strip()}) while other jobs ran "
       f"(load average {la0} before, {la1} after): thread-CPU time is the better estimate of a "
       f"free core, wall time includes waiting for the CPU.\n")
     w("```\n" + fwd + ("\n" + stage if stage else "") + "\n```\n")
+    what = {"lidar": "the whole `LidarSegmenter::segment` call on 5 test scans x 10 (projection, "
+                     "normalisation, network, C++ softmax, back-projection, taxonomy mapping)",
+            "rgb": "the whole `ImageSegmenter::segment` call on 5 848x480 test frames x 10 "
+                   "(resize, normalisation, network, softmax, mapping, resize to 424x240)",
+            "det": "the whole `Detector::detect` call on 5 848x480 test frames x 10 (resize, "
+                   "network, nanodet decode, NMS)"}[args.kind]
     w("Forward: `build/time_onnx` (tools/train/time_onnx.cpp, OpenCV DNN, DNN_BACKEND_OPENCV / "
-      "CPU, 3 warm-up calls)." + (" Stage: `build/time_stage` (tools/train/time_stage.cpp): "
-      "the whole `LidarSegmenter::segment` call on 5 test scans x 10 (projection, normalisation, "
-      "network, C++ softmax, kNN back-projection, taxonomy mapping)." if stage else "") + "\n")
+      "CPU, 3 warm-up calls). Stage: `build/time_stage` (tools/train/time_stage.cpp): " + what +
+      ".\n")
     w("## Licence and limits\n")
     w("Weights: the semfuse repository's licence; trained here from random initialisation on "
       "simulated data only (no third-party data or weights). Not evaluated on real data: the simulator's town, materials "

@@ -1,0 +1,42 @@
+# RGB segmenter, 224x128 input, trained on the semfuse simulator (ImageDSNet)
+# Trained on simulated frames only (tools/train, semfuse sim seeds 1 10 12 13 14 15 16 17 18 2 3 4 5 6 7 8 9); see
+# imageds-sim-224x128/MODEL_CARD.md for data, command, held-out accuracy and speed. Licence: same as the semfuse repository (trained from scratch here on simulated data, no third-party data or weights).
+# The model file is relative to the models root: run with --models-root models (or
+# SEMFUSE_MODELS_ROOT=models) until manifests may name files relative to themselves.
+name: imageds-sim-224x128
+description: RGB segmenter, 224x128 input, trained on the semfuse simulator (ImageDSNet)
+task: image_segmentation
+format: onnx
+license: same as the semfuse repository (trained from scratch here on simulated data, no third-party data or weights)
+files:
+  model: imageds-sim-224x128/imageds-sim-224x128.onnx
+input:
+  width: 224
+  height: 128
+  channel_order: bgr
+  scale: 0.00392156862745098
+  mean: [0.4682, 0.4937, 0.4733]     # B, G, R of the training frames (0..1)
+  std: [0.1606, 0.1477, 0.1381]
+  resize: stretch
+segmenter:
+  outputs: logits
+  output_width_px: 424   # probabilities at 424x240 (network output 112x64, bilinear)
+classes:
+  mapping:
+    name: imageds-sim-224x128-classes
+    native_classes: [building, road, sidewalk, terrain, vegetation, sky, person, bicycle, car, truck, barrier, pole, traffic-sign, object]
+    mapping:
+      building: building
+      road: road
+      sidewalk: sidewalk
+      terrain: terrain
+      vegetation: vegetation
+      sky: sky
+      person: person
+      bicycle: bicycle
+      car: car
+      truck: truck
+      barrier: barrier
+      pole: pole
+      traffic-sign: traffic-sign
+      object: object
