@@ -31,10 +31,12 @@ from models import RangeDSNet, export_onnx  # noqa: E402
 
 MANIFEST = """\
 # {desc}
-# Trained on simulated data only (tools/train, semfuse sim seeds {seeds}); see {name}/MODEL_CARD.md
-# for data, command, held-out accuracy and speed. Licence: {licence}.
+# Trained on simulated data only (tools/train, semfuse sim seeds {seeds}); see MODEL_CARD.md next to
+# this file for data, command, held-out accuracy and speed. Licence: {licence}.
 # The model file is relative to the models root: run with --models-root models (or
-# SEMFUSE_MODELS_ROOT=models) until manifests may name files relative to themselves.
+# SEMFUSE_MODELS_ROOT=models) until manifests may name files relative to themselves. This file sits
+# in models/{name}/, not models/: the manifest test and `semfuse bench` load every models/*.yaml
+# against the shared-data models root, where the ONNX is not.
 name: {name}
 description: {desc}
 task: lidar_segmentation
@@ -104,7 +106,9 @@ def main():
         licence="same as the semfuse repository (trained from scratch here on simulated data, no third-party data or weights)", h=128, w=1024,
         mean=f(mean), std=f(std), stride=1, bp=args.back_projection,
         native=", ".join(sd.LIDAR_CLASSES), mapping=mapping)
-    man_path = os.path.join(args.models, args.name + ".yaml")
+    # In the model's own folder: models/*.yaml are loaded against the shared-data models root by
+    # the manifest test and `semfuse bench`, where this file does not exist.
+    man_path = os.path.join(mdir, args.name + ".yaml")
     with open(man_path, "w") as fh:
         fh.write(man)
     print(f"wrote {onnx_path} ({size / 1e6:.2f} MB) and {man_path}", flush=True)

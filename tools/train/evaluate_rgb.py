@@ -32,9 +32,11 @@ from models import ImageDSNet, export_onnx  # noqa: E402
 MANIFEST = """\
 # {desc}
 # Trained on simulated frames only (tools/train, semfuse sim seeds {seeds}); see
-# {name}/MODEL_CARD.md for data, command, held-out accuracy and speed. Licence: {licence}.
+# MODEL_CARD.md next to this file for data, command, held-out accuracy and speed. Licence: {licence}.
 # The model file is relative to the models root: run with --models-root models (or
-# SEMFUSE_MODELS_ROOT=models) until manifests may name files relative to themselves.
+# SEMFUSE_MODELS_ROOT=models) until manifests may name files relative to themselves. This file sits
+# in models/{name}/, not models/: the manifest test and `semfuse bench` load every models/*.yaml
+# against the shared-data models root, where the ONNX is not.
 name: {name}
 description: {desc}
 task: image_segmentation
@@ -96,7 +98,9 @@ def main():
         licence="same as the semfuse repository (trained from scratch here on simulated data, no third-party data or weights)", w=tr.IN_W, h=tr.IN_H,
         mean=f(mean), std=f(std), ow=424, native=", ".join(tr.RGB_CLASSES),
         mapping="\n".join(f"      {n}: {n}" for n in tr.RGB_CLASSES))
-    man_path = os.path.join(args.models, args.name + ".yaml")
+    # In the model's own folder: models/*.yaml are loaded against the shared-data models root by
+    # the manifest test and `semfuse bench`, where this file does not exist.
+    man_path = os.path.join(mdir, args.name + ".yaml")
     with open(man_path, "w") as fh:
         fh.write(man)
     print(f"wrote {onnx_path} ({size / 1e6:.2f} MB) and {man_path}", flush=True)

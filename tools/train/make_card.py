@@ -42,7 +42,7 @@ def main():
     stats = json.load(open(os.path.join(args.run, "stats.json")))
     ev = json.load(open(os.path.join(args.run, "eval_seed11.json")))
     onnx = os.path.join(args.models, args.name, args.name + ".onnx")
-    manifest = os.path.join(args.models, args.name + ".yaml")
+    manifest = os.path.join(args.models, args.name, args.name + ".yaml")
     cpu = run(["sh", "-c", "grep -m1 'model name' /proc/cpuinfo | cut -d: -f2"])
     la0 = load_avg()
     if args.kind == "lidar":

@@ -1,8 +1,9 @@
-// Times the whole perception::LidarSegmenter stage (projection, normalisation, network, softmax,
-// back-projection, taxonomy mapping) of a manifest on KITTI-format scans, one OpenCV thread,
-// and optionally writes the per-point taxonomy labels (uint8) for checking against Python.
+// Times the whole perception stage of a manifest, one OpenCV thread: LidarSegmenter (projection,
+// normalisation, network, softmax, back-projection, taxonomy mapping) on KITTI-format scans and
+// optionally writes the per-point taxonomy labels (uint8) for checking against Python;
+// ImageSegmenter / Detector (preprocessing, network, softmax + resize / decode + NMS) on images.
 // Build (after the release build): tools/train/build_tools.sh
-// Usage: time_stage MANIFEST MODELS_ROOT REPEATS SCAN.bin [SCAN.bin ...] [--labels-out DIR]
+// Usage: time_stage MANIFEST MODELS_ROOT REPEATS SCAN.bin|IMAGE.png ... [--labels-out DIR]
 #include <time.h>
 
 #include <algorithm>
@@ -10,6 +11,7 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <memory>
 #include <opencv2/core.hpp>
 #include <string>
 #include <vector>
@@ -17,6 +19,10 @@
 #include "semfuse/io/kitti.hpp"
 #include "semfuse/io/model_manifest.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
+#include <opencv2/imgcodecs.hpp>
+
+#include "semfuse/perception/detector.hpp"
+#include "semfuse/perception/image_segmenter.hpp"
 #include "semfuse/perception/lidar_segmenter.hpp"
 
 using namespace semfuse;
@@ -46,8 +52,41 @@ int main(int argc, char** argv) {
   cv::setNumThreads(1);
   const Taxonomy tax = io::default_taxonomy();
   const io::ModelManifest m = io::load_model_manifest(argv[1], argv[2], tax);
-  perception::LidarSegmenter seg(m.lidar_segmenter);
   std::vector<double> wall, cpu;
+  const auto report = [&] {
+    std::sort(wall.begin(), wall.end());
+    std::sort(cpu.begin(), cpu.end());
+    std::printf(
+        "%s: %zu calls, stage wall ms median %.2f p90 %.2f | thread-CPU ms median %.2f p90 %.2f\n",
+        m.name.c_str(), wall.size(), wall[wall.size() / 2], wall[wall.size() * 9 / 10],
+        cpu[cpu.size() / 2], cpu[cpu.size() * 9 / 10]);
+  };
+  if (m.task != io::ModelTask::kLidarSegmentation) {
+    std::unique_ptr<perception::ImageSegmenter> iseg;
+    std::unique_ptr<perception::Detector> det;
+    if (m.task == io::ModelTask::kImageSegmentation)
+      iseg = std::make_unique<perception::ImageSegmenter>(m.image_segmenter);
+    else
+      det = std::make_unique<perception::Detector>(m.detector);
+    for (const std::string& f : scans) {
+      const cv::Mat img = cv::imread(f, cv::IMREAD_UNCHANGED);
+      for (int r = 0; r < repeats; ++r) {
+        const auto t0 = std::chrono::steady_clock::now();
+        const double c0 = thread_cpu_ms();
+        if (iseg)
+          (void)iseg->segment(img);
+        else
+          (void)det->detect(img);
+        cpu.push_back(thread_cpu_ms() - c0);
+        wall.push_back(std::chrono::duration<double, std::milli>(
+                           std::chrono::steady_clock::now() - t0)
+                           .count());
+      }
+    }
+    report();
+    return 0;
+  }
+  perception::LidarSegmenter seg(m.lidar_segmenter);
   for (std::size_t s = 0; s < scans.size(); ++s) {
     const PointCloud pc = io::read_kitti_velodyne(scans[s]);
     for (int r = 0; r < repeats; ++r) {
@@ -69,10 +108,6 @@ int main(int argc, char** argv) {
       }
     }
   }
-  std::sort(wall.begin(), wall.end());
-  std::sort(cpu.begin(), cpu.end());
-  std::printf("%s: %zu calls, stage wall ms median %.2f p90 %.2f | thread-CPU ms median %.2f p90 %.2f\n",
-              m.name.c_str(), wall.size(), wall[wall.size() / 2], wall[wall.size() * 9 / 10],
-              cpu[cpu.size() / 2], cpu[cpu.size() * 9 / 10]);
+  report();
   return 0;
 }
