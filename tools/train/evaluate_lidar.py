@@ -145,6 +145,7 @@ def main():
     iou_k, miou_k, acc_k = lc.iou_from_confusion(conf_knn)
     iou_n, miou_n, acc_n = lc.iou_from_confusion(conf_near)
     res = {"ckpt": args.ckpt, "test_seed": args.test_seed, "scans": len(scans),
+           "scan_stride": args.scan_stride, "scans_in_sequence": int(len(offs) - 1),
            "points": int(conf_knn.sum()), "knn": {"miou": miou_k, "accuracy": acc_k, "iou": iou_k},
            "nearest": {"miou": miou_n, "accuracy": acc_n, "iou": iou_n},
            "onnx_bytes": size, "logit_adjust_alpha": ck.get("logit_adjust_alpha"), "eval_seconds": time.time() - t0}

@@ -106,8 +106,9 @@ def main():
         w(f"- Validation (periodic check only): seed {stats['val_seed']}, default config, 10 s.\n")
         w(f"- Test (held out, never used in training or selection; the shipped model is the "
           f"last checkpoint): seed {ev['test_seed']}, default config "
-          f"(`configs/sim/default.yaml`), 20 s, {ev['scans']} scans, {ev['points']} labelled "
-          f"points.\n")
+          f"(`configs/sim/default.yaml`), 20 s: {ev['scans']} scans (every "
+          f"{ev.get('scan_stride', 1)}. of {ev.get('scans_in_sequence', ev['scans'])}), "
+          f"{ev['points']} labelled points.\n")
         w("- Augmentation: random azimuth crops (256 columns), mirror, intensity gain / offset / "
           "noise, range jitter, random point and beam dropout.\n")
         w(f"- Input statistics (training scans): mean {[round(v, 4) for v in stats['mean']]}, "
@@ -123,7 +124,7 @@ def main():
           " Commands:\n")
         w("```\n" + (args.command or "see tools/train/README.md") + "\n```\n")
         w(f"## Accuracy on the held-out seed {ev['test_seed']} (per point, whole scan)\n")
-        w("Every point of every scan; IoU per class over all points (classes absent from the "
+        w("Every point of each evaluated scan; IoU per class over all points (classes absent from the "
           "ground truth are not scored, unlabeled ignored: as `eval/confusion.cpp`).\n")
         w("| class | IoU kNN (shipped) | IoU nearest |\n|---|---:|---:|")
         for n, v in ev["knn"]["iou"].items():

@@ -1,0 +1,51 @@
+# Range-image segmenter for the Ouster OS0-128, 128x1024, trained on the semfuse simulator (RangeDSNet)
+# Trained on simulated data only (tools/train, semfuse sim seeds 1 10 12 13 14 15 16 2 3 4 5 6 7 8 9 17 18 19 21 22 23 24 25 26); see MODEL_CARD.md next to
+# this file for data, command, held-out accuracy and speed. Licence: same as the semfuse repository (trained from scratch here on simulated data, no third-party data or weights).
+# The model file is relative to the models root: run with --models-root models (or
+# SEMFUSE_MODELS_ROOT=models) until manifests may name files relative to themselves. This file sits
+# in models/rangeds-os0-128/, not models/: the manifest test and `semfuse bench` load every models/*.yaml
+# against the shared-data models root, where the ONNX is not.
+name: rangeds-os0-128
+description: Range-image segmenter for the Ouster OS0-128, 128x1024, trained on the semfuse simulator (RangeDSNet)
+task: lidar_segmentation
+format: onnx
+license: same as the semfuse repository (trained from scratch here on simulated data, no third-party data or weights)
+files:
+  model: rangeds-os0-128/rangeds-os0-128.onnx
+input:
+  height: 128
+  width: 1024
+  # Statistics of the training scans (filled pixels): range, x, y, z, intensity.
+  mean: [18.3901, 0.1645, -0.4205, -5.3036, 0.2012]
+  std: [9.5366, 14.2823, 12.8305, 5.6749, 0.1144]
+  intensity_scale: 1.0     # simulator / Ouster remission 0..1
+projection:                # OS0-128, one row per beam, full turn (column 0 behind the sensor)
+  row_mode: beam_table
+  lidar: os0-128
+  ring_stride: 1
+  min_range_m: 0.3
+  max_range_m: 50
+segmenter:
+  outputs: logits
+  back_projection: knn
+  knn_k: 5
+  knn_window: 5
+  knn_cutoff_m: 1.0
+classes:
+  mapping:
+    name: rangeds-os0-128-classes
+    native_classes: [building, road, sidewalk, terrain, vegetation, person, bicycle, car, truck, barrier, pole, traffic-sign, object]
+    mapping:
+      building: building
+      road: road
+      sidewalk: sidewalk
+      terrain: terrain
+      vegetation: vegetation
+      person: person
+      bicycle: bicycle
+      car: car
+      truck: truck
+      barrier: barrier
+      pole: pole
+      traffic-sign: traffic-sign
+      object: object
