@@ -2,15 +2,16 @@
 # Reproduces a shipped model end to end: build, simulate + export data, train, evaluate on the
 # held-out seed 11, export ONNX + manifest into models/, measure speed, write the model card.
 #
-#   tools/train/run.sh lidar [MINUTES]     # models/rangeds-os0-128{.yaml,/}   (default 65 min)
-#   tools/train/run.sh rgb [MINUTES]       # models/imageds-sim-224x128{.yaml,/} (default 50 min)
+#   tools/train/run.sh lidar [MINUTES]     # models/rangeds-os0-128/          (default 65 min)
+#   tools/train/run.sh rgb [MINUTES]       # models/imageds-sim-224x128/      (default 50 min)
+#   tools/train/run.sh det [MINUTES]       # models/tinydet-sim-224x128/      (default 35 min)
 #   tools/train/run.sh data                # only the dataset export (tools/train/data/)
 #
 # Everything runs at nice 19 on one thread per process (CPU only). Run it in the background:
 #   nohup tools/train/run.sh lidar > /tmp/train-lidar.log 2>&1 &
 set -e
 cd "$(dirname "$0")/../.."
-KIND=${1:?usage: tools/train/run.sh lidar|rgb|data [MINUTES]}
+KIND=${1:?usage: tools/train/run.sh lidar|rgb|det|data [MINUTES]}
 PY="nice -n 19 /usr/bin/python3"
 DATA=tools/train/data
 TRAIN_SEEDS="1 2 3 4 5 6 7 8 9 10 12 13 14 15 16 17 18 19 21 22 23 24 25 26"
@@ -37,7 +38,7 @@ case "$KIND" in
     CMD="nice -n 19 /usr/bin/python3 tools/train/train_lidar.py --out tools/train/runs/lidar --minutes $MIN --arch '{\"n3\": 3, \"n4\": 3}'"
     $PY tools/train/train_lidar.py --out tools/train/runs/lidar --minutes "$MIN" --arch '{"n3": 3, "n4": 3}'
     $PY tools/train/evaluate_lidar.py --ckpt tools/train/runs/lidar/last.pt --name rangeds-os0-128 \
-      --models models --cpp-check 20
+      --models models --scan-stride 2 --cpp-check 20
     $PY tools/train/make_card.py lidar --run tools/train/runs/lidar --name rangeds-os0-128 --command "$CMD"
     ;;
   rgb)
@@ -50,5 +51,15 @@ case "$KIND" in
       --models models --cpp-seq $SEQ --cpp-frames 10
     $PY tools/train/make_card.py rgb --run tools/train/runs/rgb --name imageds-sim-224x128 --command "$CMD"
     ;;
-  *) echo "unknown kind $KIND (lidar | rgb | data)" >&2; exit 2 ;;
+  det)
+    MIN=${2:-35}
+    CMD="nice -n 19 /usr/bin/python3 tools/train/train_det.py --out tools/train/runs/det --minutes $MIN"
+    $PY tools/train/train_det.py --out tools/train/runs/det --minutes "$MIN"
+    SEQ=/tmp/semfuse-seed11-3s
+    [ -f $SEQ/sequence.yaml ] || nice -n 19 build/release/semfuse sim --seed 11 --seconds 3 --out $SEQ --no-progress
+    $PY tools/train/evaluate_det.py --ckpt tools/train/runs/det/last.pt --name tinydet-sim-224x128 \
+      --models models --cpp-seq $SEQ --cpp-frames 10
+    $PY tools/train/make_card.py det --run tools/train/runs/det --name tinydet-sim-224x128 --command "$CMD"
+    ;;
+  *) echo "unknown kind $KIND (lidar | rgb | det | data)" >&2; exit 2 ;;
 esac
