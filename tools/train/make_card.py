@@ -75,7 +75,9 @@ def main():
             extra = ", ".join(f"{n} {a[n]}" for n in ("rare_crop", "rare_zoom") if a.get(n))
             parts.append(f"phase {k + 1}: {ph['iterations']} iterations in {ph['minutes']:.1f} "
                          f"min, lr {a['lr']}" + (f", {extra}" if extra else "") +
-                         (f", from {a['init']}" if a.get("init") else ""))
+                         (f", from {a['init']}" if a.get("init") else "") +
+                         next((f", validation mIoU {ph[k2]:.1f} after it" for k2 in
+                               ("final_val_pixel_miou", "final_val_miou") if k2 in ph), ""))
         total_it = sum(ph["iterations"] for ph in phases)
         total_min = sum(ph["minutes"] for ph in phases)
         return (f" In {len(phases)} phases, {total_it} iterations in {total_min:.1f} min in "

@@ -2,7 +2,7 @@
 # Reproduces a shipped model end to end: build, simulate + export data, train, evaluate on the
 # held-out seed 11, export ONNX + manifest into models/, measure speed, write the model card.
 #
-#   tools/train/run.sh lidar [MINUTES]     # models/rangeds-os0-128/          (default 65 min)
+#   tools/train/run.sh lidar [MINUTES]     # models/rangeds-os0-128/  (default 65 + 25 min)
 #   tools/train/run.sh rgb [MINUTES]       # models/imageds-sim-224x128/      (default 50 min)
 #   tools/train/run.sh det [MINUTES]       # models/tinydet-sim-224x128/      (default 35 min)
 #   tools/train/run.sh data                # only the dataset export (tools/train/data/)
@@ -35,11 +35,19 @@ case "$KIND" in
   data) ;;
   lidar)
     MIN=${2:-65}
-    CMD="nice -n 19 /usr/bin/python3 tools/train/train_lidar.py --out tools/train/runs/lidar --minutes $MIN --arch '{\"n3\": 3, \"n4\": 3}'"
-    $PY tools/train/train_lidar.py --out tools/train/runs/lidar --minutes "$MIN" --arch '{"n3": 3, "n4": 3}'
-    $PY tools/train/evaluate_lidar.py --ckpt tools/train/runs/lidar/last.pt --name rangeds-os0-128 \
+    ARCH='{"n3": 3, "n4": 3}'
+    CMD1="nice -n 19 /usr/bin/python3 tools/train/train_lidar.py --out tools/train/runs/lidar --minutes $MIN --arch '$ARCH'"
+    CMD2="nice -n 19 /usr/bin/python3 tools/train/train_lidar.py --init tools/train/runs/lidar/last.pt --out tools/train/runs/lidar_ft --minutes 25 --lr 1e-3 --warmup 20 --rare-crop 0.6 --eval-every-min 8 --arch '$ARCH'"
+    # phase 1: from scratch; phase 2: lower lr, crops centred on rare classes (kept because the
+    # validation seed improved: 55.6 -> 59.5 pixel mIoU in the shipped run)
+    $PY tools/train/train_lidar.py --out tools/train/runs/lidar --minutes "$MIN" --arch "$ARCH"
+    $PY tools/train/train_lidar.py --init tools/train/runs/lidar/last.pt --out tools/train/runs/lidar_ft \
+      --minutes 25 --lr 1e-3 --warmup 20 --rare-crop 0.6 --eval-every-min 8 --arch "$ARCH"
+    $PY tools/train/evaluate_lidar.py --ckpt tools/train/runs/lidar_ft/last.pt --name rangeds-os0-128 \
       --models models --scan-stride 2 --cpp-check 20
-    $PY tools/train/make_card.py lidar --run tools/train/runs/lidar --name rangeds-os0-128 --command "$CMD"
+    $PY tools/train/make_card.py lidar --run tools/train/runs/lidar_ft --phases tools/train/runs/lidar \
+      --name rangeds-os0-128 --command "$CMD1
+$CMD2"
     ;;
   rgb)
     MIN=${2:-50}
