@@ -1,8 +1,8 @@
 // Packs PNG frames of a simulated sequence into one raw uint8 file for tools/train (Python has no
 // PNG decoder here): each file is read with OpenCV (8-bit, as stored), resized to W x H
 // (area for images, nearest for label masks) and appended in row-major HxWxC order.
-// Build: g++ -O2 -std=c++17 tools/train/img_pack.cpp -o build/img_pack $(pkg-config --cflags --libs opencv4)
-// Usage: img_pack OUT.u8 W H area|nearest FILE...
+// Build: g++ -O2 -std=c++17 tools/train/img_pack.cpp -o build/img_pack $(pkg-config --cflags --libs
+// opencv4) Usage: img_pack OUT.u8 W H area|nearest FILE...
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -33,7 +33,8 @@ int main(int argc, char** argv) {
     cv::Mat r;
     cv::resize(m, r, cv::Size(w, h), 0, 0, interp);
     if (!r.isContinuous()) r = r.clone();
-    out.write(reinterpret_cast<const char*>(r.data), static_cast<std::streamsize>(r.total() * r.elemSize()));
+    out.write(reinterpret_cast<const char*>(r.data),
+              static_cast<std::streamsize>(r.total() * r.elemSize()));
   }
   std::printf("%d %d %d %d\n", argc - 5, h, w, channels);
   return out.good() ? 0 : 1;

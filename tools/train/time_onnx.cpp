@@ -1,6 +1,8 @@
 // Times the forward pass of an ONNX model in OpenCV DNN (the back-end semfuse uses) on one thread.
-// Build: g++ -O2 -std=c++17 tools/train/time_onnx.cpp -o build/time_onnx $(pkg-config --cflags --libs opencv4)
-// Usage: time_onnx MODEL.onnx N C H W [repeats=30]  -> prints output shape and median / p90 ms.
+// Build: g++ -O2 -std=c++17 tools/train/time_onnx.cpp -o build/time_onnx $(pkg-config --cflags
+// --libs opencv4) Usage: time_onnx MODEL.onnx N C H W [repeats=30]  -> prints output shape and
+// median / p90 ms.
+#include <time.h>
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -8,7 +10,6 @@
 #include <opencv2/core.hpp>
 #include <opencv2/dnn.hpp>
 #include <vector>
-#include <time.h>
 
 static double thread_cpu_ms() {
   timespec ts;
@@ -25,7 +26,8 @@ int main(int argc, char** argv) {
   cv::dnn::Net net = cv::dnn::readNet(argv[1]);
   net.setPreferableBackend(cv::dnn::DNN_BACKEND_OPENCV);
   net.setPreferableTarget(cv::dnn::DNN_TARGET_CPU);
-  const int sizes[4] = {std::atoi(argv[2]), std::atoi(argv[3]), std::atoi(argv[4]), std::atoi(argv[5])};
+  const int sizes[4] = {std::atoi(argv[2]), std::atoi(argv[3]), std::atoi(argv[4]),
+                        std::atoi(argv[5])};
   const int repeats = argc > 6 ? std::atoi(argv[6]) : 30;
   cv::Mat blob(4, sizes, CV_32F);
   cv::randn(blob, 0.f, 1.f);
@@ -36,7 +38,8 @@ int main(int argc, char** argv) {
     const double c0 = thread_cpu_ms();
     net.setInput(blob);
     out = net.forward();
-    const double t = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    const double t =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     const double c = thread_cpu_ms() - c0;
     if (i >= 3) {
       ms.push_back(t);

@@ -16,10 +16,10 @@
 #include <string>
 #include <vector>
 
+#include <opencv2/imgcodecs.hpp>
 #include "semfuse/io/kitti.hpp"
 #include "semfuse/io/model_manifest.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
-#include <opencv2/imgcodecs.hpp>
 
 #include "semfuse/perception/detector.hpp"
 #include "semfuse/perception/image_segmenter.hpp"
@@ -78,9 +78,9 @@ int main(int argc, char** argv) {
         else
           (void)det->detect(img);
         cpu.push_back(thread_cpu_ms() - c0);
-        wall.push_back(std::chrono::duration<double, std::milli>(
-                           std::chrono::steady_clock::now() - t0)
-                           .count());
+        wall.push_back(
+            std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
+                .count());
       }
     }
     report();
@@ -104,7 +104,8 @@ int main(int argc, char** argv) {
         }
         std::string name = scans[s].substr(scans[s].find_last_of('/') + 1);
         std::ofstream(labels_out + "/" + name + ".labels", std::ios::binary)
-            .write(reinterpret_cast<const char*>(lab.data()), static_cast<std::streamsize>(lab.size()));
+            .write(reinterpret_cast<const char*>(lab.data()),
+                   static_cast<std::streamsize>(lab.size()));
       }
     }
   }
