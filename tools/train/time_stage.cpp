@@ -17,8 +17,8 @@
 #include <vector>
 
 #include <opencv2/imgcodecs.hpp>
+#include "semfuse/config/model_manifest.hpp"
 #include "semfuse/io/kitti.hpp"
-#include "semfuse/io/model_manifest.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
 
 #include "semfuse/perception/detector.hpp"
@@ -51,7 +51,7 @@ int main(int argc, char** argv) {
   const int repeats = std::atoi(argv[3]);
   cv::setNumThreads(1);
   const Taxonomy tax = io::default_taxonomy();
-  const io::ModelManifest m = io::load_model_manifest(argv[1], argv[2], tax);
+  const config::ModelManifest m = config::load_model_manifest(argv[1], argv[2], tax);
   std::vector<double> wall, cpu;
   const auto report = [&] {
     std::sort(wall.begin(), wall.end());
@@ -61,10 +61,10 @@ int main(int argc, char** argv) {
         m.name.c_str(), wall.size(), wall[wall.size() / 2], wall[wall.size() * 9 / 10],
         cpu[cpu.size() / 2], cpu[cpu.size() * 9 / 10]);
   };
-  if (m.task != io::ModelTask::kLidarSegmentation) {
+  if (m.task != config::ModelTask::kLidarSegmentation) {
     std::unique_ptr<perception::ImageSegmenter> iseg;
     std::unique_ptr<perception::Detector> det;
-    if (m.task == io::ModelTask::kImageSegmentation)
+    if (m.task == config::ModelTask::kImageSegmentation)
       iseg = std::make_unique<perception::ImageSegmenter>(m.image_segmenter);
     else
       det = std::make_unique<perception::Detector>(m.detector);
