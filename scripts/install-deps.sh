@@ -8,7 +8,7 @@ PACKAGES=(
   libeigen3-dev libfmt-dev libspdlog-dev libyaml-cpp-dev libcli11-dev
   libopencv-dev libtbb-dev libembree-dev libabsl-dev liboctomap-dev
   libgtest-dev libgmock-dev libbenchmark-dev
-  python3-torch python3-onnx python3-opencv  # scripts/export_mininet3d.py (LiDAR FoV export)
+  python3 python3-torch python3-onnx python3-opencv  # check-layering.py, CLI tests, export_mininet3d.py
 )
 
 missing=()
