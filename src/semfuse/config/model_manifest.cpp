@@ -263,7 +263,8 @@ void parse_image_segmenter(const YAML::Node& root, const Ctx& c, ImageSegmenterC
   }
 }
 
-void parse_lidar(const YAML::Node& root, const Ctx& c, ModelManifest* out) {
+/// input: the range image size, encoding and normalisation.
+void parse_lidar_input(const YAML::Node& root, const Ctx& c, ModelManifest* out) {
   LidarSegmenterConfig& cfg = out->lidar_segmenter;
   const YAML::Node in = root["input"];
   ensure<InputError>(in.IsDefined() && in.IsMap(),
@@ -289,69 +290,79 @@ void parse_lidar(const YAML::Node& root, const Ctx& c, ModelManifest* out) {
   cfg.intensity_scale = optional<float>(in, "intensity_scale", c.source, "a number", 1.f);
   cfg.projection.height = out->lidar_input_height;
   cfg.projection.width = out->lidar_input_width;
+}
 
-  if (const YAML::Node p = root["projection"]; p.IsDefined()) {
-    check_keys(
-        p,
-        {"row_mode", "fov_up_deg", "fov_down_deg", "lidar", "ring_stride", "azimuth_left_deg",
-         "azimuth_right_deg", "min_range_m", "max_range_m", "trained_lidar"},
-        c.source, "projection");
-    if (const YAML::Node t = p["trained_lidar"]; t.IsDefined()) {
-      cfg.trained_lidar =
-          LidarModel::preset(as<std::string>(t, c.source, "trained_lidar", "a LiDAR preset name"))
-              .name;
-    }
-    out->lidar_projection_given = true;
-    RangeProjectionConfig& pr = cfg.projection;
-    const std::string mode = optional<std::string>(
-        p, "row_mode", c.source, "uniform_elevation|beam_table|ring", "uniform_elevation");
-    if (mode == "uniform_elevation")
-      pr.row_mode = RangeRowMode::kUniformElevation;
-    else if (mode == "beam_table")
-      pr.row_mode = RangeRowMode::kBeamTable;
-    else if (mode == "ring")
-      pr.row_mode = RangeRowMode::kRingField;
-    else
-      fail<InputError>(
-          "{}: field 'projection.row_mode' = '{}' must be uniform_elevation, "
-          "beam_table or ring",
-          where(c.source, p), mode);
-    pr.fov_up_rad = optional<double>(p, "fov_up_deg", c.source, "degrees", 3.0) * kDegToRad;
-    pr.fov_down_rad = optional<double>(p, "fov_down_deg", c.source, "degrees", -25.0) * kDegToRad;
-    if (const YAML::Node l = p["lidar"]; l.IsDefined()) {
-      pr.beam_elevation_rad =
-          LidarModel::preset(as<std::string>(l, c.source, "lidar", "a preset name"))
-              .beam_elevation_rad;
-    }
-    pr.ring_stride = optional_in_range<int>(p, "ring_stride", c.source, 1, 1, 64);
-    pr.azimuth_left_rad =
-        optional<double>(p, "azimuth_left_deg", c.source, "degrees", 180.0) * kDegToRad;
-    pr.azimuth_right_rad =
-        optional<double>(p, "azimuth_right_deg", c.source, "degrees", -180.0) * kDegToRad;
-    pr.min_range_m = optional<double>(p, "min_range_m", c.source, "metres", pr.min_range_m);
-    pr.max_range_m = optional<double>(p, "max_range_m", c.source, "metres", pr.max_range_m);
+RangeRowMode parse_row_mode(const YAML::Node& p, const Ctx& c) {
+  const std::string mode = optional<std::string>(
+      p, "row_mode", c.source, "uniform_elevation|beam_table|ring", "uniform_elevation");
+  if (mode == "uniform_elevation") return RangeRowMode::kUniformElevation;
+  if (mode == "beam_table") return RangeRowMode::kBeamTable;
+  if (mode == "ring") return RangeRowMode::kRingField;
+  fail<InputError>(
+      "{}: field 'projection.row_mode' = '{}' must be uniform_elevation, beam_table or ring",
+      where(c.source, p), mode);
+}
+
+/// projection: how the scans were projected in training (rows, azimuth span, ranges).
+void parse_lidar_projection(const YAML::Node& p, const Ctx& c, ModelManifest* out) {
+  LidarSegmenterConfig& cfg = out->lidar_segmenter;
+  check_keys(p,
+             {"row_mode", "fov_up_deg", "fov_down_deg", "lidar", "ring_stride", "azimuth_left_deg",
+              "azimuth_right_deg", "min_range_m", "max_range_m", "trained_lidar"},
+             c.source, "projection");
+  if (const YAML::Node t = p["trained_lidar"]; t.IsDefined()) {
+    cfg.trained_lidar =
+        LidarModel::preset(as<std::string>(t, c.source, "trained_lidar", "a LiDAR preset name"))
+            .name;
   }
+  out->lidar_projection_given = true;
+  RangeProjectionConfig& pr = cfg.projection;
+  pr.row_mode = parse_row_mode(p, c);
+  pr.fov_up_rad = optional<double>(p, "fov_up_deg", c.source, "degrees", 3.0) * kDegToRad;
+  pr.fov_down_rad = optional<double>(p, "fov_down_deg", c.source, "degrees", -25.0) * kDegToRad;
+  if (const YAML::Node l = p["lidar"]; l.IsDefined()) {
+    pr.beam_elevation_rad =
+        LidarModel::preset(as<std::string>(l, c.source, "lidar", "a preset name"))
+            .beam_elevation_rad;
+  }
+  pr.ring_stride = optional_in_range<int>(p, "ring_stride", c.source, 1, 1, 64);
+  pr.azimuth_left_rad =
+      optional<double>(p, "azimuth_left_deg", c.source, "degrees", 180.0) * kDegToRad;
+  pr.azimuth_right_rad =
+      optional<double>(p, "azimuth_right_deg", c.source, "degrees", -180.0) * kDegToRad;
+  pr.min_range_m = optional<double>(p, "min_range_m", c.source, "metres", pr.min_range_m);
+  pr.max_range_m = optional<double>(p, "max_range_m", c.source, "metres", pr.max_range_m);
+}
+
+/// segmenter: the output kind and the back-projection of pixels to points.
+void parse_lidar_segmenter(const YAML::Node& s, const Ctx& c, LidarSegmenterConfig& cfg) {
+  check_keys(s, {"outputs", "back_projection", "knn_k", "knn_window", "knn_cutoff_m"}, c.source,
+             "segmenter");
+  const std::string outputs =
+      optional<std::string>(s, "outputs", c.source, "logits|probabilities", "logits");
+  ensure<InputError>(outputs == "logits" || outputs == "probabilities",
+                     "{}: field 'segmenter.outputs' = '{}' must be logits or probabilities",
+                     where(c.source, s), outputs);
+  cfg.outputs_are_probabilities = outputs == "probabilities";
+  const std::string bp =
+      optional<std::string>(s, "back_projection", c.source, "knn|nearest", "knn");
+  ensure<InputError>(bp == "knn" || bp == "nearest",
+                     "{}: field 'segmenter.back_projection' = '{}' must be knn or nearest",
+                     where(c.source, s), bp);
+  cfg.back_projection = bp == "knn" ? BackProjection::kKnnVote : BackProjection::kNearestPixel;
+  cfg.knn_k = optional_in_range<int>(s, "knn_k", c.source, cfg.knn_k, 1, 81);
+  cfg.knn_window = optional_in_range<int>(s, "knn_window", c.source, cfg.knn_window, 1, 9);
+  ensure<InputError>(cfg.knn_window % 2 == 1, "{}: field 'segmenter.knn_window' must be odd",
+                     where(c.source, s));
+  cfg.knn_cutoff_m =
+      optional_in_range<float>(s, "knn_cutoff_m", c.source, cfg.knn_cutoff_m, 0.f, 100.f);
+}
+
+void parse_lidar(const YAML::Node& root, const Ctx& c, ModelManifest* out) {
+  parse_lidar_input(root, c, out);
+  if (const YAML::Node p = root["projection"]; p.IsDefined()) parse_lidar_projection(p, c, out);
   if (const YAML::Node s = root["segmenter"]; s.IsDefined()) {
-    check_keys(s, {"outputs", "back_projection", "knn_k", "knn_window", "knn_cutoff_m"}, c.source,
-               "segmenter");
-    const std::string outputs =
-        optional<std::string>(s, "outputs", c.source, "logits|probabilities", "logits");
-    ensure<InputError>(outputs == "logits" || outputs == "probabilities",
-                       "{}: field 'segmenter.outputs' = '{}' must be logits or probabilities",
-                       where(c.source, s), outputs);
-    cfg.outputs_are_probabilities = outputs == "probabilities";
-    const std::string bp =
-        optional<std::string>(s, "back_projection", c.source, "knn|nearest", "knn");
-    ensure<InputError>(bp == "knn" || bp == "nearest",
-                       "{}: field 'segmenter.back_projection' = '{}' must be knn or nearest",
-                       where(c.source, s), bp);
-    cfg.back_projection = bp == "knn" ? BackProjection::kKnnVote : BackProjection::kNearestPixel;
-    cfg.knn_k = optional_in_range<int>(s, "knn_k", c.source, cfg.knn_k, 1, 81);
-    cfg.knn_window = optional_in_range<int>(s, "knn_window", c.source, cfg.knn_window, 1, 9);
-    ensure<InputError>(cfg.knn_window % 2 == 1, "{}: field 'segmenter.knn_window' must be odd",
-                       where(c.source, s));
-    cfg.knn_cutoff_m =
-        optional_in_range<float>(s, "knn_cutoff_m", c.source, cfg.knn_cutoff_m, 0.f, 100.f);
+    parse_lidar_segmenter(s, c, out->lidar_segmenter);
   }
 }
 
