@@ -4,7 +4,7 @@
 A file belongs to module M when it lives in include/semfuse/M/ or src/semfuse/M/. Its
 `#include "semfuse/X/..."` lines must name X in ALLOWED[M] (or a header listed in
 ALLOWED_HEADERS[M]). Besides, no file outside the simulator's own folders and apps/ may include a
-simulator header, except the one simulator adapter of the runtime (SIM_ADAPTER).
+simulator header: front-ends (apps/) hand the simulated scene and perception to the runtime.
 
 Usage: check-layering.py [--root DIR]   (exit 0: clean, 1: violations listed, 2: usage)
 """
@@ -34,7 +34,6 @@ ALLOWED_HEADERS = {
         "semfuse/perception/model_config.hpp",
     },
 }
-SIM_ADAPTER = "src/semfuse/pipeline/simulated.cpp"
 SIM_FOLDERS = ("src/semfuse/sim/", "include/semfuse/sim/", "tests/sim/", "benchmarks/sim/", "apps/")
 INCLUDE = re.compile(r'^\s*#\s*include\s+"(semfuse/([a-z_]+)/[^"]+)"', re.M)
 SOURCES = ("*.hpp", "*.cpp", "*.h", "*.cc", "*.inc")
@@ -64,13 +63,11 @@ def check(root):
         for m in INCLUDE.finditer(text):
             header, target = m.group(1), m.group(2)
             line = text.count("\n", 0, m.start()) + 1
-            if target == "sim" and rel != SIM_ADAPTER and not rel.startswith(SIM_FOLDERS):
+            if target == "sim" and not rel.startswith(SIM_FOLDERS):
                 errors.append(f"{rel}:{line}: includes simulator header {header} "
-                              f"(only the simulator, apps/ and {SIM_ADAPTER} may)")
+                              "(only the simulator's folders and apps/ may)")
                 continue
             if module is None or target == module or module not in ALLOWED:
-                continue
-            if target == "sim" and rel == SIM_ADAPTER:
                 continue
             if target in ALLOWED[module] or header in ALLOWED_HEADERS.get(module, set()):
                 continue

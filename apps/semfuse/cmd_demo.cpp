@@ -9,6 +9,7 @@
 #include <opencv2/core.hpp>
 
 #include "commands.hpp"
+#include "perception_setup.hpp"
 #include "semfuse/config/pipeline_config.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
 #include "semfuse/pipeline/models.hpp"
@@ -81,7 +82,7 @@ config::PipelineConfig with_models(config::PipelineConfig cfg) {
 
 pipeline::RunSummary run_one(const sim::Simulator& simulator, const config::PipelineConfig& cfg,
                              const Taxonomy& tax, const DemoOptions& o, const fs::path& out) {
-  auto models = pipeline::make_perception_models(cfg, tax, 0);
+  auto models = make_perception_models(cfg, tax, 0);
   spdlog::info("perception: {}", models.description);
   sim::SimulatorSourceOptions so;
   so.render_threads = o.render_threads;

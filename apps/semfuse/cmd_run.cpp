@@ -8,6 +8,7 @@
 #include <opencv2/core.hpp>
 
 #include "commands.hpp"
+#include "perception_setup.hpp"
 #include "semfuse/config/pipeline_config.hpp"
 #include "semfuse/io/sources.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
@@ -59,7 +60,7 @@ void run_run(const RunOptions& o) {
 
   auto source = io::open_source(o.data, cfg.format, taxonomy, o.semantic_kitti_yaml);
   spdlog::info("data: {}", source->description());
-  auto models = pipeline::make_perception_models(cfg, taxonomy, 0);
+  auto models = make_perception_models(cfg, taxonomy, 0);
   spdlog::info("perception: {}", models.description);
   pipeline::Pipeline p(cfg, taxonomy, std::move(models));
   pipeline::RunOptions ro;

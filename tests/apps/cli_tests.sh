@@ -54,6 +54,18 @@ case "$CASE" in
     grep -q "warp" err.txt || fail "unknown module not named: $(cat err.txt)"
     expect 2 "$SEMFUSE" eval --kitti .
     ;;
+  bench_outputs)
+    expect 0 "$SEMFUSE" bench --out b --seconds 1 --combinations "lidar;lidar,cloud,map" \
+      --threads 1 --model-repeats 2 --no-real-models
+    need_file b/bench.md
+    json_has b/bench.json combinations.lidar.threads.1.rate_hz
+    json_has b/bench.json combinations.lidar,cloud,map.threads.1.stages
+    json_has b/bench.json models.simulated-lidar-segmenter.ms_median
+    json_has b/bench.json scene.scans
+    expect 2 "$SEMFUSE" bench --out c --seconds 1 --combinations "lidar,warp" --no-real-models
+    grep -q "warp" err.txt || fail "unknown module not named: $(cat err.txt)"
+    [ ! -e c/bench.json ] || fail "a failed bench wrote c/bench.json"
+    ;;
   runtime_failure)
     mkdir empty
     expect 1 "$SEMFUSE" run --data empty --out o

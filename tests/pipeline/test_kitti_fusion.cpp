@@ -41,7 +41,7 @@ eval::KittiBoxCounts run_config(config::PipelineConfig cfg, const fs::path& data
                                 const fs::path& out, const Taxonomy& tax) {
   fs::remove_all(out);
   auto src = io::open_source(data, cfg.format, tax);
-  Pipeline p(cfg, tax, make_perception_models(cfg, tax, 0));
+  Pipeline p(cfg, tax, make_network_models(cfg, tax));
   RunOptions ro;
   ro.progress = false;
   const RunSummary s = p.run(*src, out, ro);

@@ -1,23 +1,21 @@
 #pragma once
-/// The one adapter between the runtime and the simulator: the built-in simulated scene as a
-/// data::Source and the simulated perception (the simulator's error models on ground truth).
-/// Nothing outside the simulator and this adapter includes a simulator header (apps aside).
+/// The built-in simulated scene as a data::Source, and the simulated perception (the
+/// simulator's error models on ground truth) built from a perception-config file. Front-ends
+/// (apps/) hand both to the runtime; the runtime itself never includes a simulator header.
 
 #include <cstdint>
 #include <filesystem>
 #include <memory>
 
-#include "semfuse/config/pipeline_config.hpp"
 #include "semfuse/core/taxonomy.hpp"
 #include "semfuse/core/trajectory.hpp"
 #include "semfuse/data/models.hpp"
 #include "semfuse/data/source.hpp"
+#include "semfuse/sim/simulated_models.hpp"
 
 namespace semfuse::sim {
-class Simulator;
-}
 
-namespace semfuse::pipeline {
+class Simulator;
 
 /// The simulated scene of one seed (procedural town, UAV flight, sensors).
 struct SimulatedSceneOptions {
@@ -41,16 +39,16 @@ class SimulatedScene {
   [[nodiscard]] const data::RigCalibration& calibration() const;
   [[nodiscard]] const Trajectory& trajectory() const;
   [[nodiscard]] double gt_voxel_size_m() const;
-  [[nodiscard]] const sim::Simulator& simulator() const { return *simulator_; }
+  [[nodiscard]] const Simulator& simulator() const { return *simulator_; }
 
  private:
-  std::unique_ptr<sim::Simulator> simulator_;
+  std::unique_ptr<Simulator> simulator_;
 };
 
-/// The simulator's error models for the modules `config` enables, with the parameters of
-/// config.sim_perception_config (empty: defaults); `seed` != 0 shifts their noise.
-[[nodiscard]] data::PerceptionModels make_simulated_perception(const config::PipelineConfig& config,
-                                                               const Taxonomy& taxonomy,
-                                                               std::uint64_t seed);
+/// The simulator's error models for `modules`, with the parameters of the YAML file
+/// `perception_config` (empty: defaults); `seed` != 0 shifts their noise.
+[[nodiscard]] data::PerceptionModels make_simulated_perception(
+    const std::filesystem::path& perception_config, const SimulatedModules& modules,
+    const Taxonomy& taxonomy, std::uint64_t seed);
 
-}  // namespace semfuse::pipeline
+}  // namespace semfuse::sim

@@ -9,7 +9,6 @@
 #include "semfuse/perception/image_segmenter.hpp"
 #include "semfuse/perception/lidar_geometry.hpp"
 #include "semfuse/perception/lidar_segmenter.hpp"
-#include "semfuse/pipeline/simulated.hpp"
 
 namespace semfuse::pipeline {
 
@@ -74,14 +73,6 @@ config::ModelManifest load(const std::string& path, config::ModelTask task,
 }
 
 }  // namespace
-
-data::PerceptionModels make_perception_models(const config::PipelineConfig& cfg,
-                                              const Taxonomy& taxonomy, std::uint64_t seed) {
-  if (cfg.perception == config::PerceptionKind::kSimulated) {
-    return make_simulated_perception(cfg, taxonomy, seed);
-  }
-  return make_network_models(cfg, taxonomy);
-}
 
 data::PerceptionModels make_network_models(const config::PipelineConfig& cfg,
                                            const Taxonomy& taxonomy) {

@@ -1,0 +1,56 @@
+#pragma once
+/// The `semfuse bench` harness (the paper's Table II analogue): for each module combination and
+/// thread count the sustained output rate and CPU load of the runtime over pre-recorded
+/// messages (so producing them is not timed), and per perception model the ms per call.
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "semfuse/config/pipeline_config.hpp"
+#include "semfuse/core/taxonomy.hpp"
+#include "semfuse/core/trajectory.hpp"
+#include "semfuse/data/models.hpp"
+#include "semfuse/data/source.hpp"
+#include "semfuse/io/json_writer.hpp"
+
+namespace semfuse::pipeline {
+
+/// Makes the perception a config asks for (the front-end's factory: it may own a simulator).
+using ModelFactory = std::function<data::PerceptionModels(const config::PipelineConfig&)>;
+
+/// Messages recorded once and replayed from memory for every run.
+struct BenchScene {
+  std::shared_ptr<const std::vector<data::SourceMessage>> messages;
+  std::shared_ptr<const data::RigCalibration> calibration;
+  Trajectory trajectory;
+  std::uint64_t seed = 0;
+  double seconds = 0.0;    ///< length of the recorded data
+  double prepare_s = 0.0;  ///< time it took to produce the messages (reported, not timed)
+};
+
+struct BenchOptions {
+  std::vector<std::string> combinations = {"lidar", "lidar,cloud,map",
+                                           "image,detect,thermal,imagefusion",
+                                           "image,detect,thermal,cloud,map", "all"};
+  std::vector<int> threads = {1, 2};
+  bool real_models = true;  ///< also time every manifest in models_dir
+  int model_repeats = 5;
+  std::string models_dir;   ///< folder of manifests (*.yaml)
+  std::string models_root;  ///< folder of model files (empty: the default root)
+};
+
+struct BenchResult {
+  io::Json json;         ///< bench.json: scene, combinations.<modules>.threads.<n>, models.<name>
+  std::string markdown;  ///< bench.md
+};
+
+/// Runs every combination with `simulated` models (the scene's own perception), then times
+/// `simulated`'s models and (options.real_models) each network manifest. Rows are printed to
+/// stdout as they complete; a bad combination throws InputError naming it.
+[[nodiscard]] BenchResult run_bench(const BenchScene& scene, const Taxonomy& taxonomy,
+                                    const BenchOptions& options, const ModelFactory& simulated);
+
+}  // namespace semfuse::pipeline

@@ -1,0 +1,272 @@
+#include "semfuse/pipeline/bench.hpp"
+
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <chrono>
+#include <filesystem>
+
+#include "semfuse/config/model_manifest.hpp"
+#include "semfuse/core/error.hpp"
+#include "semfuse/eval/timing.hpp"
+#include "semfuse/io/kitti.hpp"
+#include "semfuse/io/sources.hpp"
+#include "semfuse/io/taxonomy_yaml.hpp"
+#include "semfuse/perception/lidar_geometry.hpp"
+#include "semfuse/perception/lidar_segmenter.hpp"
+#include "semfuse/pipeline/models.hpp"
+#include "semfuse/pipeline/pipeline.hpp"
+
+namespace semfuse::pipeline {
+namespace fs = std::filesystem;
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double ms_since(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+template <typename F>
+std::vector<double> time_calls(int n, F&& f) {
+  std::vector<double> v;
+  for (int i = 0; i < n; ++i) {
+    const auto t0 = Clock::now();
+    f(static_cast<std::size_t>(i));
+    v.push_back(ms_since(t0));
+  }
+  return v;
+}
+
+/// The scene's messages by kind, with their camera calibration.
+struct Frames {
+  const data::RigCalibration* rig = nullptr;
+  std::vector<const data::SourceMessage*> scans, rgb, thermal;
+
+  const data::CameraCalibration& camera(const data::SourceMessage* m) const {
+    return rig->cameras[*rig->find_camera(m->image->camera)];
+  }
+};
+
+Frames sort_frames(const BenchScene& scene) {
+  Frames f;
+  f.rig = scene.calibration.get();
+  for (const auto& m : *scene.messages) {
+    if (m.scan) f.scans.push_back(&m);
+    if (m.image) {
+      (f.camera(&m).kind == SensorKind::kThermal ? f.thermal : f.rgb).push_back(&m);
+    }
+  }
+  return f;
+}
+
+/// bench.json and bench.md as the rows come in.
+struct Report {
+  io::Json json;
+  std::string md;
+
+  void model(const std::string& name, const std::string& task, const std::string& input,
+             const std::vector<double>& ms) {
+    io::Json& mj = json["models"][name];
+    const double median = eval::quantile(ms, 0.5), p95 = eval::quantile(ms, 0.95);
+    mj["task"] = task;
+    mj["input"] = input;
+    mj["ms_median"] = median;
+    mj["ms_p95"] = p95;
+    mj["calls"] = ms.size();
+    fmt::print("{:<34} {:<20} {:>10.2f} {:>10.2f}\n", name, task, median, p95);
+    md += fmt::format("| {} | {} | {} | {:.2f} | {:.2f} |\n", name, task, input, median, p95);
+  }
+};
+
+void write_header(const BenchScene& scene, const Frames& frames, Report& r) {
+  r.json["scene"]["seconds"] = scene.seconds;
+  r.json["scene"]["seed"] = scene.seed;
+  r.json["scene"]["scans"] = frames.scans.size();
+  r.json["scene"]["rgb_frames"] = frames.rgb.size();
+  r.json["scene"]["messages"] = scene.messages->size();
+  r.json["perception"] = "simulated (sim::Simulated*), frames pre-rendered into memory";
+  r.json["mode"] = "offline (every message processed; rate = sustained throughput)";
+  r.md = fmt::format(
+      "# semfuse bench\n\nDefault scene, seed {}, {:.0f} s of data ({} scans, {} RGB frames); "
+      "simulated perception; offline mode, frames pre-rendered into memory (rendering took {:.1f} "
+      "s and is not timed). `rate_hz`: LiDAR scans (or RGB frames when no scan stage runs) "
+      "processed per second of wall time; `cpu_percent`: whole-process CPU / wall (100 = one "
+      "core).\n\n| modules | threads | rate (Hz) | CPU (%) | wall (s) "
+      "|\n|---|---:|---:|---:|---:|\n",
+      scene.seed, scene.seconds, frames.scans.size(), frames.rgb.size(), scene.prepare_s);
+  fmt::print("{:<36} {:>7} {:>10} {:>8} {:>8}\n", "modules", "threads", "rate Hz", "CPU %",
+             "wall s");
+}
+
+/// One module combination at one thread count: the replay's sustained rate and CPU load.
+void bench_combination(const BenchScene& scene, const Taxonomy& tax, const Frames& frames,
+                       config::PipelineConfig cfg, const std::string& combo, int threads,
+                       const ModelFactory& simulated, Report& r) {
+  cfg.runtime.threads = threads;
+  auto src = io::make_memory_source(scene.messages, scene.calibration, scene.trajectory,
+                                    "pre-recorded scene", true);
+  Pipeline p(cfg, tax, simulated(cfg));
+  RunOptions ro;
+  ro.progress = false;
+  const eval::RunReport s = p.run(*src, {}, ro).report;
+  const bool scan_stage =
+      cfg.modules.lidar_segmentation || cfg.modules.cloud_fusion || cfg.modules.map;
+  const double outputs = static_cast<double>(scan_stage ? s.counts.scans : frames.rgb.size());
+  const double rate = s.timing.wall_s > 0 ? outputs / s.timing.wall_s : 0.0;
+  io::Json& tj = r.json["combinations"][combo]["threads"][std::to_string(threads)];
+  tj["rate_hz"] = rate;
+  tj["cpu_percent"] = s.timing.process_cpu_percent;
+  tj["wall_s"] = s.timing.wall_s;
+  tj["rate_unit"] = scan_stage ? "scans/s" : "rgb frames/s";
+  tj["stages"] = eval::timing_to_json(s.timing.stages);
+  fmt::print("{:<36} {:>7} {:>10.2f} {:>8.1f} {:>8.2f}\n", combo, threads, rate,
+             s.timing.process_cpu_percent, s.timing.wall_s);
+  r.md += fmt::format("| {} | {} | {:.2f} | {:.1f} | {:.2f} |\n", combo, threads, rate,
+                      s.timing.process_cpu_percent, s.timing.wall_s);
+}
+
+void time_simulated_models(const Frames& frames, const ModelFactory& simulated, int n, Report& r) {
+  config::PipelineConfig cfg;
+  cfg.perception = config::PerceptionKind::kSimulated;
+  data::PerceptionModels sm = simulated(cfg);
+  if (!frames.scans.empty() && sm.lidar) {
+    r.model("simulated-lidar-segmenter", "lidar_segmentation", "OS0-128 scan",
+            time_calls(n, [&](std::size_t i) {
+              (void)sm.lidar->segment(*frames.scans[i % frames.scans.size()]->scan, *frames.rig);
+            }));
+  }
+  if (frames.rgb.empty()) return;
+  const auto* m0 = frames.rgb.front();
+  const auto rgb = [&](std::size_t i) { return frames.rgb[i % frames.rgb.size()]; };
+  if (sm.image) {
+    r.model("simulated-image-segmenter", "image_segmentation",
+            fmt::format("{}x{}", m0->image->image.cols, m0->image->image.rows),
+            time_calls(n, [&](std::size_t i) {
+              (void)sm.image->segment(*rgb(i)->image, frames.camera(rgb(i)));
+            }));
+  }
+  if (sm.rgb_detector) {
+    r.model("simulated-detector", "detection", "GT boxes", time_calls(n, [&](std::size_t i) {
+              (void)sm.rgb_detector->detect(*rgb(i)->image, frames.camera(rgb(i)));
+            }));
+  }
+}
+
+/// A LiDAR network is timed on a real scan of the sensor it was trained for (KITTI HDL-64).
+void time_lidar_network(const config::ModelManifest& mf, const fs::path& root, int n, Report& r) {
+  const fs::path scan_file = root / "kitti_object_samples" / "velodyne" / "000002.bin";
+  if (!fs::exists(scan_file)) {
+    spdlog::warn("model {} not timed: no KITTI scan at {}", mf.name, scan_file.string());
+    return;
+  }
+  perception::LidarSegmenterConfig lc = mf.lidar_segmenter;
+  const LidarModel hdl64 = LidarModel::velodyne_hdl64();
+  if (!mf.lidar_projection_given) {
+    lc.projection =
+        perception::projection_for_lidar(hdl64, mf.lidar_input_height, mf.lidar_input_width);
+  }
+  (void)perception::require_lidar_geometry(hdl64, lc);
+  perception::LidarSegmenter net(lc);
+  const PointCloud scan = io::read_kitti_velodyne(scan_file);
+  (void)net.segment(scan);  // warm-up
+  r.model(mf.name, "lidar_segmentation",
+          fmt::format("KITTI HDL-64 scan ({} pts) at {}x{}", scan.size(), mf.lidar_input_height,
+                      mf.lidar_input_width),
+          time_calls(std::max(2, n / 2), [&](std::size_t) { (void)net.segment(scan); }));
+}
+
+/// An image network (segmenter or detector) on the scene's RGB or thermal frames.
+void time_camera_network(const config::ModelManifest& mf, const fs::path& manifest,
+                         const fs::path& root, const Taxonomy& tax, const Frames& frames, int n,
+                         Report& r) {
+  const bool thermal = mf.name.find("thermal") != std::string::npos;
+  const auto& list = thermal && !frames.thermal.empty() ? frames.thermal : frames.rgb;
+  if (list.empty()) return;
+  const auto* m0 = list.front();
+  const auto frame = [&](std::size_t i) { return list[i % list.size()]; };
+  const std::string input =
+      fmt::format("{}x{} image", m0->image->image.cols, m0->image->image.rows);
+  config::PipelineConfig cfg;
+  cfg.perception = config::PerceptionKind::kModels;
+  cfg.models.models_root = root.string();
+  if (mf.task == config::ModelTask::kDetection) {
+    cfg.models.rgb_detector = manifest.string();
+    cfg.modules = config::parse_modules("detect");
+    auto pm = make_network_models(cfg, tax);
+    (void)pm.rgb_detector->detect(*m0->image, frames.camera(m0));  // warm-up
+    r.model(mf.name, "detection",
+            fmt::format("{} at {}x{}", input, mf.detector.input.width, mf.detector.input.height),
+            time_calls(n, [&](std::size_t i) {
+              (void)pm.rgb_detector->detect(*frame(i)->image, frames.camera(frame(i)));
+            }));
+  } else if (mf.task == config::ModelTask::kImageSegmentation) {
+    cfg.models.image_segmenter = manifest.string();
+    cfg.modules = config::parse_modules("image");
+    auto pm = make_network_models(cfg, tax);
+    r.model(mf.name, "image_segmentation",
+            fmt::format("{} at {}x{}", input, mf.image_segmenter.input.width,
+                        mf.image_segmenter.input.height),
+            time_calls(std::max(2, n / 2), [&](std::size_t i) {
+              (void)pm.image->segment(*frame(i)->image, frames.camera(frame(i)));
+            }));
+  }
+}
+
+void time_network_models(const BenchOptions& o, const Taxonomy& tax, const Frames& frames,
+                         Report& r) {
+  const fs::path root = io::resolve_models_root(o.models_root);
+  std::vector<fs::path> manifests;
+  if (fs::is_directory(o.models_dir)) {
+    for (const auto& e : fs::directory_iterator(o.models_dir)) {
+      if (e.path().extension() == ".yaml") manifests.push_back(e.path());
+    }
+  }
+  std::sort(manifests.begin(), manifests.end());
+  for (const auto& path : manifests) {
+    try {
+      const config::ModelManifest mf = config::load_model_manifest(path, root, tax);
+      if (mf.task == config::ModelTask::kLidarSegmentation) {
+        time_lidar_network(mf, root, o.model_repeats, r);
+      } else {
+        time_camera_network(mf, path, root, tax, frames, o.model_repeats, r);
+      }
+    } catch (const std::exception& e) {
+      spdlog::warn("model {} not timed: {}", path.filename().string(), e.what());
+    }
+  }
+}
+
+}  // namespace
+
+BenchResult run_bench(const BenchScene& scene, const Taxonomy& tax, const BenchOptions& o,
+                      const ModelFactory& simulated) {
+  ensure<InputError>(scene.messages && scene.calibration, "bench: no recorded messages");
+  std::vector<config::PipelineConfig> configs;  // every combination parsed before any run
+  for (const auto& combo : o.combinations) {
+    config::PipelineConfig& cfg = configs.emplace_back();
+    cfg.perception = config::PerceptionKind::kSimulated;
+    cfg.modules = config::parse_modules(combo);
+    cfg.eval.enabled = false;
+    cfg.output.report = false;
+  }
+  const Frames frames = sort_frames(scene);
+  Report r;
+  write_header(scene, frames, r);
+  for (std::size_t c = 0; c < configs.size(); ++c) {
+    for (const int t : o.threads) {
+      bench_combination(scene, tax, frames, configs[c], o.combinations[c], t, simulated, r);
+    }
+  }
+  r.md +=
+      "\n## Models (ms per call, one thread)\n\n| model | task | input | median | p95 |\n"
+      "|---|---|---|---:|---:|\n";
+  fmt::print("\n{:<34} {:<20} {:>10} {:>10}\n", "model", "task", "median ms", "p95 ms");
+  time_simulated_models(frames, simulated, o.model_repeats, r);
+  if (o.real_models) time_network_models(o, tax, frames, r);
+  return {std::move(r.json), std::move(r.md)};
+}
+
+}  // namespace semfuse::pipeline

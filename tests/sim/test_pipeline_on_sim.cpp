@@ -1,0 +1,295 @@
+// End-to-end tests of the runtime on a short simulated sequence (frames rendered once into
+// memory and replayed). They live with the simulator's tests: only the simulator's folders and
+// apps/ include simulator headers.
+
+#include <gtest/gtest.h>
+#include <yaml-cpp/yaml.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "semfuse/core/yaml_util.hpp"
+#include "semfuse/eval/gt_voxel_map.hpp"
+#include "semfuse/io/image_io.hpp"
+#include "semfuse/io/ply.hpp"
+#include "semfuse/io/sources.hpp"
+#include "semfuse/io/taxonomy_yaml.hpp"
+#include "semfuse/pipeline/models.hpp"
+#include "semfuse/pipeline/pipeline.hpp"
+#include "semfuse/pipeline/runtime.hpp"
+#include "semfuse/sim/simulated_scene.hpp"
+
+namespace semfuse::pipeline {
+namespace {
+namespace fs = std::filesystem;
+using sim::SimulatedScene;
+using sim::SimulatedSceneOptions;
+
+/// Simulated perception for the modules a config enables (what the front-end does).
+data::PerceptionModels make_perception_models(const config::PipelineConfig& cfg,
+                                              const Taxonomy& tax, std::uint64_t seed) {
+  sim::SimulatedModules m;
+  m.lidar = cfg.modules.lidar_segmentation;
+  m.image = cfg.modules.image_segmentation;
+  m.rgb_detector = cfg.modules.rgb_detection;
+  m.thermal_detector = cfg.modules.thermal_detection;
+  return sim::make_simulated_perception(cfg.sim_perception_config, m, tax, seed);
+}
+
+class PipelineOnSim : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    tax_ = new Taxonomy(io::default_taxonomy());
+    SimulatedSceneOptions so;
+    so.seed = 7;
+    so.seconds = 1.6;
+    sim_ = new SimulatedScene(so, *tax_);
+    auto src = sim_->source(2);
+    messages_ = new std::shared_ptr<const std::vector<data::SourceMessage>>(io::read_all(*src));
+    calib_ = new std::shared_ptr<const data::RigCalibration>(src->calibration());
+    gt_map_ = new std::shared_ptr<const data::GtVoxelMap>(std::make_shared<data::GtVoxelMap>(
+        eval::accumulate_gt_voxel_map(*src->scan_pass(), sim_->gt_voxel_size_m(), tax_->size())));
+  }
+  static void TearDownTestSuite() {
+    delete messages_;
+    delete calib_;
+    delete gt_map_;
+    delete sim_;
+    delete tax_;
+  }
+
+  static std::unique_ptr<data::Source> replay(
+      const std::function<bool(const data::SourceMessage&)>& keep = nullptr) {
+    auto msgs = *messages_;
+    if (keep) {
+      auto filtered = std::make_shared<std::vector<data::SourceMessage>>();
+      for (const auto& m : **messages_) {
+        if (keep(m)) filtered->push_back(m);
+      }
+      msgs = filtered;
+    }
+    return io::make_memory_source(msgs, *calib_, sim_->trajectory(), "test scene", true, *gt_map_);
+  }
+
+  static RunSummary run(config::PipelineConfig cfg, const fs::path& out = {},
+                        std::unique_ptr<data::Source> src = nullptr) {
+    if (!src) src = replay();
+    auto models = make_perception_models(cfg, *tax_, 0);
+    Pipeline p(cfg, *tax_, std::move(models));
+    RunOptions ro;
+    ro.progress = false;
+    return p.run(*src, out, ro);
+  }
+
+  static config::PipelineConfig config(int threads) {
+    config::PipelineConfig c;
+    c.runtime.threads = threads;
+    c.output.images_every = 10;
+    c.output.clouds_every = 5;
+    return c;
+  }
+
+  static Taxonomy* tax_;
+  static SimulatedScene* sim_;
+  static std::shared_ptr<const std::vector<data::SourceMessage>>* messages_;
+  static std::shared_ptr<const data::RigCalibration>* calib_;
+  static std::shared_ptr<const data::GtVoxelMap>* gt_map_;
+};
+std::shared_ptr<const data::GtVoxelMap>* PipelineOnSim::gt_map_ = nullptr;
+Taxonomy* PipelineOnSim::tax_ = nullptr;
+SimulatedScene* PipelineOnSim::sim_ = nullptr;
+std::shared_ptr<const std::vector<data::SourceMessage>>* PipelineOnSim::messages_ = nullptr;
+std::shared_ptr<const data::RigCalibration>* PipelineOnSim::calib_ = nullptr;
+
+double num(const YAML::Node& n) { return n.IsNull() ? std::nan("") : n.as<double>(); }
+
+TEST_F(PipelineOnSim, WritesEveryOutputAndFusionBeatsLidarOnlyInTheFov) {
+  const fs::path out = fs::temp_directory_path() / "semfuse_test_pipeline_out";
+  fs::remove_all(out);
+  const RunSummary s = run(config(2), out);
+  write_report(out, s, *tax_, "test");
+  ASSERT_GT(s.report.counts.scans, 10u);
+  ASSERT_GT(s.report.counts.images, 30u);
+  // metrics.json parses and has the documented keys, IoU in percent.
+  const YAML::Node m = YAML::Load(yaml::read_text_file(out / "metrics.json"));
+  for (const char* row :
+       {"lidar_only", "lidar_only_fov", "fused", "fused_fov", "image_overlay_fov"}) {
+    const double miou = num(m["cloud"][row]["miou"]);
+    EXPECT_GT(miou, 5.0) << row;
+    EXPECT_LE(miou, 100.0) << row;
+    EXPECT_TRUE(m["cloud"][row]["iou"].IsMap()) << row;
+  }
+  // The paper's direction: inside the camera FoV, fusion beats LiDAR-only segmentation.
+  EXPECT_GT(num(m["cloud"]["fused_fov"]["miou"]), num(m["cloud"]["lidar_only_fov"]["miou"]) + 3.0);
+  // The simulated LiDAR net without adapted normalisation is worse (the paper's observation).
+  ASSERT_TRUE(m["cloud"]["lidar_only_unadapted"].IsMap());
+  EXPECT_LT(num(m["cloud"]["lidar_only_unadapted"]["miou"]), num(m["cloud"]["lidar_only"]["miou"]));
+  EXPECT_GT(num(m["map"]["infinite"]["miou"]), 10.0);
+  EXPECT_GT(num(m["map"]["window"]["miou"]), 10.0);
+  EXPECT_GT(num(m["cloud_voxel"]["fused_fov"]["miou"]), 10.0);  // GT map known up front
+  EXPECT_GT(num(m["image"]["raw"]["miou"]), 10.0);
+  EXPECT_GT(num(m["image"]["fused"]["miou"]), 10.0);
+  // Temporal smoothing reduces label flips on static structure.
+  EXPECT_LT(num(m["image"]["label_flip_rate_fused"]), num(m["image"]["label_flip_rate_raw"]));
+  for (const char* st :
+       {"lidar_segmentation", "image_segmentation", "cloud_fusion", "image_fusion", "map"}) {
+    const YAML::Node t = m["timing"]["stages"][st];
+    ASSERT_TRUE(t.IsMap()) << st;
+    EXPECT_GT(t["latency_ms_median"].as<double>(), 0.0) << st;
+    EXPECT_GE(t["latency_ms_p95"].as<double>(), t["latency_ms_median"].as<double>()) << st;
+    EXPECT_GT(t["rate_hz"].as<double>(), 0.0) << st;
+    EXPECT_GE(t["cpu_percent"].as<double>(), 0.0) << st;
+    EXPECT_EQ(t["drops"].as<int>(), 0) << st;  // offline: nothing dropped
+  }
+  // Clouds and images parse; the report embeds PNGs that exist.
+  const io::PlyData ply = io::read_ply(out / "clouds" / "000000.ply");
+  EXPECT_GT(ply.vertex_count, 10000u);
+  EXPECT_TRUE(ply.has("label") && ply.has("confidence") && ply.has("red"));
+  EXPECT_FALSE(io::read_image(out / "images" / "rgb0" / "000000_overlay.png").empty());
+  EXPECT_FALSE(io::read_image(out / "map_topdown.png").empty());
+  EXPECT_FALSE(io::read_image(out / "timing.png").empty());
+  EXPECT_TRUE(fs::exists(out / "map.semfuse-map"));
+  const std::string md = yaml::read_text_file(out / "report.md");
+  EXPECT_NE(md.find("![timing](timing.png)"), std::string::npos);
+  EXPECT_NE(md.find("![map](map_topdown.png)"), std::string::npos);
+  fs::remove_all(out);
+}
+
+TEST_F(PipelineOnSim, OfflineModeIsDeterministicAndPipeliningChangesNothing) {
+  const RunSummary a = run(config(2));
+  const RunSummary b = run(config(2));
+  const RunSummary serial = run(config(1));
+  EXPECT_EQ(a.label_digest, b.label_digest);
+  EXPECT_EQ(a.label_digest, serial.label_digest);
+  EXPECT_DOUBLE_EQ(a.report.cloud.fused.miou_percent, serial.report.cloud.fused.miou_percent);
+  EXPECT_DOUBLE_EQ(a.report.map.infinite.miou_percent, b.report.map.infinite.miou_percent);
+}
+
+TEST_F(PipelineOnSim, ThermalDropoutDegradesWithAWarningAndDoesNotStall) {
+  // The thermal camera stops sending after 0.4 s of data.
+  const Stamp cut = sim_->trajectory().start() + from_seconds(0.9);
+  config::PipelineConfig c = config(2);
+  c.runtime.sensor_timeout_s = 0.3;
+  const RunSummary s = run(c, {}, replay([&](const data::SourceMessage& m) {
+                             return !(m.image && m.image->camera == "thermal" && m.stamp > cut);
+                           }));
+  EXPECT_GT(s.report.counts.scans, 10u);
+  bool warned = false;
+  for (const auto& w : s.report.warnings)
+    warned = warned || w.find("'thermal'") != std::string::npos;
+  EXPECT_TRUE(warned);
+  EXPECT_GT(s.report.cloud.fused.evaluated, 0u);
+}
+
+TEST_F(PipelineOnSim, RealtimeModeDropsOldestWhenBehindAndCompletes) {
+  config::PipelineConfig c = config(2);
+  c.runtime.realtime = true;
+  c.runtime.realtime_speed = 50.0;  // far faster than the stages can go
+  const RunSummary s = run(c);
+  std::uint64_t drops = 0;
+  for (const auto& st : s.report.timing.stages) drops += st.drops;
+  EXPECT_GT(drops, 0u);
+  EXPECT_GT(s.report.cloud.fused.evaluated, 0u);
+}
+
+TEST_F(PipelineOnSim, GtVoxelMapBuiltBeforeTheRunEqualsTheOneBuiltOnTheWay) {
+  // Scans are scored against the GT voxel map while the run goes on (paper Table III), so the map
+  // is built from a scan-only pass before the run; it must equal the map built from the scans
+  // the full source delivers.
+  const data::GtVoxelMap& before = **gt_map_;
+  eval::GtVoxelAccumulator acc(sim_->gt_voxel_size_m(), tax_->size());
+  for (const auto& m : **messages_) {
+    if (m.scan) acc.add(*m.scan, sim_->trajectory(), (*calib_)->T_B_L);
+  }
+  const data::GtVoxelMap later = acc.result();
+  ASSERT_GT(later.voxels.size(), 1000u);
+  ASSERT_EQ(before.voxels.size(), later.voxels.size());
+  for (std::size_t i = 0; i < later.voxels.size(); ++i) {
+    const data::GtVoxel& a = before.voxels[i];
+    const data::GtVoxel& b = later.voxels[i];
+    ASSERT_TRUE(a.ix == b.ix && a.iy == b.iy && a.iz == b.iz && a.label == b.label) << i;
+  }
+  // Without the pre-pass the map rows are still scored (map built on the way), the per-scan
+  // voxel rows are not.
+  auto src = io::make_memory_source(*messages_, *calib_, sim_->trajectory(), "no gt map", true);
+  config::PipelineConfig cfg = config(1);
+  Pipeline p(cfg, *tax_, make_perception_models(cfg, *tax_, 0));
+  RunOptions ro;
+  ro.progress = false;
+  ro.gt_map_before_run = false;
+  const RunSummary r = p.run(*src, {}, ro);
+  EXPECT_GT(r.report.map.infinite.evaluated, 0u);
+  EXPECT_EQ(r.report.cloud_voxel.fused.evaluated, 0u);
+}
+
+/// Records what the runtime delivers.
+class RecordingSink final : public Sink {
+ public:
+  void on_scan(const FusedScan& s) override {
+    ++scans;
+    points += s.cloud->size();
+    ids.push_back(s.id);
+  }
+  void on_frame(const FusedFrame& f) override { frames += f.labels != nullptr ? 1 : 0; }
+  void on_map(const MapUpdate& u) override {
+    ++map_updates;
+    changed += u.changed != nullptr ? u.changed->size() : 0;
+  }
+  void on_stats(const StageTable& t) override { stats += t.stages.empty() ? 0 : 1; }
+  void on_finish(const RunEnd& e) override {
+    finished = true;
+    map_voxels = e.map != nullptr ? e.map->size() : 0;
+  }
+  std::size_t scans = 0, frames = 0, points = 0, map_updates = 0, changed = 0, stats = 0;
+  std::size_t map_voxels = 0;
+  bool finished = false;
+  std::vector<std::string> ids;
+};
+
+TEST_F(PipelineOnSim, PushedMessagesReachEverySinkAndMatchTheReplay) {
+  const config::PipelineConfig cfg = config(2);
+  const RunSummary replayed = run(cfg);
+  data::PerceptionModels models = make_perception_models(cfg, *tax_, 0);
+  RuntimeOptions opt;
+  opt.map_updates = true;
+  Runtime rt(cfg, *tax_, models, opt);
+  RecordingSink a, b;
+  rt.add_sink(a);
+  rt.add_sink(b);
+  rt.start(*calib_);
+  // Poses one at a time, each message after the poses that cover it.
+  const auto& poses = sim_->trajectory().poses();
+  std::size_t next_pose = 0;
+  for (const auto& m : **messages_) {
+    const Stamp horizon = m.stamp + from_millis(200);
+    while (next_pose < poses.size() && poses[next_pose].stamp <= horizon) {
+      rt.push_pose(poses[next_pose].stamp, poses[next_pose].T_W_B);
+      ++next_pose;
+    }
+    rt.push(m);
+  }
+  const RuntimeTotals t = rt.finish();
+  EXPECT_EQ(t.label_digest, replayed.label_digest);
+  EXPECT_EQ(t.scans, replayed.report.counts.scans);
+  for (const RecordingSink* s : {&a, &b}) {
+    EXPECT_EQ(s->scans, t.scans);
+    EXPECT_GT(s->frames, 10u);
+    EXPECT_EQ(s->map_updates, t.scans);
+    EXPECT_GT(s->changed, 1000u);
+    EXPECT_GE(s->stats, 1u);
+    EXPECT_TRUE(s->finished);
+    EXPECT_EQ(s->map_voxels, replayed.report.map.voxels);
+  }
+  EXPECT_EQ(a.ids, b.ids);
+}
+
+TEST_F(PipelineOnSim, PushBeforeStartIsAnError) {
+  const config::PipelineConfig cfg = config(1);
+  data::PerceptionModels models = make_perception_models(cfg, *tax_, 0);
+  Runtime rt(cfg, *tax_, models);
+  EXPECT_THROW(rt.push((**messages_).front()), Error);
+  EXPECT_THROW((void)rt.finish(), Error);
+}
+
+}  // namespace
+}  // namespace semfuse::pipeline
