@@ -283,6 +283,48 @@ TEST_F(PipelineOnSim, PushedMessagesReachEverySinkAndMatchTheReplay) {
   EXPECT_EQ(a.ids, b.ids);
 }
 
+TEST_F(PipelineOnSim, PoseHistoryBoundsTheSnapshotsWithoutChangingLabels) {
+  // Poses pushed live are kept only pose_history_s behind the newest one; 0.5 s still covers
+  // every message (pushed at most 0.2 s after its poses), so labels equal the replay's.
+  const config::PipelineConfig cfg = config(1);
+  const RunSummary replayed = run(cfg);
+  const auto live = [&](double history_s) {
+    data::PerceptionModels models = make_perception_models(cfg, *tax_, 0);
+    RuntimeOptions opt;
+    opt.pose_history_s = history_s;
+    Runtime rt(cfg, *tax_, models, opt);
+    rt.start(*calib_);
+    const auto& poses = sim_->trajectory().poses();
+    std::size_t next_pose = 0;
+    for (const auto& m : **messages_) {
+      while (next_pose < poses.size() && poses[next_pose].stamp <= m.stamp + from_millis(200)) {
+        rt.push_pose(poses[next_pose].stamp, poses[next_pose].T_W_B);
+        ++next_pose;
+      }
+      rt.push(m);
+    }
+    return rt.finish();
+  };
+  const RuntimeTotals kept = live(0.5);
+  EXPECT_EQ(kept.label_digest, replayed.label_digest);
+  EXPECT_EQ(kept.failed_messages, 0u);
+  // 10 ms of history drops the poses a scan's sweep needs: the trimming is real.
+  EXPECT_NE(live(0.01).label_digest, replayed.label_digest);
+}
+
+TEST_F(PipelineOnSim, PoseThatGoesBackInTimeIsRefusedAtPush) {
+  const config::PipelineConfig cfg = config(1);
+  data::PerceptionModels models = make_perception_models(cfg, *tax_, 0);
+  Runtime rt(cfg, *tax_, models);
+  rt.start(*calib_);
+  const auto& poses = sim_->trajectory().poses();
+  rt.push_pose(poses[5].stamp, poses[5].T_W_B);
+  EXPECT_THROW(rt.push_pose(poses[4].stamp, poses[4].T_W_B), InputError);
+  EXPECT_THROW(rt.push_pose(poses[5].stamp, poses[5].T_W_B), InputError);
+  rt.push_pose(poses[6].stamp, poses[6].T_W_B);
+  (void)rt.finish();
+}
+
 TEST_F(PipelineOnSim, PushBeforeStartIsAnError) {
   const config::PipelineConfig cfg = config(1);
   data::PerceptionModels models = make_perception_models(cfg, *tax_, 0);

@@ -33,6 +33,10 @@ struct RuntimeOptions {
   bool map_updates = false;
   /// Sinks get on_stats at most this often (seconds of wall time).
   double stats_interval_s = 1.0;
+  /// Poses pushed one at a time (push_pose) are kept this long behind the newest one, so that
+  /// a live run's trajectory snapshots stay bounded; messages older than that find no pose.
+  /// A trajectory given whole (push_trajectory into an empty runtime) is kept whole.
+  double pose_history_s = 30.0;
 };
 
 /// What the runtime did, at the end of a run.

@@ -746,7 +746,15 @@ struct Runtime::Impl {
   std::shared_ptr<const Trajectory> trajectory_now() {
     std::lock_guard lock(traj_mutex);
     if (!pending_poses.empty()) {
-      auto next = std::make_shared<Trajectory>(*traj);
+      // Copy only the poses within the history (plus one before it, for interpolation), so a
+      // snapshot costs O(history), not O(run length).
+      const Stamp cutoff = pending_poses.back().stamp - from_seconds(options.pose_history_s);
+      const auto& old = traj->poses();
+      auto first = std::lower_bound(old.begin(), old.end(), cutoff,
+                                    [](const StampedPose& p, Stamp t) { return p.stamp < t; });
+      if (first != old.begin()) --first;
+      auto next =
+          std::make_shared<Trajectory>(std::vector<StampedPose>(first, old.end()), traj->config());
       for (const auto& sp : pending_poses) next->push_back(sp.stamp, sp.T_W_B);
       pending_poses.clear();
       traj = std::move(next);
@@ -981,6 +989,14 @@ void Runtime::push_trajectory(const Trajectory& trajectory) {
 
 void Runtime::push_pose(Stamp stamp, const Pose& T_W_B) {
   std::lock_guard lock(impl_->traj_mutex);
+  const auto& pending = impl_->pending_poses;
+  const bool have_last = !pending.empty() || !impl_->traj->empty();
+  const Stamp last =
+      !pending.empty() ? pending.back().stamp : (impl_->traj->empty() ? 0 : impl_->traj->end());
+  ensure<InputError>(!have_last || stamp > last,
+                     "Runtime::push_pose: pose stamp {} ns is not after the last pose ({} ns); "
+                     "a time jump needs a new runtime",
+                     stamp, last);
   impl_->pending_poses.push_back({stamp, T_W_B});
 }
 
