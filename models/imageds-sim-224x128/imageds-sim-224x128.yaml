@@ -1,17 +1,15 @@
 # RGB segmenter, 224x128 input, trained on the semfuse simulator (ImageDSNet)
 # Trained on simulated frames only (tools/train, semfuse sim seeds 1 10 12 13 14 15 16 17 18 2 3 4 5 6 7 8 9); see
 # MODEL_CARD.md (next to this file) for data, command, held-out accuracy and speed. Licence: same as the semfuse repository (trained from scratch here on simulated data, no third-party data or weights).
-# The model file is relative to the models root: run with --models-root models (or
-# SEMFUSE_MODELS_ROOT=models) until manifests may name files relative to themselves. This file sits
-# in models/imageds-sim-224x128/, not models/: the manifest test and `semfuse bench` load every
-# models/*.yaml against the shared-data models root, where the ONNX is not.
+# The model file sits beside this manifest (files are looked up beside the manifest first, then
+# under the models root).
 name: imageds-sim-224x128
 description: RGB segmenter, 224x128 input, trained on the semfuse simulator (ImageDSNet)
 task: image_segmentation
 format: onnx
 license: same as the semfuse repository (trained from scratch here on simulated data, no third-party data or weights)
 files:
-  model: imageds-sim-224x128/imageds-sim-224x128.onnx
+  model: imageds-sim-224x128.onnx
 input:
   width: 224
   height: 128

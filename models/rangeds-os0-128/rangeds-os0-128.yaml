@@ -1,17 +1,15 @@
 # Range-image segmenter for the Ouster OS0-128, 128x1024, trained on the semfuse simulator (RangeDSNet)
 # Trained on simulated data only (tools/train, semfuse sim seeds 1 10 12 13 14 15 16 17 18 19 2 21 22 23 24 25 26 3 4 5 6 7 8 9); see MODEL_CARD.md next to
 # this file for data, command, held-out accuracy and speed. Licence: same as the semfuse repository (trained from scratch here on simulated data, no third-party data or weights).
-# The model file is relative to the models root: run with --models-root models (or
-# SEMFUSE_MODELS_ROOT=models) until manifests may name files relative to themselves. This file sits
-# in models/rangeds-os0-128/, not models/: the manifest test and `semfuse bench` load every models/*.yaml
-# against the shared-data models root, where the ONNX is not.
+# The model file sits beside this manifest (files are looked up beside the manifest first, then
+# under the models root).
 name: rangeds-os0-128
 description: Range-image segmenter for the Ouster OS0-128, 128x1024, trained on the semfuse simulator (RangeDSNet)
 task: lidar_segmentation
 format: onnx
 license: same as the semfuse repository (trained from scratch here on simulated data, no third-party data or weights)
 files:
-  model: rangeds-os0-128/rangeds-os0-128.onnx
+  model: rangeds-os0-128.onnx
 input:
   height: 128
   width: 1024

@@ -137,6 +137,27 @@ TEST(ModelManifest, ShippedManifestsLoadAndTheirModelsStart) {
   }
 }
 
+TEST(ModelManifest, ProjectTrainedModelsSitBesideTheirManifestsAndNeedNoModelsRoot) {
+  // models/NAME/NAME.yaml names NAME.onnx beside it: found with a models root that lacks it.
+  const Taxonomy tax = default_taxonomy();
+  int found = 0;
+  for (const auto& e : std::filesystem::directory_iterator(models_dir())) {
+    if (!e.is_directory()) continue;
+    const auto manifest = e.path() / (e.path().filename().string() + ".yaml");
+    if (!std::filesystem::exists(manifest)) continue;
+    SCOPED_TRACE(manifest.string());
+    const config::ModelManifest m =
+        config::load_model_manifest(manifest, "/nonexistent/models-root", tax);
+    const std::filesystem::path file =
+        m.task == config::ModelTask::kDetection           ? m.detector.files.model
+        : m.task == config::ModelTask::kImageSegmentation ? m.image_segmenter.files.model
+                                                          : m.lidar_segmenter.files.model;
+    EXPECT_EQ(file.parent_path(), e.path());
+    ++found;
+  }
+  EXPECT_GE(found, 3);  // rangeds-os0-128, imageds-sim-224x128, tinydet-sim-224x128
+}
+
 TEST(ModelManifest, ModelsRootFallsBackToTheEnvironment) {
   EXPECT_EQ(resolve_models_root("/x/y"), std::filesystem::path("/x/y"));
   ::setenv("SEMFUSE_MODELS_ROOT", "/from/env", 1);

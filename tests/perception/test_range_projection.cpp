@@ -12,6 +12,7 @@
 #include <random>
 
 #include "semfuse/core/error.hpp"
+#include "semfuse/core/probabilities.hpp"
 #include "semfuse/perception/lidar_segmenter.hpp"
 #include "semfuse/perception/range_projection.hpp"
 
@@ -201,6 +202,43 @@ TEST(BackProjection, KnnVoteMatchesTheNaiveReference) {
     for (std::size_t c = 0; c < C; ++c) ASSERT_NEAR(fast(i, c), ref(i, c), 1e-5f) << i;
   }
   EXPECT_TRUE(check_probabilities(fast.data(), fast.rows(), C).ok());
+}
+
+TEST(BackProjection, FilledPixelSoftmaxMatchesThePerPixelSoftmax) {
+  // Planar logits (C × H·W) on a partly filled image: every filled pixel gets softmax(logits),
+  // computed in planar vector loops; "probabilities" scores are copied as they are.
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> az(-std::numbers::pi, std::numbers::pi),
+      el(-24 * kDeg, 2 * kDeg), r(2.0, 40.0);
+  PointCloud cloud;
+  for (int i = 0; i < 900; ++i) {
+    const PointCloud p = point_at(az(rng), el(rng), r(rng));
+    cloud.push_back(p.x[0], p.y[0], p.z[0]);
+  }
+  RangeProjectionConfig pc;
+  pc.height = 16;
+  pc.width = 128;
+  const RangeImage img = RangeProjection(pc).project(cloud);
+  ASSERT_GT(img.filled(), 100u);
+  ASSERT_LT(img.filled(), img.pixels());
+  const std::size_t C = 13, P = img.pixels();
+  std::vector<float> logits(C * P);
+  std::uniform_real_distribution<float> u(-20.f, 20.f);
+  for (float& v : logits) v = u(rng);
+  std::vector<float> probs, copied;
+  filled_pixel_probabilities(img, logits.data(), C, false, &probs);
+  filled_pixel_probabilities(img, logits.data(), C, true, &copied);
+  ASSERT_EQ(probs.size(), P * C);
+  for (std::size_t p = 0; p < P; ++p) {
+    if (img.point_index[p] < 0) continue;
+    std::vector<float> ref(C);
+    for (std::size_t c = 0; c < C; ++c) ref[c] = logits[c * P + p];
+    softmax(ref.data(), C);
+    for (std::size_t c = 0; c < C; ++c) {
+      ASSERT_NEAR(probs[p * C + c], ref[c], 1e-6f) << p;
+      ASSERT_EQ(copied[p * C + c], logits[c * P + p]) << p;
+    }
+  }
 }
 
 TEST(BackProjection, APointThatLostItsPixelTakesTheClassOfNeighboursAtItsDepth) {

@@ -33,17 +33,15 @@ MANIFEST = """\
 # {desc}
 # Trained on simulated data only (tools/train, semfuse sim seeds {seeds}); see MODEL_CARD.md next to
 # this file for data, command, held-out accuracy and speed. Licence: {licence}.
-# The model file is relative to the models root: run with --models-root models (or
-# SEMFUSE_MODELS_ROOT=models) until manifests may name files relative to themselves. This file sits
-# in models/{name}/, not models/: the manifest test and `semfuse bench` load every models/*.yaml
-# against the shared-data models root, where the ONNX is not.
+# The model file sits beside this manifest (files are looked up beside the manifest first, then
+# under the models root).
 name: {name}
 description: {desc}
 task: lidar_segmentation
 format: onnx
 license: {licence}
 files:
-  model: {name}/{name}.onnx
+  model: {name}.onnx
 input:
   height: {h}
   width: {w}

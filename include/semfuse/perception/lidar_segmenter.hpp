@@ -55,4 +55,10 @@ void back_project(const RangeImage& image, const std::vector<float>& pixel_probs
                   std::size_t classes, const LidarSegmenterConfig& config,
                   ClassProbabilities* point_probs);
 
+/// Per-pixel class probabilities (H·W × C interleaved) from the network's planar C × H·W scores:
+/// a softmax over the classes unless the scores already are probabilities. Only filled pixels
+/// (image.point_index ≥ 0) are computed — back_project reads no other — in planar vector loops.
+void filled_pixel_probabilities(const RangeImage& image, const float* scores, std::size_t classes,
+                                bool scores_are_probabilities, std::vector<float>* pixel_probs);
+
 }  // namespace semfuse::perception

@@ -38,7 +38,7 @@ struct BenchOptions {
   std::vector<int> threads = {1, 2};
   bool real_models = true;  ///< also time every manifest in models_dir
   int model_repeats = 5;
-  std::string models_dir;   ///< folder of manifests (*.yaml)
+  std::string models_dir;   ///< folder of manifests (*.yaml and NAME/NAME.yaml)
   std::string models_root;  ///< folder of model files (empty: the default root)
 };
 

@@ -41,18 +41,26 @@ std::array<float, N> float_array(const YAML::Node& map, const char* key, const C
 fs::path model_file(const YAML::Node& files, const char* key, const Ctx& c, bool needed) {
   const YAML::Node n = files[key];
   if (!needed && (!n.IsDefined() || n.IsNull())) return {};
-  const std::string rel =
-      required<std::string>(files, key, c.source, "a path relative to the models root");
-  fs::path p = fs::path(rel).is_absolute() ? fs::path(rel) : c.models_root / rel;
+  const std::string rel = required<std::string>(
+      files, key, c.source, "a path relative to the manifest or the models root");
   std::error_code ec;
+  // A model shipped beside its manifest (models/NAME/NAME.yaml + NAME.onnx) is found there.
+  if (const fs::path beside = c.manifest_dir / rel;
+      !fs::path(rel).is_absolute() && fs::is_regular_file(beside, ec)) {
+    return beside;
+  }
+  fs::path p = fs::path(rel).is_absolute() ? fs::path(rel) : c.models_root / rel;
   if (fs::is_regular_file(p, ec)) return p;
   // Exports made from the shared weights (scripts/export_*.py, run by the build) live under the
   // generated-models root.
   const fs::path g = generated_models_root() / rel;
-  ensure<InputError>(!fs::path(rel).is_absolute() && fs::is_regular_file(g, ec),
-                     "{}: field 'files.{}': model file not found, tried '{}' (models root '{}': "
-                     "set --models-root or $SEMFUSE_MODELS_ROOT) and '{}' (generated models)",
-                     where(c.source, n), key, p.string(), c.models_root.string(), g.string());
+  ensure<InputError>(
+      !fs::path(rel).is_absolute() && fs::is_regular_file(g, ec),
+      "{}: field 'files.{}': model file not found, tried '{}' (beside the manifest), "
+      "'{}' (models root '{}': set --models-root or $SEMFUSE_MODELS_ROOT) and "
+      "'{}' (generated models)",
+      where(c.source, n), key, (c.manifest_dir / rel).string(), p.string(), c.models_root.string(),
+      g.string());
   return g;
 }
 

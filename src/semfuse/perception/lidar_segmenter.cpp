@@ -1,8 +1,11 @@
 #include "semfuse/perception/lidar_segmenter.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <cstdint>
 #include <limits>
+#include <opencv2/core/hal/hal.hpp>
 
 #include "semfuse/core/error.hpp"
 #include "semfuse/perception/mininet_input.hpp"
@@ -28,64 +31,129 @@ void make_range_blob(const RangeImage& image, const LidarSegmenterConfig& config
   }
 }
 
+namespace {
+
+/// The k nearest candidates in range, kept sorted by insertion (k is small: 5 by default).
+class NearestK {
+ public:
+  explicit NearestK(std::size_t k) : k_(k) {}
+  void clear() { n_ = 0; }
+  void offer(float dist, std::size_t pixel) {
+    if (n_ == k_ && dist >= best_[n_ - 1].dist) return;
+    std::size_t i = n_ < k_ ? n_++ : n_ - 1;
+    for (; i > 0 && best_[i - 1].dist > dist; --i) best_[i] = best_[i - 1];
+    best_[i] = {dist, pixel};
+  }
+  [[nodiscard]] std::size_t size() const { return n_; }
+  [[nodiscard]] std::size_t pixel(std::size_t j) const { return best_[j].pixel; }
+
+ private:
+  struct Candidate {
+    float dist;
+    std::size_t pixel;
+  };
+  std::size_t k_, n_ = 0;
+  std::array<Candidate, 81> best_{};  // knn_k is at most 81 (manifest range)
+};
+
+/// Mean of the k nearest filled pixels in range within the window around the point's pixel
+/// (columns wrap around for a full turn); the own pixel when none is within the cutoff.
+void knn_vote(const RangeImage& image, const std::vector<float>& pixel_probs, std::size_t classes,
+              const LidarSegmenterConfig& config, std::size_t i, NearestK& near, float* out) {
+  const int half = config.knn_window / 2;
+  const int row = image.point_row[i], col = image.point_col[i];
+  const float r = image.point_range[i];
+  near.clear();
+  for (int rr = std::max(0, row - half); rr <= std::min(image.height - 1, row + half); ++rr) {
+    const std::size_t base = static_cast<std::size_t>(rr) * image.width;
+    for (int dc = -half; dc <= half; ++dc) {
+      int cc = col + dc;
+      if (cc < 0 || cc >= image.width) {
+        if (image.width < 2) continue;
+        cc = (cc + image.width) % image.width;
+      }
+      const std::size_t p = base + static_cast<std::size_t>(cc);
+      if (image.point_index[p] < 0) continue;
+      const float d = std::abs(image.range[p] - r);
+      if (d <= config.knn_cutoff_m) near.offer(d, p);
+    }
+  }
+  if (near.size() == 0) {
+    const std::size_t own = static_cast<std::size_t>(row) * image.width + col;
+    std::copy_n(pixel_probs.data() + own * classes, classes, out);
+    return;
+  }
+  std::fill(out, out + classes, 0.f);
+  for (std::size_t j = 0; j < near.size(); ++j) {
+    const float* p = pixel_probs.data() + near.pixel(j) * classes;
+    for (std::size_t c = 0; c < classes; ++c) out[c] += p[c];
+  }
+  const float inv = 1.f / static_cast<float>(near.size());
+  for (std::size_t c = 0; c < classes; ++c) out[c] *= inv;
+}
+
+}  // namespace
+
 void back_project(const RangeImage& image, const std::vector<float>& pixel_probs,
                   std::size_t classes, const LidarSegmenterConfig& config,
                   ClassProbabilities* point_probs) {
   const std::size_t n = image.point_row.size();
   point_probs->resize(n, classes);
   const float uniform = 1.f / static_cast<float>(classes);
-  const int half = config.knn_window / 2;
-  const int k_max = std::max(1, config.knn_k);
-  struct Candidate {
-    float dist;
-    std::size_t pixel;
-  };
-  std::vector<Candidate> cand;
-  cand.reserve(static_cast<std::size_t>(config.knn_window * config.knn_window));
+  NearestK near(static_cast<std::size_t>(std::clamp(config.knn_k, 1, 81)));
   for (std::size_t i = 0; i < n; ++i) {
     float* out = point_probs->row(i);
     const int row = image.point_row[i], col = image.point_col[i];
     if (row < 0) {
       std::fill(out, out + classes, uniform);
-      continue;
-    }
-    const std::size_t own = static_cast<std::size_t>(row) * image.width + col;
-    if (config.back_projection == BackProjection::kNearestPixel) {
+    } else if (config.back_projection == BackProjection::kNearestPixel) {
+      const std::size_t own = static_cast<std::size_t>(row) * image.width + col;
       std::copy_n(pixel_probs.data() + own * classes, classes, out);
-      continue;
+    } else {
+      knn_vote(image, pixel_probs, classes, config, i, near, out);
     }
-    // kNN in range within the window (columns wrap around for a full turn).
-    cand.clear();
-    const float r = image.point_range[i];
-    for (int dr = -half; dr <= half; ++dr) {
-      const int rr = row + dr;
-      if (rr < 0 || rr >= image.height) continue;
-      for (int dc = -half; dc <= half; ++dc) {
-        int cc = col + dc;
-        if (cc < 0 || cc >= image.width) {
-          if (image.width < 2) continue;
-          cc = (cc + image.width) % image.width;
-        }
-        const std::size_t p = static_cast<std::size_t>(rr) * image.width + cc;
-        if (image.point_index[p] < 0) continue;
-        const float d = std::abs(image.range[p] - r);
-        if (d <= config.knn_cutoff_m) cand.push_back({d, p});
-      }
+  }
+}
+
+void filled_pixel_probabilities(const RangeImage& image, const float* scores, std::size_t classes,
+                                bool scores_are_probabilities, std::vector<float>* pixel_probs) {
+  const std::size_t P = image.pixels();
+  pixel_probs->resize(P * classes);
+  std::vector<std::uint32_t> filled;
+  filled.reserve(P);
+  for (std::size_t p = 0; p < P; ++p) {
+    if (image.point_index[p] >= 0) filled.push_back(static_cast<std::uint32_t>(p));
+  }
+  const std::size_t F = filled.size();
+  // Planar over the filled pixels (C rows of F), so that max, exp and sums run as vector loops.
+  std::vector<float> planes(classes * F), peak(F, -std::numeric_limits<float>::infinity()),
+      sum(F, 0.f);
+  for (std::size_t c = 0; c < classes; ++c) {
+    const float* src = scores + c * P;
+    float* dst = planes.data() + c * F;
+    for (std::size_t j = 0; j < F; ++j) dst[j] = src[filled[j]];
+  }
+  if (!scores_are_probabilities && F > 0) {
+    for (std::size_t c = 0; c < classes; ++c) {
+      const float* v = planes.data() + c * F;
+      for (std::size_t j = 0; j < F; ++j) peak[j] = std::max(peak[j], v[j]);
     }
-    if (cand.empty()) {  // no neighbour at this depth: the own pixel is the best guess
-      std::copy_n(pixel_probs.data() + own * classes, classes, out);
-      continue;
+    for (std::size_t c = 0; c < classes; ++c) {
+      float* v = planes.data() + c * F;
+      for (std::size_t j = 0; j < F; ++j) v[j] -= peak[j];
+      cv::hal::exp32f(v, v, static_cast<int>(F));
+      for (std::size_t j = 0; j < F; ++j) sum[j] += v[j];
     }
-    const std::size_t k = std::min(cand.size(), static_cast<std::size_t>(k_max));
-    std::partial_sort(cand.begin(), cand.begin() + static_cast<std::ptrdiff_t>(k), cand.end(),
-                      [](const Candidate& a, const Candidate& b) { return a.dist < b.dist; });
-    std::fill(out, out + classes, 0.f);
-    for (std::size_t j = 0; j < k; ++j) {
-      const float* p = pixel_probs.data() + cand[j].pixel * classes;
-      for (std::size_t c = 0; c < classes; ++c) out[c] += p[c];
+    for (std::size_t j = 0; j < F; ++j) sum[j] = 1.f / sum[j];
+    for (std::size_t c = 0; c < classes; ++c) {
+      float* v = planes.data() + c * F;
+      for (std::size_t j = 0; j < F; ++j) v[j] *= sum[j];
     }
-    const float inv = 1.f / static_cast<float>(k);
-    for (std::size_t c = 0; c < classes; ++c) out[c] *= inv;
+  }
+  float* out = pixel_probs->data();
+  for (std::size_t j = 0; j < F; ++j) {
+    float* dst = out + static_cast<std::size_t>(filled[j]) * classes;
+    for (std::size_t c = 0; c < classes; ++c) dst[c] = planes[c * F + j];
   }
 }
 
@@ -132,15 +200,9 @@ ClassProbabilities LidarSegmenter::segment(const PointCloud& points_L) {
                          o.size[2] == image_.height && o.size[3] == image_.width,
                      "{}: output {} does not match 1x{}x{}x{}", backend_->describe(),
                      shape_string(o), C, image_.height, image_.width);
-  // Per-pixel softmax (planar → interleaved)
-  const std::size_t P = image_.pixels();
-  pixel_probs_.resize(P * C);
-  const float* L = o.ptr<float>();
-  for (std::size_t p = 0; p < P; ++p) {
-    float* dst = pixel_probs_.data() + p * C;
-    for (std::size_t c = 0; c < C; ++c) dst[c] = L[c * P + p];
-    if (!config_.outputs_are_probabilities) softmax(dst, C);
-  }
+  // Per-pixel softmax of the filled pixels (the only ones back-projection reads)
+  filled_pixel_probabilities(image_, o.ptr<float>(), C, config_.outputs_are_probabilities,
+                             &pixel_probs_);
   // Back-projection to every point, then into the taxonomy
   ClassProbabilities native;
   back_project(image_, pixel_probs_, C, config_, &native);

@@ -155,14 +155,28 @@ void time_simulated_models(const Frames& frames, const ModelFactory& simulated, 
   }
 }
 
-/// A LiDAR network is timed on a real scan of the sensor it was trained for (KITTI HDL-64).
-void time_lidar_network(const config::ModelManifest& mf, const fs::path& root, int n, Report& r) {
+/// A LiDAR network is timed on scans of the sensor it was trained for: the scene's own when its
+/// geometry fits (a network trained on the simulated OS0-128), else a real KITTI HDL-64 scan.
+void time_lidar_network(const config::ModelManifest& mf, const fs::path& root, const Frames& frames,
+                        int n, Report& r) {
+  perception::LidarSegmenterConfig lc = mf.lidar_segmenter;
+  if (!frames.scans.empty() && perception::check_lidar_geometry(frames.rig->lidar, lc).matches) {
+    perception::LidarSegmenter net(lc);
+    const auto scan = [&](std::size_t i) -> const PointCloud& {
+      return frames.scans[i % frames.scans.size()]->scan->cloud;
+    };
+    (void)net.segment(scan(0));  // warm-up
+    r.model(mf.name, "lidar_segmentation",
+            fmt::format("scene {} scan ({} pts) at {}x{}", frames.rig->lidar.name, scan(0).size(),
+                        mf.lidar_input_height, mf.lidar_input_width),
+            time_calls(std::max(2, n / 2), [&](std::size_t i) { (void)net.segment(scan(i)); }));
+    return;
+  }
   const fs::path scan_file = root / "kitti_object_samples" / "velodyne" / "000002.bin";
   if (!fs::exists(scan_file)) {
     spdlog::warn("model {} not timed: no KITTI scan at {}", mf.name, scan_file.string());
     return;
   }
-  perception::LidarSegmenterConfig lc = mf.lidar_segmenter;
   const LidarModel hdl64 = LidarModel::velodyne_hdl64();
   if (!mf.lidar_projection_given) {
     lc.projection =
@@ -218,10 +232,12 @@ void time_camera_network(const config::ModelManifest& mf, const fs::path& manife
 void time_network_models(const BenchOptions& o, const Taxonomy& tax, const Frames& frames,
                          Report& r) {
   const fs::path root = io::resolve_models_root(o.models_root);
-  std::vector<fs::path> manifests;
+  std::vector<fs::path> manifests;  // models/*.yaml and the project's models/NAME/NAME.yaml
   if (fs::is_directory(o.models_dir)) {
     for (const auto& e : fs::directory_iterator(o.models_dir)) {
+      const fs::path beside = e.path() / (e.path().filename().string() + ".yaml");
       if (e.path().extension() == ".yaml") manifests.push_back(e.path());
+      if (e.is_directory() && fs::is_regular_file(beside)) manifests.push_back(beside);
     }
   }
   std::sort(manifests.begin(), manifests.end());
@@ -229,7 +245,7 @@ void time_network_models(const BenchOptions& o, const Taxonomy& tax, const Frame
     try {
       const config::ModelManifest mf = config::load_model_manifest(path, root, tax);
       if (mf.task == config::ModelTask::kLidarSegmentation) {
-        time_lidar_network(mf, root, o.model_repeats, r);
+        time_lidar_network(mf, root, frames, o.model_repeats, r);
       } else {
         time_camera_network(mf, path, root, tax, frames, o.model_repeats, r);
       }
