@@ -13,8 +13,11 @@
 #include <string>
 #include <vector>
 
+#include <opencv2/imgcodecs.hpp>
+
 #include "semfuse/core/detection.hpp"
 #include "semfuse/core/point_cloud.hpp"
+#include "semfuse/core/probabilities.hpp"
 #include "semfuse/io/kitti.hpp"
 
 namespace semfuse::testing {
@@ -104,6 +107,32 @@ inline bool inside_box(const KittiObject& o, const Eigen::Vector3d& p_C, double 
   const double z_obj = s * d.x() + c * d.z();  // along the width
   return std::abs(x_obj) <= o.l / 2 - margin_m && std::abs(z_obj) <= o.w / 2 - margin_m &&
          d.y() <= -margin_m && d.y() >= -o.h + margin_m;
+}
+
+/// The argmax label of the segmented camera image at every LiDAR point of KITTI object frame
+/// `frame` (under `kitti`) that lies inside a labelled Car box; `segment` maps the image to
+/// probabilities at camera resolution.
+template <typename Segment>
+std::vector<Label> car_point_labels(const std::filesystem::path& kitti, const std::string& frame,
+                                    Segment&& segment) {
+  const cv::Mat img = cv::imread((kitti / "image_2" / (frame + ".png")).string());
+  const ProbabilityImage p = segment(img);
+  if (p.width() != img.cols || p.height() != img.rows) return {};  // callers check the size
+  const auto calib = read_kitti_calib(kitti / "calib" / (frame + ".txt"));
+  const auto objects = read_kitti_labels(kitti / "label_2" / (frame + ".txt"));
+  const PointCloud scan = read_kitti_scan(kitti / "velodyne" / (frame + ".bin"));
+  std::vector<Label> labels;
+  for (std::size_t i = 0; i < scan.size(); ++i) {
+    Eigen::Vector2d uv;
+    Eigen::Vector3d p_C;
+    if (!calib.project(scan.point(i).cast<double>(), &uv, &p_C)) continue;
+    const int u = static_cast<int>(std::lround(uv.x())), v = static_cast<int>(std::lround(uv.y()));
+    if (u < 0 || v < 0 || u >= p.width() || v >= p.height()) continue;
+    for (const auto& o : objects) {
+      if (o.type == "Car" && inside_box(o, p_C)) labels.push_back(argmax(p.at(u, v), p.classes()));
+    }
+  }
+  return labels;
 }
 
 }  // namespace semfuse::testing

@@ -93,27 +93,16 @@ TEST(RealModels, EnetLabelsMostLidarPointsInsideCarBoxesCar) {
   const Label car = tax.index_of("car");
   int in_box = 0, labelled_car = 0;
   for (const char* frame : {"000000", "000001", "000002"}) {
-    const fs::path k = data / "kitti_object_samples";
-    const cv::Mat img = cv::imread((k / "image_2" / (std::string(frame) + ".png")).string());
-    const ProbabilityImage p = seg.segment(img);
-    ASSERT_EQ(p.width(), img.cols);  // camera resolution
-    ASSERT_EQ(p.height(), img.rows);
-    const auto calib = testing::read_kitti_calib(k / "calib" / (std::string(frame) + ".txt"));
-    const auto objects = testing::read_kitti_labels(k / "label_2" / (std::string(frame) + ".txt"));
-    const PointCloud scan =
-        testing::read_kitti_scan(k / "velodyne" / (std::string(frame) + ".bin"));
-    for (std::size_t i = 0; i < scan.size(); ++i) {
-      Eigen::Vector2d uv;
-      Eigen::Vector3d p_C;
-      if (!calib.project(scan.point(i).cast<double>(), &uv, &p_C)) continue;
-      const int u = static_cast<int>(std::lround(uv.x())),
-                v = static_cast<int>(std::lround(uv.y()));
-      if (u < 0 || v < 0 || u >= p.width() || v >= p.height()) continue;
-      for (const auto& o : objects) {
-        if (o.type != "Car" || !testing::inside_box(o, p_C)) continue;
-        ++in_box;
-        labelled_car += argmax(p.at(u, v), p.classes()) == car;
-      }
+    const auto labels =
+        testing::car_point_labels(data / "kitti_object_samples", frame, [&](const cv::Mat& img) {
+          const ProbabilityImage p = seg.segment(img);
+          EXPECT_EQ(p.width(), img.cols);  // camera resolution
+          EXPECT_EQ(p.height(), img.rows);
+          return p;
+        });
+    for (const Label l : labels) {
+      ++in_box;
+      labelled_car += l == car;
     }
   }
   std::printf("ENet: %d of %d LiDAR points inside labelled car boxes are labelled car\n",
