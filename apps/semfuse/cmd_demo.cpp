@@ -10,6 +10,7 @@
 
 #include "commands.hpp"
 #include "perception_setup.hpp"
+#include "semfuse/config/model_manifest.hpp"
 #include "semfuse/config/pipeline_config.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
 #include "semfuse/pipeline/models.hpp"
@@ -59,23 +60,27 @@ config::PipelineConfig demo_config(const DemoOptions& o) {
   return cfg;
 }
 
-config::PipelineConfig with_models(config::PipelineConfig cfg) {
+/// `--perception models` without a config: the networks trained on this simulator for its
+/// sensors (models/NAME/), and the real-data thermal detector when its weights are present.
+config::PipelineConfig with_models(config::PipelineConfig cfg, const Taxonomy& tax) {
   cfg.perception = config::PerceptionKind::kModels;
   const fs::path models = io::config_dir().parent_path() / "models";
-  if (cfg.models.image_segmenter.empty()) {
-    cfg.models.image_segmenter = (models / "enet-cityscapes.yaml").string();
-  }
-  if (cfg.models.rgb_detector.empty()) {
-    cfg.models.rgb_detector = (models / "yolo-fastest-1.1.yaml").string();
-  }
-  if (cfg.models.thermal_detector.empty() &&
-      fs::exists(models / "yolo-fastest-1.1-xl-thermal.yaml")) {
-    cfg.models.thermal_detector = (models / "yolo-fastest-1.1-xl-thermal.yaml").string();
-  }
-  if (cfg.models.lidar_segmenter.empty() && cfg.modules.lidar_segmentation) {
-    spdlog::warn(
-        "no LiDAR segmentation network is shipped for the OS0-128: with --perception models the "
-        "scans are labelled from the cameras only (no lidar_only rows)");
+  const auto fill = [&](std::string& field, const std::string& name) {
+    if (field.empty()) field = (models / name / (name + ".yaml")).string();
+  };
+  fill(cfg.models.lidar_segmenter, "rangeds-os0-128");
+  fill(cfg.models.image_segmenter, "imageds-sim-224x128");
+  fill(cfg.models.rgb_detector, "tinydet-sim-224x128");
+  const fs::path thermal = models / "yolo-fastest-1.1-xl-thermal.yaml";
+  if (cfg.models.thermal_detector.empty() && cfg.modules.thermal_detection) {
+    try {  // its weights come from ../shared/data: without them no thermal boxes
+      (void)config::load_model_manifest(thermal, io::resolve_models_root(cfg.models.models_root),
+                                        tax);
+      cfg.models.thermal_detector = thermal.string();
+    } catch (const InputError& e) {
+      spdlog::warn("thermal detection off (no thermal network): {}", e.what());
+      cfg.modules.thermal_detection = false;
+    }
   }
   return cfg;
 }
@@ -141,7 +146,7 @@ void run_demo(const DemoOptions& o) {
   }
   if (o.perception == "models" || o.perception == "both") {
     const fs::path mout = o.perception == "both" ? out / "models" : out;
-    runs.emplace_back("real networks", run_one(simulator, with_models(base), tax, o, mout));
+    runs.emplace_back("real networks", run_one(simulator, with_models(base, tax), tax, o, mout));
     if (o.perception == "both") {
       pipeline::write_report(mout, runs.back().second, tax, "semfuse demo — real networks");
     }
@@ -183,8 +188,9 @@ void add_demo_command(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--seed", opt->seed, "Scene / flight / noise seed")->capture_default_str();
   cmd->add_option("--perception", opt->perception,
-                  "simulated (the simulator's error models), models (the real networks from "
-                  "models/*.yaml on the same scene) or both (one comparison table)")
+                  "simulated (the simulator's error models), models (networks: by default the "
+                  "ones trained on this simulator, models/rangeds-os0-128, imageds-sim-224x128, "
+                  "tinydet-sim-224x128; --config picks others) or both (one comparison table)")
       ->check(CLI::IsMember({"simulated", "models", "both"}))
       ->capture_default_str();
   cmd->add_option("--config", opt->config, "Pipeline config YAML (default: built-in defaults)")

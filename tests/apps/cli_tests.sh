@@ -101,6 +101,16 @@ case "$CASE" in
     json_has d/metrics.json timing.stages.cloud_fusion.latency_ms_median
     grep -q "SIMULATED" d/metrics.json || fail "simulated perception is not labelled"
     ;;
+  demo_networks)
+    # The project's own networks (models/NAME/, no shared data needed) on the built-in scene.
+    expect 0 "$SEMFUSE" demo --perception models --seconds 1.5 --out d --no-progress
+    grep -q "rangeds-os0-128" d/metrics.json || fail "the LiDAR network did not run"
+    grep -q "imageds-sim-224x128" d/metrics.json || fail "the RGB network did not run"
+    json_has d/metrics.json cloud.lidar_only.miou
+    json_has d/metrics.json cloud.fused_fov.miou
+    /usr/bin/python3 -c "import json,sys; p=json.load(open('d/metrics.json'))['perception']
+sys.exit('SIMULATED' in p)" || fail "network perception is labelled simulated"
+    ;;
   detect_outputs)
     need_shared yolo_fastest_coco
     need_shared kitti_object_samples
