@@ -25,6 +25,7 @@ find_package(CLI11 REQUIRED)
 find_package(TBB REQUIRED)
 find_package(embree 3 REQUIRED)
 find_package(absl REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)  # nuScenes tables (io)
 find_package(Threads REQUIRED)
 
 add_subdirectory(src/semfuse)

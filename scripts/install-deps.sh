@@ -6,7 +6,7 @@ set -euo pipefail
 PACKAGES=(
   build-essential cmake ninja-build pkg-config clang-format
   libeigen3-dev libfmt-dev libspdlog-dev libyaml-cpp-dev libcli11-dev
-  libopencv-dev libtbb-dev libembree-dev libabsl-dev liboctomap-dev
+  libopencv-dev libtbb-dev libembree-dev libabsl-dev liboctomap-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   python3 python3-torch python3-onnx python3-opencv  # check-layering.py, CLI tests, export_mininet3d.py
 )

@@ -1,6 +1,8 @@
 // `semfuse eval`: evaluates outputs after a run. Two forms:
 //  - `--kitti DATA --clouds OUT/clouds`: fused KITTI clouds against the label_2 boxes (fraction of
 //    in-car-box points labelled car, false-car fraction away from every box);
+//  - `--nuscenes ROOT --clouds OUT/clouds`: the same figures (and pedestrians) against nuScenes'
+//    3D annotations, for a run on `semfuse import nuscenes` output;
 //  - `--metrics A.json [B.json ...]`: a side-by-side mIoU / timing table of runs;
 //  - `--squeezeseg DIR --model M`: a LiDAR network's per-point car / pedestrian IoU on SqueezeSeg's
 //    labelled KITTI range images.
@@ -16,10 +18,12 @@
 #include "semfuse/config/model_manifest.hpp"
 #include "semfuse/core/yaml_util.hpp"
 #include "semfuse/eval/kitti_boxes.hpp"
+#include "semfuse/eval/nuscenes_boxes.hpp"
 #include "semfuse/io/atomic_file.hpp"
 #include "semfuse/io/image_io.hpp"
 #include "semfuse/io/json_writer.hpp"
 #include "semfuse/io/kitti.hpp"
+#include "semfuse/io/nuscenes.hpp"
 #include "semfuse/io/ply.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
 #include "semfuse/perception/lidar_geometry.hpp"
@@ -41,6 +45,9 @@ struct EvalOptions {
   std::string squeezeseg;  ///< SqueezeSeg .npy folder
   std::string model;       ///< LiDAR manifest for --squeezeseg
   std::string models_root;
+  std::string nuscenes;  ///< nuScenes root (with --clouds from a run on its import)
+  std::string scene;     ///< nuScenes scene ("" = the first, as the import)
+  std::string mapping;   ///< nuScenes category mapping ("" = configs/mappings/nuscenes.yaml)
 };
 
 void eval_kitti(const EvalOptions& o) {
@@ -92,6 +99,75 @@ void eval_kitti(const EvalOptions& o) {
   j["away_car_percent"] = 100 * total.away_car_fraction();
   j["in_car_box_points"] = total.in_car_box;
   j["away_points"] = total.away;
+  if (!o.json_out.empty()) io::write_file_atomic(o.json_out, j.dump());
+}
+
+void print_nuscenes_row(const std::string& id, const eval::NuScenesBoxCounts& c) {
+  fmt::print("{:<8} {:>5} {:>7} {:>6.1f} {:>5} {:>7} {:>6.1f} {:>8} {:>7.2f}\n", id, c.car_boxes,
+             c.in_car_box, 100 * c.in_car_box_car_fraction(), c.person_boxes, c.in_person_box,
+             100 * c.in_person_box_person_fraction(), c.away, 100 * c.away_car_fraction());
+}
+
+void put_nuscenes_json(io::Json& j, const eval::NuScenesBoxCounts& c) {
+  j["car_boxes"] = c.car_boxes;
+  j["in_car_box_points"] = c.in_car_box;
+  j["in_car_box_car_percent"] = 100 * c.in_car_box_car_fraction();
+  j["pedestrian_boxes"] = c.person_boxes;
+  j["in_pedestrian_box_points"] = c.in_person_box;
+  j["in_pedestrian_box_person_percent"] = 100 * c.in_person_box_person_fraction();
+  j["away_points"] = c.away;
+  j["away_car_percent"] = 100 * c.away_car_fraction();
+}
+
+/// Clouds of a run on `semfuse import nuscenes` output (clouds/<index>.ply = key frame <index> of
+/// the scene) against the scene's sample_annotation boxes.
+void eval_nuscenes(const EvalOptions& o) {
+  const Taxonomy tax = io::default_taxonomy();
+  const io::NuScenesScene scene = io::read_nuscenes(o.nuscenes, o.scene);
+  if (!scene.has_annotations)
+    fail<InputError>("nuScenes root '{}' has no sample_annotation.json: nothing to evaluate",
+                     o.nuscenes);
+  const fs::path mpath =
+      o.mapping.empty() ? io::config_dir() / "mappings" / "nuscenes.yaml" : fs::path(o.mapping);
+  const LabelMapping mapping = io::load_label_mapping(mpath, tax);
+  eval::NuScenesBoxLabels classes;
+  classes.car = tax.index_of("car");
+  classes.person = tax.index_of("person");
+  classes.margin_m = o.margin_m;
+  const Pose T_E_L = scene.samples.front().lidar.T_E_S * io::nuscenes_T_N_L();
+  fmt::print("nuScenes {} against {}\n", scene.name, o.clouds);
+  fmt::print("{:<8} {:>5} {:>7} {:>6} {:>5} {:>7} {:>6} {:>8} {:>7}\n", "frame", "cars", "in-box",
+             "car %", "peds", "in-box", "pers.%", "away", "car %");
+  eval::NuScenesBoxCounts total;
+  io::Json j;
+  std::size_t frames = 0;
+  for (std::size_t i = 0; i < scene.samples.size(); ++i) {
+    const std::string id = fmt::format("{:06d}", i);
+    const fs::path ply = fs::path(o.clouds) / (id + ".ply");
+    if (!fs::exists(ply)) {
+      fmt::print("{:<8} missing {}\n", id, ply.string());
+      continue;
+    }
+    const io::LabelledPoints cloud = io::read_labelled_ply(ply);
+    const auto& s = scene.samples[i];
+    const auto c = eval::check_nuscenes_boxes(
+        cloud.points, cloud.labels, s, io::map_box_classes(s.boxes, mapping), T_E_L, classes);
+    print_nuscenes_row(id, c);
+    put_nuscenes_json(j["frames"][id], c);
+    total += c;
+    ++frames;
+  }
+  if (frames == 0)
+    fail<InputError>("no key frame of nuScenes scene '{}' has a cloud in '{}'", scene.name,
+                     o.clouds);
+  print_nuscenes_row("all", total);
+  fmt::print(
+      "in car boxes {:.1f} % car, in pedestrian boxes {:.1f} % person, false car {:.2f} % "
+      "(points the cameras see > {} m from every box)\n",
+      100 * total.in_car_box_car_fraction(), 100 * total.in_person_box_person_fraction(),
+      100 * total.away_car_fraction(), o.margin_m);
+  put_nuscenes_json(j, total);
+  j["scene"] = scene.name;
   if (!o.json_out.empty()) io::write_file_atomic(o.json_out, j.dump());
 }
 
@@ -225,6 +301,14 @@ void add_eval_command(CLI::App& app) {
   cmd->add_option("--model", opt->model, "LiDAR segmentation manifest for --squeezeseg")
       ->check(CLI::ExistingFile);
   cmd->add_option("--models-root", opt->models_root, "Folder with the model files");
+  cmd->add_option("--nuscenes", opt->nuscenes,
+                  "nuScenes root: --clouds of a run on its import against sample_annotation boxes")
+      ->check(CLI::ExistingDirectory);
+  cmd->add_option("--scene", opt->scene,
+                  "With --nuscenes: the imported scene (default: the first)");
+  cmd->add_option("--mapping", opt->mapping,
+                  "With --nuscenes: category mapping (default configs/mappings/nuscenes.yaml)")
+      ->check(CLI::ExistingFile);
   cmd->add_option("--metrics", opt->metrics, "metrics.json files to compare")
       ->check(CLI::ExistingFile);
   cmd->add_option("--json", opt->json_out, "Write the KITTI box figures as JSON");
@@ -235,6 +319,10 @@ void add_eval_command(CLI::App& app) {
     if (!opt->squeezeseg.empty()) {
       if (opt->model.empty()) throw UsageError("--squeezeseg needs --model");
       eval_squeezeseg(*opt);
+    } else if (!opt->nuscenes.empty()) {
+      if (opt->clouds.empty()) throw UsageError("--nuscenes needs --clouds");
+      if (!opt->kitti.empty()) throw UsageError("give --kitti or --nuscenes, not both");
+      eval_nuscenes(*opt);
     } else if (!opt->kitti.empty() || !opt->clouds.empty()) {
       if (opt->kitti.empty() || opt->clouds.empty()) {
         throw UsageError("--kitti and --clouds go together");
@@ -243,7 +331,8 @@ void add_eval_command(CLI::App& app) {
     } else if (!opt->metrics.empty()) {
       eval_metrics(*opt);
     } else {
-      throw UsageError("give --kitti DATA --clouds DIR, or --metrics FILE...");
+      throw UsageError(
+          "give --kitti DATA --clouds DIR, --nuscenes ROOT --clouds DIR, or --metrics FILE...");
     }
   });
 }

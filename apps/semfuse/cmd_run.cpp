@@ -33,9 +33,42 @@ struct RunOptions {
   bool no_progress = false;
 };
 
+/// The networks named by the shipped configs/default.yaml (used when no --config is given).
+config::ModelsConfig shipped_default_models() {
+  const std::filesystem::path file = io::config_dir() / "default.yaml";
+  return config::load_pipeline_config(file.string()).models;
+}
+
+/// Simulated perception applies the simulator's error models to its ground truth: on any other
+/// data it would label nothing. Without --perception and --config the data decides.
+void choose_perception(const RunOptions& o, const data::Source& source,
+                       config::PipelineConfig& cfg) {
+  if (o.perception.empty() && o.config.empty()) {
+    cfg.perception =
+        source.simulated() ? config::PerceptionKind::kSimulated : config::PerceptionKind::kModels;
+    spdlog::info("perception: {} (the data is {})", source.simulated() ? "simulated" : "models",
+                 source.simulated() ? "from the simulator" : "not from the simulator");
+  }
+  if (cfg.perception == config::PerceptionKind::kModels && o.config.empty()) {
+    const auto& m = cfg.models;
+    spdlog::info("models: no --config, so the shipped defaults of {} (image: {}, boxes: {}, {})",
+                 (io::config_dir() / "default.yaml").string(),
+                 m.image_segmenter.empty() ? "none" : m.image_segmenter,
+                 m.rgb_detector.empty() ? "none" : m.rgb_detector,
+                 m.lidar_segmenter.empty() ? "no LiDAR network" : "lidar: " + m.lidar_segmenter);
+  }
+  if (cfg.perception == config::PerceptionKind::kSimulated && !source.simulated()) {
+    throw UsageError(fmt::format(
+        "simulated perception needs the simulator's ground truth, and {} is not simulator data "
+        "(use --perception models: the networks)",
+        o.data));
+  }
+}
+
 void run_run(const RunOptions& o) {
   config::PipelineConfig cfg;
   if (!o.config.empty()) cfg = config::load_pipeline_config(o.config);
+  if (o.config.empty()) cfg.models = shipped_default_models();
   if (!o.format.empty()) cfg.format = o.format;
   if (!o.modules.empty()) {
     try {
@@ -59,6 +92,7 @@ void run_run(const RunOptions& o) {
 
   auto source = io::open_source(o.data, cfg.format, taxonomy, o.semantic_kitti_yaml);
   spdlog::info("data: {}", source->description());
+  choose_perception(o, *source, cfg);
   auto models = pipeline::make_perception_models(cfg, taxonomy, 0);
   spdlog::info("perception: {}", models.description);
   pipeline::Pipeline p(cfg, taxonomy, std::move(models));
@@ -91,8 +125,9 @@ void add_run_command(CLI::App& app) {
                   "Enabled modules, comma-separated: lidar,image,detect,thermal,cloud,imagefusion,"
                   "map (or all)");
   cmd->add_option("--perception", opt->perception,
-                  "simulated (the simulator's error models, semfuse sequences) or models (real "
-                  "networks from the manifests)")
+                  "simulated (the simulator's error models; simulator data only) or models (real "
+                  "networks from the manifests; without --config those of configs/default.yaml). "
+                  "Default: simulated on simulator data, models otherwise")
       ->check(CLI::IsMember({"simulated", "models"}));
   cmd->add_option(
       "--models-root", opt->models_root,

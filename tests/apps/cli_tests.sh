@@ -26,7 +26,29 @@ json_has() {  # json_has FILE KEY.PATH
 for k in sys.argv[2].split('.'): d=d[k]" "$1" "$2" || fail "$1 has no key $2"
 }
 
-COMMANDS="taxonomy detect segment segment-scan lidar-stats run eval sim demo bench"
+COMMANDS="taxonomy detect segment segment-scan lidar-stats run eval sim demo bench import"
+# nuscenes_fixture DIR: a synthetic nuScenes v1.0 root (tests/data/make_nuscenes_fixture.py).
+nuscenes_fixture() {
+  /usr/bin/python3 "$ROOT/tests/data/make_nuscenes_fixture.py" "$1" >/dev/null ||
+    fail "the nuScenes fixture generator failed"
+}
+# ply_sources FILE...: the union of the 'sources' bits of semantic PLY clouds.
+ply_sources() {
+  /usr/bin/python3 - "$@" <<'PY'
+import sys, numpy as np
+bits = 0
+for f in sys.argv[1:]:
+    data = open(f, "rb").read()
+    head, body = data.split(b"end_header\n", 1)
+    props = [l.split() for l in head.decode().splitlines() if l.startswith("property")]
+    size = {"float": 4, "uchar": 1, "ushort": 2, "uint": 4, "int": 4, "double": 8}
+    dt = np.dtype([(p[2], {"float": "<f4", "uchar": "u1", "ushort": "<u2", "uint": "<u4",
+                           "int": "<i4", "double": "<f8"}[p[1]]) for p in props])
+    n = len(body) // dt.itemsize
+    bits |= int(np.bitwise_or.reduce(np.frombuffer(body[: n * dt.itemsize], dt)["sources"]))
+print(bits)
+PY
+}
 
 case "$CASE" in
   help)
@@ -107,6 +129,63 @@ case "$CASE" in
     grep -q "^all" out.txt || fail "no summary row"
     json_has k.json in_car_box_car_percent
     json_has k.json away_car_percent
+    ;;
+  import_nuscenes)
+    nuscenes_fixture nu
+    expect 0 "$SEMFUSE" import nuscenes --root nu --out seq
+    grep -q "scene-0001 (the first of 2 scenes" out.txt || fail "scene choice not said: $(cat out.txt)"
+    grep -q "2 LiDAR key frames, 12 images of 6 cameras, 6 annotations" out.txt ||
+      fail "import summary: $(cat out.txt)"
+    for c in CAM_FRONT CAM_FRONT_RIGHT CAM_BACK_RIGHT CAM_BACK CAM_BACK_LEFT CAM_FRONT_LEFT; do
+      grep -q "name: $c" seq/calibration.yaml || fail "camera $c missing from calibration.yaml"
+      [ "$(ls seq/$c/image/*.png | wc -l)" -eq 2 ] || fail "camera $c: not 2 images"
+    done
+    grep -q "model: velodyne-hdl32e" seq/calibration.yaml || fail "LiDAR is not the HDL-32E"
+    [ "$(ls seq/lidar/*.scan | wc -l)" -eq 2 ] || fail "not 2 scans"
+    [ "$(wc -l <seq/nuscenes_samples.csv)" -eq 3 ] || fail "nuscenes_samples.csv rows"
+    expect 0 "$SEMFUSE" import nuscenes --root nu --scene scene-0002 --out seq2
+    [ "$(ls seq2/lidar/*.scan | wc -l)" -eq 1 ] || fail "scene-0002 has one key frame"
+    expect 1 "$SEMFUSE" import nuscenes --root nu --scene scene-9 --out seq3
+    grep -q "scene-0001, scene-0002" err.txt || fail "unknown scene does not list them: $(cat err.txt)"
+    # A nuScenes scan through the KITTI reader is refused, not misread.
+    scan=$(ls nu/samples/LIDAR_TOP/*.pcd.bin | head -1)
+    expect 1 "$SEMFUSE" segment-scan --model "$ROOT/models/mininet3d-tiny.yaml" --scan "$scan" \
+      --lidar velodyne-hdl64
+    grep -q "not KITTI (size fits 5 floats per point: nuScenes? use import nuscenes)" err.txt ||
+      fail "KITTI reader on a .pcd.bin: $(cat err.txt)"
+    grep -q "$(basename "$scan")" err.txt || fail "the scan file is not named: $(cat err.txt)"
+    # The root itself is recognised and the import named.
+    expect 1 "$SEMFUSE" run --data nu --out o
+    grep -q "nuScenes root.*semfuse import nuscenes" err.txt || fail "run on the root: $(cat err.txt)"
+    expect 2 "$SEMFUSE" run --data seq --out o --perception simulated
+    grep -q "simulated perception needs the simulator's ground truth" err.txt ||
+      fail "simulated perception on real data: $(cat err.txt)"
+    ;;
+  run_nuscenes)
+    need_shared enet_cityscapes_torch
+    need_shared yolo_fastest_coco
+    nuscenes_fixture nu
+    expect 0 "$SEMFUSE" import nuscenes --root nu --out seq
+    expect 0 "$SEMFUSE" run --data seq --out o --no-progress
+    grep -q "perception: models" err.txt || fail "the choice of perception is not said"
+    grep -q "shipped defaults" err.txt || fail "the default networks are not named"
+    [ "$(ls o/clouds/*.ply | wc -l)" -eq 2 ] || fail "not one cloud per LiDAR key frame"
+    bits=$(ply_sources o/clouds/*.ply) || fail "clouds unreadable"
+    [ $((bits & 126)) -eq 126 ] || fail "not all six cameras contributed (sources bits $bits)"
+    expect 0 "$SEMFUSE" eval --nuscenes nu --clouds o/clouds --json e.json
+    grep -q "^all" out.txt || fail "no summary row"
+    grep -q "false car" out.txt || fail "no false-car rate"
+    # The in-box point counts equal the fixture's own (independent) count: frames, quaternions,
+    # the LiDAR axes and the camera views are all on the path.
+    /usr/bin/python3 - e.json nu/expected.json <<'PY' || fail "in-box counts differ from the fixture"
+import json, sys
+e, x = json.load(open(sys.argv[1])), json.load(open(sys.argv[2]))
+for i, f in enumerate(x["frames"]):
+    got = e["frames"][f"{i:06d}"]
+    assert got["in_car_box_points"] == f["in_car_box"], (i, got, f)
+    assert got["in_pedestrian_box_points"] == f["in_pedestrian_box"], (i, got, f)
+    assert got["away_points"] > 1000, got
+PY
     ;;
   taxonomy)
     expect 0 "$SEMFUSE" taxonomy

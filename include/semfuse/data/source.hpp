@@ -46,6 +46,8 @@ class Source {
   [[nodiscard]] virtual std::size_t skipped() const { return skipped_; }
   /// True when the data carries per-point / per-pixel ground truth.
   [[nodiscard]] virtual bool has_ground_truth() const { return false; }
+  /// True when the data comes from the simulator (simulated perception needs its ground truth).
+  [[nodiscard]] virtual bool simulated() const { return false; }
   /// One-line description ("KITTI object folder X, 3 frames").
   [[nodiscard]] virtual std::string description() const = 0;
 

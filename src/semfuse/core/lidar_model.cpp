@@ -78,12 +78,31 @@ LidarModel LidarModel::velodyne_hdl64() {
   return m;
 }
 
-std::vector<std::string> LidarModel::preset_names() { return {"os0-128", "velodyne-hdl64"}; }
+namespace {
+/// Velodyne HDL-32E as nuScenes' LIDAR_TOP runs it (preset "velodyne-hdl32e").
+LidarModel velodyne_hdl32e() {
+  LidarModel m;
+  m.name = "velodyne-hdl32e";
+  m.columns = 1084;  // about 0.33 deg at 20 Hz (HDL-32E data sheet: 0.1-0.4 deg at 5-20 Hz)
+  m.rate_hz = 20.0;  // nuScenes' LIDAR_TOP turns at 20 Hz
+  m.min_range_m = 1.0;
+  m.max_range_m = 100.0;
+  // 32 lasers from +10.67 deg to -30.67 deg in 4/3 deg steps (HDL-32E data sheet).
+  for (int r = 0; r < 32; ++r) m.beam_elevation_rad.push_back(deg(10.67 - 4.0 * r / 3.0));
+  return m;
+}
+}  // namespace
+
+std::vector<std::string> LidarModel::preset_names() {
+  return {"os0-128", "velodyne-hdl64", "velodyne-hdl32e"};
+}
 
 LidarModel LidarModel::preset(const std::string& name) {
   if (name == "os0-128" || name == "ouster-os0-128") return ouster_os0_128();
   if (name == "velodyne-hdl64" || name == "hdl64") return velodyne_hdl64();
-  fail<InputError>("unknown LiDAR preset '{}' (known: os0-128, velodyne-hdl64)", name);
+  if (name == "velodyne-hdl32e" || name == "hdl32e" || name == "hdl32") return velodyne_hdl32e();
+  fail<InputError>("unknown LiDAR preset '{}' (known: os0-128, velodyne-hdl64, velodyne-hdl32e)",
+                   name);
 }
 
 }  // namespace semfuse

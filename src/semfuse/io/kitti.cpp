@@ -1,5 +1,7 @@
 #include "semfuse/io/kitti.hpp"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -113,18 +115,51 @@ KittiCalib read_kitti_calib(const fs::path& path) {
   return calib;
 }
 
+namespace {
+
+/// Why `raw` (float32 words of a file) is not a KITTI scan, or "" when it may be: KITTI stores
+/// 4 floats per point with the reflectance in [0, 1].
+std::string not_kitti_reason(const std::vector<float>& raw) {
+  for (std::size_t i = 3; i < raw.size(); i += 4) {
+    if (std::isnan(raw[i])) continue;  // a non-finite point, kept for the caller to count
+    if (!(raw[i] >= 0.0f && raw[i] <= 1.0f))
+      return fmt::format("point {} has reflectance {} (KITTI's is in [0, 1])", i / 4, raw[i]);
+  }
+  return {};
+}
+
+/// True when the words also read as nuScenes' 5 floats per point: a ring index 0..63 in the 5th.
+bool fits_nuscenes(const std::vector<float>& raw) {
+  if (raw.empty() || raw.size() % 5 != 0) return false;
+  for (std::size_t i = 4; i < raw.size(); i += 5) {
+    if (!(raw[i] >= 0.0f && raw[i] < 64.0f) || raw[i] != std::floor(raw[i])) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
 PointCloud read_kitti_velodyne(const fs::path& path) {
   std::ifstream in(path, std::ios::binary | std::ios::ate);
   ensure<InputError>(in.good(), "KITTI scan '{}' cannot be read", path.string());
   const auto bytes = static_cast<std::size_t>(in.tellg());
-  ensure<InputError>(bytes % 16 == 0,
-                     "KITTI scan '{}': {} bytes is not a multiple of 16 (float32 x y z r per "
-                     "point): the file is truncated or not a velodyne scan",
-                     path.string(), bytes);
   std::vector<float> raw(bytes / 4);
   in.seekg(0);
-  in.read(reinterpret_cast<char*>(raw.data()), static_cast<std::streamsize>(bytes));
+  in.read(reinterpret_cast<char*>(raw.data()), static_cast<std::streamsize>(raw.size() * 4));
   ensure<InputError>(in.good(), "KITTI scan '{}': read failed", path.string());
+  const bool nuscenes = bytes % 4 == 0 && fits_nuscenes(raw);
+  const std::string hint =
+      nuscenes ? "not KITTI (size fits 5 floats per point: nuScenes? use import nuscenes)" : "";
+  ensure<InputError>(bytes % 16 == 0,
+                     "KITTI scan '{}': {} bytes is not a multiple of 16 (layout: float32 x y z "
+                     "reflectance per point): {}",
+                     path.string(), bytes,
+                     nuscenes ? hint : "the file is truncated or not a velodyne scan");
+  const std::string reason = not_kitti_reason(raw);
+  ensure<InputError>(reason.empty(), "KITTI scan '{}': {}: {}", path.string(), reason,
+                     nuscenes ? hint
+                              : "not KITTI (layout: float32 x y z reflectance per point; a plain "
+                                "folder declares other layouts, docs/own-data.md)");
   const std::size_t n = bytes / 16;
   PointCloud cloud;
   cloud.x.resize(n);
@@ -314,9 +349,10 @@ DatasetFormat detect_format(const fs::path& dir) {
                                             : DatasetFormat::kKittiOdometry;
   }
   fail<InputError>(
-      "cannot tell the format of '{}': expected a semfuse sequence (sequence.yaml), a KITTI "
-      "object folder (velodyne/ + calib/), or a KITTI odometry / SemanticKITTI sequence "
-      "(velodyne/ [+ labels/]); name it with --format",
+      "cannot tell the format of '{}': looked for a semfuse sequence (sequence.yaml, "
+      "calibration.yaml or calib.yaml), a KITTI object folder (velodyne/ + calib/, or "
+      "training/velodyne/), a KITTI odometry / SemanticKITTI sequence (velodyne/ [+ labels/]) and "
+      "a nuScenes root (v1.0-*/sample_data.json); name it with --format",
       dir.string());
 }
 

@@ -1,5 +1,8 @@
+#include <spdlog/spdlog.h>
+
 #include "semfuse/core/error.hpp"
 #include "semfuse/io/kitti.hpp"
+#include "semfuse/io/nuscenes.hpp"
 #include "semfuse/io/sources.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
 
@@ -8,7 +11,15 @@ namespace fs = std::filesystem;
 
 std::unique_ptr<data::Source> open_source(const fs::path& dir, const std::string& format,
                                           const Taxonomy& taxonomy, const fs::path& sk_yaml) {
+  if (format.empty() && is_nuscenes_root(dir)) {
+    fail<InputError>(
+        "'{}' is a nuScenes root (v1.0-*/ tables): convert a scene first with `semfuse import "
+        "nuscenes --root {} --out SEQ`, then run on SEQ",
+        dir.string(), dir.string());
+  }
   const io::DatasetFormat f = format.empty() ? io::detect_format(dir) : io::parse_format(format);
+  spdlog::info("data layout: {} ({})", io::format_name(f),
+               format.empty() ? "detected from the folder" : "as named");
   switch (f) {
     case io::DatasetFormat::kKittiObject:
       return make_kitti_object_source(dir);

@@ -72,6 +72,8 @@ class SequenceFolderSource final : public data::Source {
   const data::GtVoxelMap* gt_map() const override { return have_gt_map_ ? &gt_map_ : nullptr; }
   std::size_t size_hint() const override { return entries_.size(); }
   bool has_ground_truth() const override { return true; }
+  /// Written by `semfuse sim` (sequence.yaml's source says so; io/sim write it that way).
+  bool simulated() const override { return reader_.info().source.rfind("semfuse sim", 0) == 0; }
   std::string description() const override {
     return fmt::format("sequence {} ({}, {:.1f} s, {} messages)", reader_.dir().string(),
                        reader_.info().source, reader_.info().duration_s, entries_.size());

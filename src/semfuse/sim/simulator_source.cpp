@@ -66,6 +66,7 @@ class SimulatorSource final : public data::Source {
   }
   std::size_t size_hint() const override { return entries_.size(); }
   bool has_ground_truth() const override { return true; }
+  bool simulated() const override { return true; }
   std::string description() const override {
     return fmt::format(
         "simulated scene (seed {}, {:.1f} s, {} messages{})", sim_.config().seed,
