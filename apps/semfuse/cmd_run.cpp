@@ -112,15 +112,17 @@ void add_run_command(CLI::App& app) {
   auto opt = std::make_shared<RunOptions>();
   CLI::App* cmd = app.add_subcommand(
       "run",
-      "Run the fusion pipeline on a data folder (semfuse sequence, KITTI object / odometry, "
-      "SemanticKITTI) and write semantic clouds, images, map, metrics and a report");
+      "Run the fusion pipeline on a data folder (semfuse sequence, plain folder with rig.yaml, "
+      "KITTI object / odometry, SemanticKITTI) and write semantic clouds, images, map, metrics and "
+      "a report");
   cmd->add_option("--config", opt->config,
                   "Pipeline config YAML (configs/default.yaml documents every field)")
       ->check(CLI::ExistingFile);
   cmd->add_option("--data", opt->data, "Data folder")->required()->check(CLI::ExistingDirectory);
   cmd->add_option("--out", opt->out, "Output folder (created)")->required();
   cmd->add_option("--format", opt->format, "Data format (default: detected from the folder)")
-      ->check(CLI::IsMember({"semfuse", "kitti-object", "kitti-odometry", "semantic-kitti"}));
+      ->check(
+          CLI::IsMember({"semfuse", "plain", "kitti-object", "kitti-odometry", "semantic-kitti"}));
   cmd->add_option("--modules", opt->modules,
                   "Enabled modules, comma-separated: lidar,image,detect,thermal,cloud,imagefusion,"
                   "map (or all)");

@@ -187,6 +187,39 @@ for i, f in enumerate(x["frames"]):
     assert got["away_points"] > 1000, got
 PY
     ;;
+  own_data_doc)
+    # docs/own-data.md's worked example, as written: its files, then its commands.
+    /usr/bin/python3 - "$ROOT/docs/own-data.md" <<'PY' || fail "cannot extract the worked example"
+import os, re, sys
+text = open(sys.argv[1]).read()
+blocks = re.findall(r"^```(\w+) (\S+)\n(.*?)^```", text, re.S | re.M)
+assert any(k == "sh" for k, _, _ in blocks), "no sh example block"
+for kind, name, body in blocks:
+    target = "example.sh" if kind == "sh" else name
+    os.makedirs(os.path.dirname(target) or ".", exist_ok=True)
+    open(target, "w").write(body)
+PY
+    need_file mydata/rig.yaml
+    mkdir -p bin && ln -sf "$SEMFUSE" bin/semfuse
+    PATH="$PWD/bin:$PATH" expect 0 bash -e example.sh
+    grep -q "000000.ply" out.txt && grep -q "000001.ply" out.txt || fail "no clouds: $(cat out.txt)"
+    grep -q "data layout: plain folder" err.txt || fail "layout not said: $(cat err.txt)"
+    grep -q "2 scans, 1 cameras, poses: none, static sensor" err.txt ||
+      fail "plain folder not described: $(cat err.txt)"
+    # Every point of the 19-byte layout reaches the semantic cloud.
+    n=$(/usr/bin/python3 -c "import os; print(os.path.getsize('mydata/lidar/000000.bin') // 19)")
+    [ "$n" -gt 1000 ] || fail "the example wrote $n points"
+    grep -aq "^element vertex $n\$" out/clouds/000000.ply || fail "cloud 000000 lacks points of $n"
+    # The wrong layout the document shows is refused with file and layout named.
+    sed -i 's/  types: \[float32, float32, float32, uint8, uint16, float32\]/  types: [float32]/' \
+      mydata/rig.yaml
+    # (The exit code of a run whose every scan is damaged is not this test's business.)
+    "$SEMFUSE" run --data mydata --out out2 --modules cloud,map --no-progress >out.txt 2>err.txt
+    grep -q "000000.bin': 93100 bytes is not a whole number of 24-byte points" err.txt ||
+      fail "wrong layout: $(cat err.txt)"
+    grep -q "x:float32, y:float32, z:float32, intensity:float32, ring:float32" err.txt ||
+      fail "the declared layout is not named: $(cat err.txt)"
+    ;;
   taxonomy)
     expect 0 "$SEMFUSE" taxonomy
     grep -q "person" out.txt || fail "default taxonomy does not list person"

@@ -1,4 +1,4 @@
 semfuse_test(test_io
   SOURCES test_taxonomy_yaml.cpp test_ply.cpp test_atomic_file.cpp test_json.cpp
-    test_nuscenes.cpp test_sequence_doc.cpp
+    test_nuscenes.cpp test_sequence_doc.cpp test_plain_folder.cpp
   DEPS semfuse::io)

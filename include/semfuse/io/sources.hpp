@@ -26,8 +26,14 @@ namespace semfuse::io {
 [[nodiscard]] std::unique_ptr<data::Source> make_sequence_folder_source(
     const std::filesystem::path& dir);
 
+/// A plain folder written by hand: rig.yaml, lidar/, one folder per camera, optional poses
+/// (plain_folder.hpp, docs/own-data.md).
+[[nodiscard]] std::unique_ptr<data::Source> make_plain_folder_source(
+    const std::filesystem::path& dir);
+
 /// Opens a data folder in the named format ("" = detected from the layout): semfuse sequence
-/// folders, KITTI object, KITTI odometry, SemanticKITTI (labels remapped with
+/// folders, plain folders ("plain", rig.yaml), KITTI object, KITTI odometry, SemanticKITTI (labels
+/// remapped with
 /// `semantic_kitti_yaml`; empty = the copy under the models root, if any).
 [[nodiscard]] std::unique_ptr<data::Source> open_source(
     const std::filesystem::path& dir, const std::string& format, const Taxonomy& taxonomy,

@@ -330,7 +330,7 @@ DatasetFormat parse_format(const std::string& name) {
     if (format_name(f) == name) return f;
   }
   fail<InputError>(
-      "unknown dataset format '{}' (expected semfuse, kitti-object, kitti-odometry or "
+      "unknown dataset format '{}' (expected semfuse, plain, kitti-object, kitti-odometry or "
       "semantic-kitti)",
       name);
 }
@@ -352,7 +352,8 @@ DatasetFormat detect_format(const fs::path& dir) {
       "cannot tell the format of '{}': looked for a semfuse sequence (sequence.yaml, "
       "calibration.yaml or calib.yaml), a KITTI object folder (velodyne/ + calib/, or "
       "training/velodyne/), a KITTI odometry / SemanticKITTI sequence (velodyne/ [+ labels/]) and "
-      "a nuScenes root (v1.0-*/sample_data.json); name it with --format",
+      "a nuScenes root (v1.0-*/sample_data.json), and a plain folder (rig.yaml, docs/own-data.md); "
+      "name it with --format",
       dir.string());
 }
 

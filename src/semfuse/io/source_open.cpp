@@ -17,6 +17,11 @@ std::unique_ptr<data::Source> open_source(const fs::path& dir, const std::string
         "nuscenes --root {} --out SEQ`, then run on SEQ",
         dir.string(), dir.string());
   }
+  if (format == "plain" || (format.empty() && fs::exists(dir / "rig.yaml"))) {
+    spdlog::info("data layout: plain folder ({})",
+                 format.empty() ? "detected from the folder: rig.yaml" : "as named");
+    return make_plain_folder_source(dir);
+  }
   const io::DatasetFormat f = format.empty() ? io::detect_format(dir) : io::parse_format(format);
   spdlog::info("data layout: {} ({})", io::format_name(f),
                format.empty() ? "detected from the folder" : "as named");
