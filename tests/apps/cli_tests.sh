@@ -80,6 +80,9 @@ case "$CASE" in
     mkdir empty
     expect 1 "$SEMFUSE" run --data empty --out o
     grep -q "empty" err.txt || fail "the folder is not named: $(cat err.txt)"
+    for what in sequence.yaml "velodyne/ + calib/" "labels/" "v1.0-\*/sample_data.json" rig.yaml; do
+      grep -q "$what" err.txt || fail "the layouts looked for do not include $what: $(cat err.txt)"
+    done
     printf 'runtime:\n  threads: many\n' >bad.yaml
     expect 1 "$SEMFUSE" run --config bad.yaml --data empty --out o
     grep -q "bad.yaml" err.txt || fail "the config file is not named: $(cat err.txt)"
@@ -93,6 +96,10 @@ case "$CASE" in
   run_on_sequence)
     expect 0 "$SEMFUSE" sim --seed 4 --seconds 1 --out seq --no-progress
     expect 0 "$SEMFUSE" run --data seq --out r --no-progress
+    grep -q "data layout: semfuse (detected from the folder)" err.txt ||
+      fail "the detected layout is not said: $(cat err.txt)"
+    grep -q "perception: simulated (the data is from the simulator)" err.txt ||
+      fail "the perception choice is not said: $(cat err.txt)"
     need_file r/metrics.json
     need_file r/report.md
     json_has r/metrics.json cloud.fused_fov.miou
