@@ -7,6 +7,7 @@
 #include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <numbers>
 #include <optional>
 #include <unordered_map>
 
@@ -317,7 +318,7 @@ NuScenesScene read_nuscenes(const fs::path& root, const std::string& scene_name)
 
 Pose nuscenes_T_N_L() {
   // p_N = R_z(+90°) p_L: our x (forward) is nuScenes' y, our y (left) is nuScenes' −x.
-  return Pose(Eigen::Quaterniond(Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitZ())),
+  return Pose(Eigen::Quaterniond(Eigen::AngleAxisd(std::numbers::pi / 2, Eigen::Vector3d::UnitZ())),
               Eigen::Vector3d::Zero());
 }
 

@@ -121,7 +121,8 @@ void check_same_calibration(const NuScenesScene& scene, const data::RigCalibrati
       const auto& cc = rig.cameras[*rig.find_camera(c.channel)];
       const bool same = c.width == cc.camera.width() && c.height == cc.camera.height() &&
                         c.K(0, 0) == cc.camera.fx() && c.K(1, 1) == cc.camera.fy() &&
-                        c.T_E_S.translation().isApprox(cc.T_B_C.translation(), 1e-9);
+                        c.T_E_S.translation().isApprox(cc.T_B_C.translation(), 1e-9) &&
+                        c.T_E_S.rotation().isApprox(cc.T_B_C.rotation(), 1e-9);
       ensure<InputError>(same,
                          "nuScenes scene '{}': the calibration of {} changes at '{}' (one "
                          "calibration per scene is supported)",
