@@ -9,6 +9,7 @@
 
 #include "commands.hpp"
 #include "semfuse/config/pipeline_config.hpp"
+#include "semfuse/io/nuscenes.hpp"
 #include "semfuse/io/sources.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
 #include "semfuse/pipeline/models.hpp"
@@ -65,6 +66,26 @@ void choose_perception(const RunOptions& o, const data::Source& source,
   }
 }
 
+/// A nuScenes root is imported first, into OUT/sequence (what `semfuse import nuscenes` does, with
+/// its first scene); any other folder is read as it is.
+std::string import_if_nuscenes(const RunOptions& o, const std::string& format,
+                               const Taxonomy& taxonomy) {
+  if (!format.empty() || !io::is_nuscenes_root(o.data)) return o.data;
+  io::NuScenesImportOptions io_opt;
+  io_opt.root = o.data;
+  io_opt.out = std::filesystem::path(o.out) / "sequence";
+  io_opt.mapping = io::config_dir() / "mappings" / "nuscenes.yaml";
+  spdlog::info(
+      "data layout: nuScenes root (detected from the folder: v1.0-*/sample_data.json); "
+      "importing its first scene into {} (`semfuse import nuscenes --scene` picks "
+      "another)",
+      io_opt.out.string());
+  const io::NuScenesImportSummary s = io::import_nuscenes(io_opt, taxonomy);
+  spdlog::info("imported nuScenes {}: {} LiDAR key frames, {} images of {} cameras", s.scene,
+               s.scans, s.images, s.cameras);
+  return io_opt.out.string();
+}
+
 void run_run(const RunOptions& o) {
   config::PipelineConfig cfg;
   if (!o.config.empty()) cfg = config::load_pipeline_config(o.config);
@@ -90,7 +111,8 @@ void run_run(const RunOptions& o) {
   // OpenCV's thread pool is process-wide: the front-end sets it once.
   cv::setNumThreads(cfg.models.threads);
 
-  auto source = io::open_source(o.data, cfg.format, taxonomy, o.semantic_kitti_yaml);
+  const std::string data = import_if_nuscenes(o, cfg.format, taxonomy);
+  auto source = io::open_source(data, cfg.format, taxonomy, o.semantic_kitti_yaml);
   spdlog::info("data: {}", source->description());
   choose_perception(o, *source, cfg);
   auto models = pipeline::make_perception_models(cfg, taxonomy, 0);

@@ -161,9 +161,6 @@ case "$CASE" in
     grep -q "not KITTI (size fits 5 floats per point: nuScenes? use import nuscenes)" err.txt ||
       fail "KITTI reader on a .pcd.bin: $(cat err.txt)"
     grep -q "$(basename "$scan")" err.txt || fail "the scan file is not named: $(cat err.txt)"
-    # The root itself is recognised and the import named.
-    expect 1 "$SEMFUSE" run --data nu --out o
-    grep -q "nuScenes root.*semfuse import nuscenes" err.txt || fail "run on the root: $(cat err.txt)"
     expect 2 "$SEMFUSE" run --data seq --out o --perception simulated
     grep -q "simulated perception needs the simulator's ground truth" err.txt ||
       fail "simulated perception on real data: $(cat err.txt)"
@@ -182,6 +179,11 @@ case "$CASE" in
     expect 0 "$SEMFUSE" eval --nuscenes nu --clouds o/clouds --json e.json
     grep -q "^all" out.txt || fail "no summary row"
     grep -q "false car" out.txt || fail "no false-car rate"
+    # A run on the root itself imports the first scene into OUT/sequence and says so.
+    expect 0 "$SEMFUSE" run --data nu --out o2 --no-progress
+    grep -q "data layout: nuScenes root" err.txt || fail "run on the root: $(cat err.txt)"
+    [ "$(ls o2/clouds/*.ply | wc -l)" -eq 2 ] || fail "run on the root: not 2 clouds"
+    cmp -s o/clouds/000001.ply o2/clouds/000001.ply || fail "run on the root differs from the import"
     # The in-box point counts equal the fixture's own (independent) count: frames, quaternions,
     # the LiDAR axes and the camera views are all on the path.
     /usr/bin/python3 - e.json nu/expected.json <<'PY' || fail "in-box counts differ from the fixture"
