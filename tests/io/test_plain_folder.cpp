@@ -5,8 +5,13 @@
 #include <fstream>
 #include <string>
 
+#include <fmt/format.h>
+
+#include <opencv2/imgcodecs.hpp>
+
 #include "semfuse/core/error.hpp"
 #include "semfuse/io/plain_folder.hpp"
+#include "semfuse/io/sources.hpp"
 
 namespace semfuse::io {
 namespace {
@@ -145,6 +150,73 @@ TEST(PlainFolder, TumAndKittiPoses) {
   write_text(d / "bad.txt", "0.0 0 0 0 0 0 0\n");
   EXPECT_NE(error_of([&] { (void)read_tum_poses(d / "bad.txt"); }).find("expected 8"),
             std::string::npos);
+  fs::remove_all(d);
+}
+
+}  // namespace
+}  // namespace semfuse::io
+
+namespace semfuse::io {
+namespace {
+
+/// rig.yaml, an ASCII PCD scan (one point non-finite) and an ASCII PLY scan, lidar/times.txt and
+/// one camera image per scan.
+fs::path plain_folder(const std::string& name) {
+  const fs::path d = tmp_dir(name);
+  fs::create_directories(d / "lidar");
+  fs::create_directories(d / "cam");
+  write_text(d / "rig.yaml", kRig);
+  write_text(d / "lidar" / "000000.pcd",
+             "FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nPOINTS 2\nDATA ascii\n5 0 0\n0 5 nan\n");
+  write_text(d / "lidar" / "000001.ply",
+             "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\n"
+             "property float z\nend_header\n5 0 0\n0 5 1\n");
+  for (int i = 0; i < 2; ++i) {
+    cv::imwrite((d / "cam" / fmt::format("{:06d}.png", i)).string(),
+                cv::Mat(48, 64, CV_8UC3, cv::Scalar(10, 20, 30)));
+  }
+  write_text(d / "lidar" / "times.txt", "10.0\n10.1\n");
+  return d;
+}
+
+TEST(PlainFolder, SourcePairsImagesWithScansAndAssumesAStaticSensor) {
+  const fs::path d = plain_folder("semfuse_plain_source");
+  auto src = make_plain_folder_source(d);
+  EXPECT_FALSE(src->simulated());
+  std::vector<data::SourceMessage> msgs;
+  while (auto m = src->next()) msgs.push_back(std::move(*m));
+  ASSERT_EQ(msgs.size(), 4u);
+  // The image of scan 0 is stamped mid-sweep (10.05 s), before the scan arrives at 10.1 s.
+  EXPECT_TRUE(msgs[0].image);
+  EXPECT_EQ(msgs[0].stamp, from_seconds(10.05));
+  ASSERT_TRUE(msgs[1].scan);
+  EXPECT_EQ(msgs[1].scan->cloud.stamp, from_seconds(10.0));
+  EXPECT_EQ(msgs[1].scan->cloud.size(), 1u);  // the non-finite point is dropped
+  EXPECT_TRUE(msgs[1].scan->cloud.has_column());
+  ASSERT_TRUE(msgs[3].scan);
+  EXPECT_EQ(msgs[3].scan->cloud.size(), 2u);
+  EXPECT_EQ(msgs[3].frame_id, "000001");
+  EXPECT_TRUE(src->trajectory().at(from_seconds(10.05)).translation().isZero());
+  fs::remove_all(d);
+}
+
+TEST(PlainFolder, SourceRefusesWhatItCannotPair) {
+  const fs::path d = plain_folder("semfuse_plain_source_bad");
+  cv::imwrite((d / "cam" / "000009.png").string(), cv::Mat(48, 64, CV_8UC3));
+  std::string e = error_of([&] { (void)make_plain_folder_source(d); });
+  EXPECT_NE(e.find("000009.png"), std::string::npos) << e;
+  fs::remove(d / "cam" / "000009.png");
+  write_text(d / "lidar" / "times.txt", "10.0\n");
+  e = error_of([&] { (void)make_plain_folder_source(d); });
+  EXPECT_NE(e.find("1 times for 2 scans"), std::string::npos) << e;
+  fs::remove(d / "lidar" / "times.txt");
+  // An image of the wrong size is one skipped frame, named in the log, not the end of the run.
+  cv::imwrite((d / "cam" / "000001.png").string(), cv::Mat(40, 64, CV_8UC3));
+  auto src = make_plain_folder_source(d);
+  std::size_t n = 0;
+  while (src->next()) ++n;
+  EXPECT_EQ(n, 3u);
+  EXPECT_EQ(src->skipped(), 1u);
   fs::remove_all(d);
 }
 
