@@ -13,6 +13,7 @@
 #include <algorithm>
 #include <filesystem>
 #include <opencv2/core.hpp>
+#include <regex>
 
 #include "commands.hpp"
 #include "semfuse/config/model_manifest.hpp"
@@ -119,11 +120,34 @@ void put_nuscenes_json(io::Json& j, const eval::NuScenesBoxCounts& c) {
   j["away_car_percent"] = 100 * c.away_car_fraction();
 }
 
+/// The nuScenes scene a run's clouds came from, as the run's metrics.json (beside clouds/) records
+/// its data ("" when it does not say).
+std::string scene_of_run(const fs::path& clouds) {
+  fs::path dir = clouds.lexically_normal();
+  if (dir.filename().empty()) dir = dir.parent_path();
+  const fs::path metrics = dir.parent_path() / "metrics.json";
+  if (!fs::exists(metrics)) return {};
+  const std::string text = yaml::read_text_file(metrics);
+  const std::regex re(R"(nuScenes \S+ (\S+) \(semfuse import nuscenes)");
+  std::smatch m;
+  return std::regex_search(text, m, re) ? m[1].str() : std::string();
+}
+
+/// --scene, else the scene the run recorded, else "" (the first); a --scene that contradicts the
+/// run's record is an error.
+std::string nuscenes_scene(const EvalOptions& o) {
+  const std::string recorded = scene_of_run(o.clouds);
+  if (!recorded.empty() && !o.scene.empty() && recorded != o.scene)
+    fail<InputError>("--scene {}, but the clouds in '{}' are of {} (the run's metrics.json)",
+                     o.scene, o.clouds, recorded);
+  return o.scene.empty() ? recorded : o.scene;
+}
+
 /// Clouds of a run on `semfuse import nuscenes` output (clouds/<index>.ply = key frame <index> of
 /// the scene) against the scene's sample_annotation boxes.
 void eval_nuscenes(const EvalOptions& o) {
   const Taxonomy tax = io::default_taxonomy();
-  const io::NuScenesScene scene = io::read_nuscenes(o.nuscenes, o.scene);
+  const io::NuScenesScene scene = io::read_nuscenes(o.nuscenes, nuscenes_scene(o));
   if (!scene.has_annotations)
     fail<InputError>("nuScenes root '{}' has no sample_annotation.json: nothing to evaluate",
                      o.nuscenes);

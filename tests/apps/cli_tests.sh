@@ -184,6 +184,14 @@ case "$CASE" in
     grep -q "data layout: nuScenes root" err.txt || fail "run on the root: $(cat err.txt)"
     [ "$(ls o2/clouds/*.ply | wc -l)" -eq 2 ] || fail "run on the root: not 2 clouds"
     cmp -s o/clouds/000001.ply o2/clouds/000001.ply || fail "run on the root differs from the import"
+    # Another scene: eval finds it in the run's metrics.json and refuses a contradicting --scene.
+    expect 0 "$SEMFUSE" import nuscenes --root nu --scene scene-0002 --out seq2
+    expect 0 "$SEMFUSE" run --data seq2 --out o3 --no-progress
+    expect 0 "$SEMFUSE" eval --nuscenes nu --clouds o3/clouds/
+    grep -q "nuScenes scene-0002 against" out.txt || fail "eval took another scene: $(cat out.txt)"
+    [ "$(grep -c '^00000' out.txt)" -eq 1 ] || fail "scene-0002 has one key frame: $(cat out.txt)"
+    expect 1 "$SEMFUSE" eval --nuscenes nu --clouds o3/clouds --scene scene-0001
+    grep -q "are of scene-0002" err.txt || fail "contradicting --scene: $(cat err.txt)"
     # The in-box point counts equal the fixture's own (independent) count: frames, quaternions,
     # the LiDAR axes and the camera views are all on the path.
     /usr/bin/python3 - e.json nu/expected.json <<'PY' || fail "in-box counts differ from the fixture"

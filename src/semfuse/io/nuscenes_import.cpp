@@ -2,11 +2,9 @@
 // docs/own-data.md for the conventions).
 
 #include <fmt/format.h>
-#include <spdlog/spdlog.h>
 
 #include <algorithm>
 #include <cmath>
-#include <numeric>
 
 #include "semfuse/core/error.hpp"
 #include "semfuse/io/atomic_file.hpp"
