@@ -161,6 +161,12 @@ case "$CASE" in
     grep -q "not KITTI (size fits 5 floats per point: nuScenes? use import nuscenes)" err.txt ||
       fail "KITTI reader on a .pcd.bin: $(cat err.txt)"
     grep -q "$(basename "$scan")" err.txt || fail "the scan file is not named: $(cat err.txt)"
+    # A sequence without poses is a static sensor, not an error.
+    cp -r seq2 nopose && rm nopose/poses_gt.csv && sed -i 's/poses: true/poses: false/' nopose/sequence.yaml
+    expect 0 "$SEMFUSE" run --data nopose --out onp --modules cloud,map --no-progress
+    grep -q "no poses (poses_gt.csv): a static sensor is assumed" err.txt ||
+      fail "no poses: $(cat err.txt)"
+    need_file onp/clouds/000000.ply
     expect 2 "$SEMFUSE" run --data seq --out o --perception simulated
     grep -q "simulated perception needs the simulator's ground truth" err.txt ||
       fail "simulated perception on real data: $(cat err.txt)"

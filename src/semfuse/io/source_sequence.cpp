@@ -19,6 +19,16 @@ struct Entry {
   std::size_t index = 0;
 };
 
+/// The identity pose over the span of the messages (and a sweep around it).
+Trajectory static_trajectory(const std::vector<Entry>& entries) {
+  TrajectoryConfig tc;
+  tc.out_of_range = OutOfRangePolicy::kClamp;
+  tc.max_outside_ns = 3600LL * kNanosPerSecond;
+  const Stamp t0 = entries.empty() ? 0 : entries.front().arrival - kNanosPerSecond;
+  const Stamp t1 = entries.empty() ? 1 : entries.back().arrival + kNanosPerSecond;
+  return Trajectory({{t0, Pose()}, {t1, Pose()}}, tc);
+}
+
 /// A semfuse sequence folder (written by `semfuse sim` or a recorder), read lazily in stamp
 /// order, two frames decoded ahead in parallel. A damaged file skips its frame with a warning.
 class SequenceFolderSource final : public data::Source {
@@ -46,8 +56,10 @@ class SequenceFolderSource final : public data::Source {
       }
     }
     if (reader_.gt_trajectory().empty()) {
-      fail<InputError>("sequence '{}' has no poses (poses_gt.csv): the pipeline needs T_W_B(t)",
-                       dir.string());
+      // No poses: a static sensor, the map is built in the base frame.
+      spdlog::info("sequence {} has no poses (poses_gt.csv): a static sensor is assumed",
+                   dir.string());
+      static_trajectory_ = static_trajectory(entries_);
     }
   }
 
@@ -68,7 +80,9 @@ class SequenceFolderSource final : public data::Source {
   }
 
   std::shared_ptr<const data::RigCalibration> calibration() const override { return calib_; }
-  const Trajectory& trajectory() const override { return reader_.gt_trajectory(); }
+  const Trajectory& trajectory() const override {
+    return reader_.gt_trajectory().empty() ? static_trajectory_ : reader_.gt_trajectory();
+  }
   const data::GtVoxelMap* gt_map() const override { return have_gt_map_ ? &gt_map_ : nullptr; }
   std::size_t size_hint() const override { return entries_.size(); }
   bool has_ground_truth() const override { return true; }
@@ -118,6 +132,7 @@ class SequenceFolderSource final : public data::Source {
   std::deque<std::future<std::optional<data::SourceMessage>>> inflight_;
   data::GtVoxelMap gt_map_;
   bool have_gt_map_ = false;
+  Trajectory static_trajectory_;  ///< identity over the messages' span, when there are no poses
   std::mutex mutex_;
 };
 
