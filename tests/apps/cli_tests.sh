@@ -163,7 +163,9 @@ case "$CASE" in
     grep -q "$(basename "$scan")" err.txt || fail "the scan file is not named: $(cat err.txt)"
     # A sequence without poses is a static sensor, not an error.
     cp -r seq2 nopose && rm nopose/poses_gt.csv && sed -i 's/poses: true/poses: false/' nopose/sequence.yaml
-    expect 0 "$SEMFUSE" run --data nopose --out onp --modules cloud,map --no-progress
+    expect 0 "$SEMFUSE" run --data nopose --out onp --modules cloud,map --perception models \
+      --no-progress
+    grep -q "shipped defaults of .*default.yaml" err.txt || fail "default networks not named"
     grep -q "no poses (poses_gt.csv): a static sensor is assumed" err.txt ||
       fail "no poses: $(cat err.txt)"
     need_file onp/clouds/000000.ply
