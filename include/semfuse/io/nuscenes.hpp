@@ -89,7 +89,7 @@ struct NuScenesScene {
 
 /// What `semfuse import nuscenes` does.
 struct NuScenesImportOptions {
-  std::filesystem::path root;
+  std::filesystem::path root;     ///< holds v1.0-*/, samples/, sweeps/
   std::string scene;              ///< "" = the first scene
   std::filesystem::path out;      ///< sequence folder to write
   std::filesystem::path mapping;  ///< nuScenes category → taxonomy mapping YAML
@@ -97,11 +97,11 @@ struct NuScenesImportOptions {
 
 /// What an import wrote.
 struct NuScenesImportSummary {
-  std::string scene;
-  std::size_t scenes_in_root = 0;
-  std::size_t scans = 0;
-  std::size_t images = 0;
-  std::size_t cameras = 0;
+  std::string scene;               ///< the imported scene's name
+  std::size_t scenes_in_root = 0;  ///< scenes of scene.json
+  std::size_t scans = 0;           ///< LiDAR key frames written
+  std::size_t images = 0;          ///< camera key frames written (all cameras)
+  std::size_t cameras = 0;         ///< cameras in calibration.yaml
   std::size_t boxes = 0;           ///< annotations of the imported samples
   std::size_t unmapped_boxes = 0;  ///< of those, categories the mapping drops
 };
