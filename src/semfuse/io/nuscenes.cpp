@@ -5,11 +5,13 @@
 #include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <functional>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <numbers>
 #include <optional>
 #include <unordered_map>
+#include <unordered_set>
 
 #include "semfuse/core/error.hpp"
 
@@ -26,7 +28,12 @@ struct Table {
   std::unordered_map<std::string, const json*> by_token;
 };
 
-Table load_table(const fs::path& dir, const char* name, bool required = true) {
+/// Keeps a record while parsing (nuScenes' trainval tables hold millions: only one scene's are
+/// kept in memory).
+using Keep = std::function<bool(const json&)>;
+
+Table load_table(const fs::path& dir, const char* name, bool required = true,
+                 const Keep& keep = nullptr) {
   Table t;
   t.file = dir / name;
   if (!fs::exists(t.file)) {
@@ -35,8 +42,12 @@ Table load_table(const fs::path& dir, const char* name, bool required = true) {
   }
   std::ifstream in(t.file);
   ensure<InputError>(in.good(), "nuScenes table '{}' cannot be read", t.file.string());
+  const json::parser_callback_t filter = [&keep](int depth, json::parse_event_t event,
+                                                 json& parsed) {
+    return !(keep && depth == 1 && event == json::parse_event_t::object_end) || keep(parsed);
+  };
   try {
-    t.rows = json::parse(in);
+    t.rows = json::parse(in, filter);
   } catch (const json::exception& e) {
     fail<InputError>("nuScenes table '{}': not valid JSON ({})", t.file.string(), e.what());
   }
@@ -114,6 +125,15 @@ struct Tables {
   Table annotation, instance, category;
 };
 
+/// Keeps records whose `field` names a token of `tokens` (and records without it, so that the
+/// field check reports them).
+Keep token_in(const char* field, const std::unordered_set<std::string>& tokens) {
+  return [field, &tokens](const json& r) {
+    const auto it = r.find(field);
+    return it == r.end() || !it->is_string() || tokens.count(it->get<std::string>()) > 0;
+  };
+}
+
 fs::path find_table_dir(const fs::path& root) {
   ensure<InputError>(fs::is_directory(root), "nuScenes root '{}' does not exist", root.string());
   std::vector<fs::path> dirs;
@@ -130,24 +150,12 @@ fs::path find_table_dir(const fs::path& root) {
                      "nuScenes root '{}' holds {} table folders; give the one "
                      "to use as its own root",
                      root.string(), dirs.size());
-  return dirs.front();
-}
-
-Tables load_tables(const fs::path& root) {
-  Tables t;
-  t.dir = find_table_dir(root);
-  t.scene = load_table(t.dir, "scene.json");
-  t.sample = load_table(t.dir, "sample.json");
-  t.sample_data = load_table(t.dir, "sample_data.json");
-  t.calibrated_sensor = load_table(t.dir, "calibrated_sensor.json");
-  t.sensor = load_table(t.dir, "sensor.json");
-  t.ego_pose = load_table(t.dir, "ego_pose.json");
-  t.annotation = load_table(t.dir, "sample_annotation.json", false);
-  if (fs::exists(t.annotation.file)) {
-    t.instance = load_table(t.dir, "instance.json");
-    t.category = load_table(t.dir, "category.json");
+  for (const char* name : {"scene.json", "sample.json", "sample_data.json",
+                           "calibrated_sensor.json", "sensor.json", "ego_pose.json"}) {
+    ensure<InputError>(fs::exists(dirs.front() / name), "nuScenes table '{}' is missing",
+                       (dirs.front() / name).string());
   }
-  return t;
+  return dirs.front();
 }
 
 const json& pick_scene(const Tables& t, const std::string& name, std::vector<std::string>* all) {
@@ -273,15 +281,10 @@ bool is_nuscenes_root(const fs::path& root) {
   return false;
 }
 
-NuScenesScene read_nuscenes(const fs::path& root, const std::string& scene_name) {
-  const Tables t = load_tables(root);
-  NuScenesScene out;
-  out.root = root;
-  out.version = t.dir.filename().string();
-  out.has_annotations = fs::exists(t.annotation.file);
-  const json& scene = pick_scene(t, scene_name, &out.all_scenes);
-  out.name = text(t.scene, scene, "name");
-  // The scene's samples, by the sample table's linked list from first_sample_token.
+namespace {
+
+/// The scene's samples, by the sample table's linked list from first_sample_token.
+void walk_samples(const Tables& t, const json& scene, NuScenesScene& out) {
   std::string tok = text(t.scene, scene, "first_sample_token");
   while (!tok.empty()) {
     const json& s = lookup(t.sample, tok, t.scene, scene);
@@ -294,6 +297,43 @@ NuScenesScene read_nuscenes(const fs::path& root, const std::string& scene_name)
                        "nuScenes table '{}': the 'next' links of scene '{}' form a loop",
                        t.sample.file.string(), out.name);
   }
+}
+
+/// The tables that hold one scene's records, each filtered to them while it is parsed.
+void load_scene_records(Tables& t, const NuScenesScene& out) {
+  std::unordered_set<std::string> samples, ego_poses;
+  for (const auto& s : out.samples) samples.insert(s.token);
+  t.sample_data = load_table(t.dir, "sample_data.json", true, token_in("sample_token", samples));
+  for (const json& sd : t.sample_data.rows) {
+    const auto it = sd.find("ego_pose_token");
+    if (it != sd.end() && it->is_string()) ego_poses.insert(it->get<std::string>());
+  }
+  t.ego_pose = load_table(t.dir, "ego_pose.json", true, token_in("token", ego_poses));
+  t.calibrated_sensor = load_table(t.dir, "calibrated_sensor.json");
+  t.sensor = load_table(t.dir, "sensor.json");
+  t.annotation =
+      load_table(t.dir, "sample_annotation.json", false, token_in("sample_token", samples));
+  if (fs::exists(t.annotation.file)) {
+    t.instance = load_table(t.dir, "instance.json");
+    t.category = load_table(t.dir, "category.json");
+  }
+}
+
+}  // namespace
+
+NuScenesScene read_nuscenes(const fs::path& root, const std::string& scene_name) {
+  Tables t;
+  t.dir = find_table_dir(root);
+  t.scene = load_table(t.dir, "scene.json");
+  t.sample = load_table(t.dir, "sample.json");
+  NuScenesScene out;
+  out.root = root;
+  out.version = t.dir.filename().string();
+  const json& scene = pick_scene(t, scene_name, &out.all_scenes);
+  out.name = text(t.scene, scene, "name");
+  walk_samples(t, scene, out);
+  load_scene_records(t, out);
+  out.has_annotations = fs::exists(t.annotation.file);
   std::unordered_map<std::string, NuScenesSample*> by_token;
   for (auto& s : out.samples) by_token[s.token] = &s;
   collect_sample_data(t, root, by_token, out.ego_poses);
