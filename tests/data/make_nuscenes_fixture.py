@@ -132,7 +132,7 @@ def lidar_points(objects, T_G_N):
     o = np.broadcast_to(t, d.shape)
     tt, _ = cast(objects, o, d)
     ok = np.isfinite(tt) & (tt < 80.0) & (tt > 1.0)
-    p_n = (d_n * tt[:, None])[ok]
+    p_n = d_n[ok] * tt[ok, None]
     rng = np.random.default_rng(len(p_n))
     inten = rng.integers(0, 256, len(p_n)).astype(np.float32)
     pts = np.column_stack([p_n.astype(np.float32), inten, ring[ok].astype(np.float32)])
