@@ -103,10 +103,18 @@ void eval_kitti(const EvalOptions& o) {
   if (!o.json_out.empty()) io::write_file_atomic(o.json_out, j.dump());
 }
 
+/// A percentage, or n/a when there is nothing to count.
+std::string percent(std::size_t part, std::size_t whole, int digits) {
+  return whole
+             ? fmt::format("{:.{}f}", 100 * eval::NuScenesBoxCounts::fraction(part, whole), digits)
+             : std::string("n/a");
+}
+
 void print_nuscenes_row(const std::string& id, const eval::NuScenesBoxCounts& c) {
-  fmt::print("{:<8} {:>5} {:>7} {:>6.1f} {:>5} {:>7} {:>6.1f} {:>8} {:>7.2f}\n", id, c.car_boxes,
-             c.in_car_box, 100 * c.in_car_box_car_fraction(), c.person_boxes, c.in_person_box,
-             100 * c.in_person_box_person_fraction(), c.away, 100 * c.away_car_fraction());
+  fmt::print("{:<8} {:>5} {:>7} {:>6} {:>5} {:>7} {:>6} {:>8} {:>7}\n", id, c.car_boxes,
+             c.in_car_box, percent(c.in_car_box_car, c.in_car_box, 1), c.person_boxes,
+             c.in_person_box, percent(c.in_person_box_person, c.in_person_box, 1), c.away,
+             percent(c.away_car, c.away, 2));
 }
 
 void put_nuscenes_json(io::Json& j, const eval::NuScenesBoxCounts& c) {
@@ -186,10 +194,11 @@ void eval_nuscenes(const EvalOptions& o) {
                      o.clouds);
   print_nuscenes_row("all", total);
   fmt::print(
-      "in car boxes {:.1f} % car, in pedestrian boxes {:.1f} % person, false car {:.2f} % "
-      "(points the cameras see > {} m from every box)\n",
-      100 * total.in_car_box_car_fraction(), 100 * total.in_person_box_person_fraction(),
-      100 * total.away_car_fraction(), o.margin_m);
+      "in car boxes {} % car, in pedestrian boxes {} % person, false car {} % (points the "
+      "cameras see > {} m from every box)\n",
+      percent(total.in_car_box_car, total.in_car_box, 1),
+      percent(total.in_person_box_person, total.in_person_box, 1),
+      percent(total.away_car, total.away, 2), o.margin_m);
   put_nuscenes_json(j, total);
   j["scene"] = scene.name;
   if (!o.json_out.empty()) io::write_file_atomic(o.json_out, j.dump());
