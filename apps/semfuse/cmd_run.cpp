@@ -10,6 +10,7 @@
 #include "commands.hpp"
 #include "perception_setup.hpp"
 #include "semfuse/config/pipeline_config.hpp"
+#include "semfuse/io/nuscenes.hpp"
 #include "semfuse/io/sources.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
 #include "semfuse/pipeline/models.hpp"
@@ -34,9 +35,62 @@ struct RunOptions {
   bool no_progress = false;
 };
 
+/// The networks named by the shipped configs/default.yaml (used when no --config is given).
+config::ModelsConfig shipped_default_models() {
+  const std::filesystem::path file = io::config_dir() / "default.yaml";
+  return config::load_pipeline_config(file.string()).models;
+}
+
+/// Simulated perception applies the simulator's error models to its ground truth: on any other
+/// data it would label nothing. Without --perception and --config the data decides.
+void choose_perception(const RunOptions& o, const data::Source& source,
+                       config::PipelineConfig& cfg) {
+  if (o.perception.empty() && o.config.empty()) {
+    cfg.perception =
+        source.simulated() ? config::PerceptionKind::kSimulated : config::PerceptionKind::kModels;
+    spdlog::info("perception: {} (the data is {})", source.simulated() ? "simulated" : "models",
+                 source.simulated() ? "from the simulator" : "not from the simulator");
+  }
+  if (cfg.perception == config::PerceptionKind::kModels && o.config.empty()) {
+    const auto& m = cfg.models;
+    spdlog::info("models: no --config, so the shipped defaults of {} (image: {}, boxes: {}, {})",
+                 (io::config_dir() / "default.yaml").string(),
+                 m.image_segmenter.empty() ? "none" : m.image_segmenter,
+                 m.rgb_detector.empty() ? "none" : m.rgb_detector,
+                 m.lidar_segmenter.empty() ? "no LiDAR network" : "lidar: " + m.lidar_segmenter);
+  }
+  if (cfg.perception == config::PerceptionKind::kSimulated && !source.simulated()) {
+    throw UsageError(fmt::format(
+        "simulated perception needs the simulator's ground truth, and {} is not simulator data "
+        "(use --perception models: the networks)",
+        o.data));
+  }
+}
+
+/// A nuScenes root is imported first, into OUT/sequence (what `semfuse import nuscenes` does, with
+/// its first scene); any other folder is read as it is.
+std::string import_if_nuscenes(const RunOptions& o, const std::string& format,
+                               const Taxonomy& taxonomy) {
+  if (!format.empty() || !io::is_nuscenes_root(o.data)) return o.data;
+  io::NuScenesImportOptions io_opt;
+  io_opt.root = o.data;
+  io_opt.out = std::filesystem::path(o.out) / "sequence";
+  io_opt.mapping = io::config_dir() / "mappings" / "nuscenes.yaml";
+  spdlog::info(
+      "data layout: nuScenes root (detected from the folder: v1.0-*/sample_data.json); "
+      "importing its first scene into {} (`semfuse import nuscenes --scene` picks "
+      "another)",
+      io_opt.out.string());
+  const io::NuScenesImportSummary s = io::import_nuscenes(io_opt, taxonomy);
+  spdlog::info("imported nuScenes {}: {} LiDAR key frames, {} images of {} cameras", s.scene,
+               s.scans, s.images, s.cameras);
+  return io_opt.out.string();
+}
+
 void run_run(const RunOptions& o) {
   config::PipelineConfig cfg;
   if (!o.config.empty()) cfg = config::load_pipeline_config(o.config);
+  if (o.config.empty()) cfg.models = shipped_default_models();
   if (!o.format.empty()) cfg.format = o.format;
   if (!o.modules.empty()) {
     try {
@@ -58,8 +112,10 @@ void run_run(const RunOptions& o) {
   // OpenCV's thread pool is process-wide: the front-end sets it once.
   cv::setNumThreads(cfg.models.threads);
 
-  auto source = io::open_source(o.data, cfg.format, taxonomy, o.semantic_kitti_yaml);
+  const std::string data = import_if_nuscenes(o, cfg.format, taxonomy);
+  auto source = io::open_source(data, cfg.format, taxonomy, o.semantic_kitti_yaml);
   spdlog::info("data: {}", source->description());
+  choose_perception(o, *source, cfg);
   auto models = make_perception_models(cfg, taxonomy, 0);
   spdlog::info("perception: {}", models.description);
   pipeline::Pipeline p(cfg, taxonomy, std::move(models));
@@ -79,21 +135,24 @@ void add_run_command(CLI::App& app) {
   auto opt = std::make_shared<RunOptions>();
   CLI::App* cmd = app.add_subcommand(
       "run",
-      "Run the fusion pipeline on a data folder (semfuse sequence, KITTI object / odometry, "
-      "SemanticKITTI) and write semantic clouds, images, map, metrics and a report");
+      "Run the fusion pipeline on a data folder (semfuse sequence, plain folder with rig.yaml, "
+      "KITTI object / odometry, SemanticKITTI) and write semantic clouds, images, map, metrics and "
+      "a report");
   cmd->add_option("--config", opt->config,
                   "Pipeline config YAML (configs/default.yaml documents every field)")
       ->check(CLI::ExistingFile);
   cmd->add_option("--data", opt->data, "Data folder")->required()->check(CLI::ExistingDirectory);
   cmd->add_option("--out", opt->out, "Output folder (created)")->required();
   cmd->add_option("--format", opt->format, "Data format (default: detected from the folder)")
-      ->check(CLI::IsMember({"semfuse", "kitti-object", "kitti-odometry", "semantic-kitti"}));
+      ->check(
+          CLI::IsMember({"semfuse", "plain", "kitti-object", "kitti-odometry", "semantic-kitti"}));
   cmd->add_option("--modules", opt->modules,
                   "Enabled modules, comma-separated: lidar,image,detect,thermal,cloud,imagefusion,"
                   "map (or all)");
   cmd->add_option("--perception", opt->perception,
-                  "simulated (the simulator's error models, semfuse sequences) or models (real "
-                  "networks from the manifests)")
+                  "simulated (the simulator's error models; simulator data only) or models (real "
+                  "networks from the manifests; without --config those of configs/default.yaml). "
+                  "Default: simulated on simulator data, models otherwise")
       ->check(CLI::IsMember({"simulated", "models"}));
   cmd->add_option(
       "--models-root", opt->models_root,

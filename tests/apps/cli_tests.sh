@@ -26,7 +26,29 @@ json_has() {  # json_has FILE KEY.PATH
 for k in sys.argv[2].split('.'): d=d[k]" "$1" "$2" || fail "$1 has no key $2"
 }
 
-COMMANDS="taxonomy detect segment segment-scan lidar-stats run eval sim demo bench"
+COMMANDS="taxonomy detect segment segment-scan lidar-stats run eval sim demo bench import"
+# nuscenes_fixture DIR: a synthetic nuScenes v1.0 root (tests/data/make_nuscenes_fixture.py).
+nuscenes_fixture() {
+  /usr/bin/python3 "$ROOT/tests/data/make_nuscenes_fixture.py" "$1" >/dev/null ||
+    fail "the nuScenes fixture generator failed"
+}
+# ply_sources FILE...: the union of the 'sources' bits of semantic PLY clouds.
+ply_sources() {
+  /usr/bin/python3 - "$@" <<'PY'
+import sys, numpy as np
+bits = 0
+for f in sys.argv[1:]:
+    data = open(f, "rb").read()
+    head, body = data.split(b"end_header\n", 1)
+    props = [l.split() for l in head.decode().splitlines() if l.startswith("property")]
+    size = {"float": 4, "uchar": 1, "ushort": 2, "uint": 4, "int": 4, "double": 8}
+    dt = np.dtype([(p[2], {"float": "<f4", "uchar": "u1", "ushort": "<u2", "uint": "<u4",
+                           "int": "<i4", "double": "<f8"}[p[1]]) for p in props])
+    n = len(body) // dt.itemsize
+    bits |= int(np.bitwise_or.reduce(np.frombuffer(body[: n * dt.itemsize], dt)["sources"]))
+print(bits)
+PY
+}
 
 case "$CASE" in
   help)
@@ -70,6 +92,9 @@ case "$CASE" in
     mkdir empty
     expect 1 "$SEMFUSE" run --data empty --out o
     grep -q "empty" err.txt || fail "the folder is not named: $(cat err.txt)"
+    for what in sequence.yaml "velodyne/ + calib/" "labels/" "v1.0-\*/sample_data.json" rig.yaml; do
+      grep -q "$what" err.txt || fail "the layouts looked for do not include $what: $(cat err.txt)"
+    done
     printf 'runtime:\n  threads: many\n' >bad.yaml
     expect 1 "$SEMFUSE" run --config bad.yaml --data empty --out o
     grep -q "bad.yaml" err.txt || fail "the config file is not named: $(cat err.txt)"
@@ -83,6 +108,10 @@ case "$CASE" in
   run_on_sequence)
     expect 0 "$SEMFUSE" sim --seed 4 --seconds 1 --out seq --no-progress
     expect 0 "$SEMFUSE" run --data seq --out r --no-progress
+    grep -q "data layout: semfuse (detected from the folder)" err.txt ||
+      fail "the detected layout is not said: $(cat err.txt)"
+    grep -q "perception: simulated (the data is from the simulator)" err.txt ||
+      fail "the perception choice is not said: $(cat err.txt)"
     need_file r/metrics.json
     need_file r/report.md
     json_has r/metrics.json cloud.fused_fov.miou
@@ -129,6 +158,114 @@ sys.exit('SIMULATED' in p)" || fail "network perception is labelled simulated"
     grep -q "^all" out.txt || fail "no summary row"
     json_has k.json in_car_box_car_percent
     json_has k.json away_car_percent
+    ;;
+  import_nuscenes)
+    nuscenes_fixture nu
+    expect 0 "$SEMFUSE" import nuscenes --root nu --out seq
+    grep -q "scene-0001 (the first of 2 scenes" out.txt || fail "scene choice not said: $(cat out.txt)"
+    grep -q "2 LiDAR key frames, 12 images of 6 cameras, 6 annotations" out.txt ||
+      fail "import summary: $(cat out.txt)"
+    for c in CAM_FRONT CAM_FRONT_RIGHT CAM_BACK_RIGHT CAM_BACK CAM_BACK_LEFT CAM_FRONT_LEFT; do
+      grep -q "name: $c" seq/calibration.yaml || fail "camera $c missing from calibration.yaml"
+      [ "$(ls seq/$c/image/*.png | wc -l)" -eq 2 ] || fail "camera $c: not 2 images"
+    done
+    grep -q "model: velodyne-hdl32e" seq/calibration.yaml || fail "LiDAR is not the HDL-32E"
+    [ "$(ls seq/lidar/*.scan | wc -l)" -eq 2 ] || fail "not 2 scans"
+    [ "$(wc -l <seq/nuscenes_samples.csv)" -eq 3 ] || fail "nuscenes_samples.csv rows"
+    expect 0 "$SEMFUSE" import nuscenes --root nu --scene scene-0002 --out seq2
+    [ "$(ls seq2/lidar/*.scan | wc -l)" -eq 1 ] || fail "scene-0002 has one key frame"
+    expect 1 "$SEMFUSE" import nuscenes --root nu --scene scene-9 --out seq3
+    grep -q "scene-0001, scene-0002" err.txt || fail "unknown scene does not list them: $(cat err.txt)"
+    # A nuScenes scan through the KITTI reader is refused, not misread.
+    scan=$(ls nu/samples/LIDAR_TOP/*.pcd.bin | head -1)
+    expect 1 "$SEMFUSE" segment-scan --model "$ROOT/models/mininet3d-tiny.yaml" --scan "$scan" \
+      --lidar velodyne-hdl64
+    grep -q "not KITTI (size fits 5 floats per point: nuScenes? use import nuscenes)" err.txt ||
+      fail "KITTI reader on a .pcd.bin: $(cat err.txt)"
+    grep -q "$(basename "$scan")" err.txt || fail "the scan file is not named: $(cat err.txt)"
+    # A sequence without poses is a static sensor, not an error.
+    cp -r seq2 nopose && rm nopose/poses_gt.csv && sed -i 's/poses: true/poses: false/' nopose/sequence.yaml
+    expect 0 "$SEMFUSE" run --data nopose --out onp --modules cloud,map --perception models \
+      --no-progress
+    grep -q "shipped defaults of .*default.yaml" err.txt || fail "default networks not named"
+    grep -q "no poses (poses_gt.csv): a static sensor is assumed" err.txt ||
+      fail "no poses: $(cat err.txt)"
+    need_file onp/clouds/000000.ply
+    expect 2 "$SEMFUSE" run --data seq --out o --perception simulated
+    grep -q "simulated perception needs the simulator's ground truth" err.txt ||
+      fail "simulated perception on real data: $(cat err.txt)"
+    ;;
+  run_nuscenes)
+    need_shared enet_cityscapes_torch
+    need_shared yolo_fastest_coco
+    nuscenes_fixture nu
+    expect 0 "$SEMFUSE" import nuscenes --root nu --out seq
+    expect 0 "$SEMFUSE" run --data seq --out o --no-progress
+    grep -q "perception: models" err.txt || fail "the choice of perception is not said"
+    grep -q "shipped defaults" err.txt || fail "the default networks are not named"
+    [ "$(ls o/clouds/*.ply | wc -l)" -eq 2 ] || fail "not one cloud per LiDAR key frame"
+    bits=$(ply_sources o/clouds/*.ply) || fail "clouds unreadable"
+    [ $((bits & 126)) -eq 126 ] || fail "not all six cameras contributed (sources bits $bits)"
+    expect 0 "$SEMFUSE" eval --nuscenes nu --clouds o/clouds --json e.json
+    grep -q "^all" out.txt || fail "no summary row"
+    grep -q "false car" out.txt || fail "no false-car rate"
+    # A run on the root itself imports the first scene into OUT/sequence and says so.
+    expect 0 "$SEMFUSE" run --data nu --out o2 --no-progress
+    grep -q "data layout: nuScenes root" err.txt || fail "run on the root: $(cat err.txt)"
+    [ "$(ls o2/clouds/*.ply | wc -l)" -eq 2 ] || fail "run on the root: not 2 clouds"
+    cmp -s o/clouds/000001.ply o2/clouds/000001.ply || fail "run on the root differs from the import"
+    # Another scene: eval finds it in the run's metrics.json and refuses a contradicting --scene.
+    expect 0 "$SEMFUSE" import nuscenes --root nu --scene scene-0002 --out seq2
+    expect 0 "$SEMFUSE" run --data seq2 --out o3 --no-progress
+    expect 0 "$SEMFUSE" eval --nuscenes nu --clouds o3/clouds/
+    grep -q "nuScenes scene-0002 against" out.txt || fail "eval took another scene: $(cat out.txt)"
+    [ "$(grep -c '^00000' out.txt)" -eq 1 ] || fail "scene-0002 has one key frame: $(cat out.txt)"
+    expect 1 "$SEMFUSE" eval --nuscenes nu --clouds o3/clouds --scene scene-0001
+    grep -q "are of scene-0002" err.txt || fail "contradicting --scene: $(cat err.txt)"
+    # The in-box point counts equal the fixture's own (independent) count: frames, quaternions,
+    # the LiDAR axes and the camera views are all on the path.
+    /usr/bin/python3 - e.json nu/expected.json <<'PY' || fail "in-box counts differ from the fixture"
+import json, sys
+e, x = json.load(open(sys.argv[1])), json.load(open(sys.argv[2]))
+for i, f in enumerate(x["frames"]):
+    got = e["frames"][f"{i:06d}"]
+    assert got["in_car_box_points"] == f["in_car_box"], (i, got, f)
+    assert got["in_pedestrian_box_points"] == f["in_pedestrian_box"], (i, got, f)
+    assert got["away_points"] > 1000, got
+PY
+    ;;
+  own_data_doc)
+    # docs/own-data.md's worked example, as written: its files, then its commands.
+    /usr/bin/python3 - "$ROOT/docs/own-data.md" <<'PY' || fail "cannot extract the worked example"
+import os, re, sys
+text = open(sys.argv[1]).read()
+blocks = re.findall(r"^```(\w+) (\S+)\n(.*?)^```", text, re.S | re.M)
+assert any(k == "sh" for k, _, _ in blocks), "no sh example block"
+for kind, name, body in blocks:
+    target = "example.sh" if kind == "sh" else name
+    os.makedirs(os.path.dirname(target) or ".", exist_ok=True)
+    open(target, "w").write(body)
+PY
+    need_file mydata/rig.yaml
+    mkdir -p bin && ln -sf "$SEMFUSE" bin/semfuse
+    PATH="$PWD/bin:$PATH" expect 0 bash -e example.sh
+    grep -q "000000.ply" out.txt && grep -q "000001.ply" out.txt || fail "no clouds: $(cat out.txt)"
+    grep -q "data layout: plain folder" err.txt || fail "layout not said: $(cat err.txt)"
+    grep -q "2 scans, 1 cameras, poses: none, static sensor" err.txt ||
+      fail "plain folder not described: $(cat err.txt)"
+    # Every point of the 19-byte layout reaches the semantic cloud.
+    n=$(/usr/bin/python3 -c "import os; print(os.path.getsize('mydata/lidar/000000.bin') // 19)")
+    [ "$n" -gt 1000 ] || fail "the example wrote $n points"
+    grep -aq "^element vertex $n\$" out/clouds/000000.ply || fail "cloud 000000 lacks points of $n"
+    # The wrong layout the document shows is refused with file and layout named.
+    sed -i 's/  types: \[float32, float32, float32, uint8, uint16, float32\]/  types: [float32]/' \
+      mydata/rig.yaml
+    # (The exit code of a run whose every scan is damaged is not this test's business.)
+    "$SEMFUSE" run --data mydata --out out2 --modules cloud,map --no-progress >out.txt 2>err.txt
+    grep -q "000000.bin': 93100 bytes is not a whole number of 24-byte points" err.txt ||
+      fail "wrong layout: $(cat err.txt)"
+    grep -q "x:float32, y:float32, z:float32, intensity:float32, ring:float32" err.txt ||
+      fail "the declared layout is not named: $(cat err.txt)"
     ;;
   taxonomy)
     expect 0 "$SEMFUSE" taxonomy
