@@ -1,3 +1,4 @@
 semfuse_test(test_io
   SOURCES test_taxonomy_yaml.cpp test_ply.cpp test_atomic_file.cpp test_json.cpp
+          test_reader_limits.cpp
   DEPS semfuse::io)

@@ -228,6 +228,146 @@ TEST_F(SequenceFolder, DamagedOrMissingFilesGiveErrorsNamingTheFile) {
   fs::remove_all(d);
 }
 
+/// Bytes of a scan file holding `points` zero points whose header claims `claimed` points, with a
+/// valid checksum (what a writer with a bug or a hostile file produces).
+std::string scan_with_claimed_count(std::uint64_t claimed, std::size_t points) {
+  std::string b("SFSCAN01", 8);
+  const auto put = [&b](const auto& v) { b.append(reinterpret_cast<const char*>(&v), sizeof(v)); };
+  put(std::uint32_t{1});
+  put(std::uint32_t{0});
+  put(claimed);
+  put(std::int64_t{0});
+  b.append(points * 24, '\0');
+  put(sequence_file_checksum(b.data(), b.size()));
+  return b;
+}
+
+TEST(SequenceFiles, ScanPointCountThatWrapsTheSizeCheckIsAnInputErrorNamingTheFile) {
+  // 2^62 + 3 points × 24 bytes wraps to 72 bytes: the product check used to pass and resize()
+  // threw std::length_error naming no file.
+  const fs::path p = fs::temp_directory_path() / ("semfuse_wrap_" + std::to_string(::getpid()));
+  std::ofstream(p, std::ios::binary | std::ios::trunc)
+      << scan_with_claimed_count((std::uint64_t{1} << 62) + 3, 3);
+  try {
+    (void)read_scan_file(p);
+    ADD_FAILURE() << "expected InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find(p.string()), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("point count"), std::string::npos) << e.what();
+  }
+  // The honest count reads.
+  std::ofstream(p, std::ios::binary | std::ios::trunc) << scan_with_claimed_count(3, 3);
+  EXPECT_EQ(read_scan_file(p).cloud.size(), 3u);
+  fs::remove(p);
+}
+
+TEST(SequenceFiles, GtVoxelCountThatWrapsTheSizeCheckIsAnInputErrorNamingTheFile) {
+  // 17 is odd, so every size has a count n with 32 + 17 n + 8 == size mod 2^64: n = X / 17.
+  std::uint64_t inv17 = 17;  // Newton: x ← x (2 − 17 x) doubles the correct low bits
+  for (int i = 0; i < 6; ++i) inv17 *= 2 - 17 * inv17;
+  ASSERT_EQ(inv17 * 17, 1u);
+  const std::size_t body = 20;  // not a multiple of 17
+  std::string b("SFVOXEL1", 8);
+  const auto put = [&b](const auto& v) { b.append(reinterpret_cast<const char*>(&v), sizeof(v)); };
+  put(std::uint32_t{1});
+  put(std::uint32_t{0});
+  put(0.25);
+  put(std::uint64_t{body} * inv17);
+  b.append(body, '\0');
+  put(sequence_file_checksum(b.data(), b.size()));
+  const fs::path p = fs::temp_directory_path() / ("semfuse_vwrap_" + std::to_string(::getpid()));
+  std::ofstream(p, std::ios::binary | std::ios::trunc) << b;
+  try {
+    (void)read_gt_voxel_map(p);
+    ADD_FAILURE() << "expected InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find(p.string()), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("voxel count"), std::string::npos) << e.what();
+  }
+  fs::remove(p);
+}
+
+TEST_F(SequenceFolder, RingColumnAndLabelBeyondTheCalibrationAreErrorsNamingFileAndField) {
+  const fs::path d = copy();
+  const SequenceReader r(d);
+  const data::LidarScan good = r.load_scan(0);
+  ASSERT_GT(good.cloud.size(), 0u);
+  const auto damaged = [&](const std::function<void(data::LidarScan&)>& damage,
+                           const std::string& field) {
+    data::LidarScan s = good;
+    damage(s);
+    write_scan_file(r.scan_path(0), s);
+    try {
+      (void)r.load_scan(0);
+      ADD_FAILURE() << "expected InputError for " << field;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("000000.scan"), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find(field), std::string::npos) << e.what();
+    }
+  };
+  const auto rings = static_cast<std::uint16_t>(r.calibration().lidar.rings());
+  const auto columns = static_cast<std::uint16_t>(r.calibration().lidar.columns);
+  damaged([&](data::LidarScan& s) { s.cloud.ring.back() = rings; }, "'ring'");
+  damaged([&](data::LidarScan& s) { s.cloud.column.front() = columns; }, "'column'");
+  if (!good.gt_labels.empty()) {
+    damaged([&](data::LidarScan& s) { s.gt_labels[1] = 250; }, "'label'");
+  }
+  write_scan_file(r.scan_path(0), good);
+  EXPECT_NO_THROW((void)r.load_scan(0));
+  fs::remove_all(d);
+}
+
+TEST_F(SequenceFolder, OneBadBoxRowDropsOnlyThatRowWithAWarningNamingFileAndLine) {
+  const fs::path d = copy();
+  std::size_t camera = 0, frame = 0, boxes = 0;
+  {
+    const SequenceReader r(d);
+    for (std::size_t c = 0; c < r.num_cameras() && boxes == 0; ++c) {
+      for (std::size_t i = 0; i < r.num_images(c) && boxes == 0; ++i) {
+        boxes = r.gt_boxes(c, i).size();
+        camera = c;
+        frame = i;
+      }
+    }
+  }
+  ASSERT_GT(boxes, 0u) << "the test scene must give at least one GT box";
+  const SequenceReader probe(d);
+  const fs::path csv = d / probe.calibration().cameras[camera].name / "boxes_gt.csv";
+  { std::ofstream(csv, std::ios::app) << "0,0,7,not-a-label,1,2,3,4,5\n"; }
+  const SequenceReader r(d);
+  EXPECT_EQ(r.gt_boxes(camera, frame).size(), boxes);  // the good rows stay
+  EXPECT_EQ(r.skipped_box_rows(), 1u);
+  const GtBoxTable t = read_boxes_csv(csv, r.num_images(camera));
+  ASSERT_EQ(t.warnings.size(), 1u);
+  std::size_t lines = 0;
+  {
+    std::ifstream in(csv);
+    std::string line;
+    while (std::getline(in, line)) ++lines;
+  }
+  EXPECT_NE(t.warnings[0].find(csv.string() + ":" + std::to_string(lines)), std::string::npos)
+      << t.warnings[0];
+  EXPECT_NE(t.warnings[0].find("'label'"), std::string::npos) << t.warnings[0];
+  fs::remove_all(d);
+}
+
+TEST(SequenceFiles, NonFinitePoseValuesAreErrorsNamingTheFile) {
+  const fs::path p = fs::temp_directory_path() / ("semfuse_poses_" + std::to_string(::getpid()));
+  std::ofstream(p, std::ios::trunc) << "stamp_ns,tx,ty,tz,qx,qy,qz,qw\n0,0,0,0,0,0,0,1\n"
+                                       "100,nan,0,0,0,0,0,1\n";
+  try {
+    (void)read_gt_poses_csv(p);
+    ADD_FAILURE() << "expected InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find(p.string()), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("nan"), std::string::npos) << e.what();
+  }
+  std::ofstream(p, std::ios::trunc) << "stamp_ns,tx,ty,tz,qx,qy,qz,qw\n0,0,0,0,0,0,0,1\n"
+                                       "100,1,0,0,0,0,0,1\n";
+  EXPECT_EQ(read_gt_poses_csv(p).size(), 2u);
+  fs::remove(p);
+}
+
 TEST(SequenceWriter, UnwritableFolderIsAnErrorNamingIt) {
   try {
     SequenceWriter w("/proc/semfuse-cannot-write-here", {}, {}, Trajectory{}, {}, {});

@@ -90,6 +90,13 @@ struct KittiSequence {
   Trajectory trajectory;
 };
 
+/// Reads times.txt (one time in seconds per line, strictly increasing); InputError names file
+/// and line of a malformed, repeated or decreasing time.
+[[nodiscard]] std::vector<double> read_kitti_times(const std::filesystem::path& path);
+/// Reads a poses file (12 numbers, 3×4 row-major T_W_C0, per line; finite, with a rotation);
+/// InputError names file and line.
+[[nodiscard]] std::vector<Pose> read_kitti_poses(const std::filesystem::path& path);
+
 /// Reads a sequence folder. InputError names any malformed file (times, poses, calib).
 [[nodiscard]] KittiSequence read_kitti_sequence(const std::filesystem::path& dir);
 

@@ -89,6 +89,12 @@ class SequenceReader {
   [[nodiscard]] std::filesystem::path image_path(std::size_t camera, std::size_t i,
                                                  const std::string& part) const;
 
+  /// Rows of boxes_gt.csv files skipped so far (each logged with file and line).
+  [[nodiscard]] std::size_t skipped_box_rows() const {
+    std::lock_guard<std::mutex> lock(boxes_mutex_);
+    return skipped_box_rows_;
+  }
+
   [[nodiscard]] bool has_gt_voxel_map() const;
   /// The GT voxel map (InputError when missing or damaged).
   [[nodiscard]] data::GtVoxelMap load_gt_voxel_map() const;
@@ -105,6 +111,7 @@ class SequenceReader {
   // GT boxes are read on first use (one CSV per camera).
   mutable std::mutex boxes_mutex_;
   mutable std::vector<std::unique_ptr<std::vector<std::vector<data::GtBox>>>> boxes_;
+  mutable std::size_t skipped_box_rows_ = 0;
 };
 
 /// Writes a sequence folder. write_scan / write_image are thread-safe (one file set per frame,
@@ -145,5 +152,22 @@ void write_scan_file(const std::filesystem::path& path, const data::LidarScan& s
 void write_gt_voxel_map(const std::filesystem::path& path, const data::GtVoxelMap& map);
 /// Reads a GT voxel map file; InputError naming the file when missing or corrupt.
 [[nodiscard]] data::GtVoxelMap read_gt_voxel_map(const std::filesystem::path& path);
+/// 64-bit checksum that ends scan and GT voxel map files (over every byte before it).
+[[nodiscard]] std::uint64_t sequence_file_checksum(const char* data, std::size_t n);
+
+/// A stamp list (lidar/stamps.csv, CAMERA/stamps.csv: index,stamp_ns with increasing stamps);
+/// InputError naming the file and data row of the first bad row.
+[[nodiscard]] std::vector<Stamp> read_stamps_csv(const std::filesystem::path& path);
+/// poses_gt.csv (stamp_ns, tx, ty, tz, qx, qy, qz, qw; finite values, unit quaternions).
+[[nodiscard]] Trajectory read_gt_poses_csv(const std::filesystem::path& path);
+
+/// The GT boxes of one camera read from boxes_gt.csv.
+struct GtBoxTable {
+  std::vector<std::vector<data::GtBox>> frames;  ///< [frame] boxes
+  std::vector<std::string> warnings;             ///< one per skipped row: "FILE:LINE: what"
+};
+/// Reads boxes_gt.csv for a camera with `num_frames` frames. A malformed row is skipped with a
+/// warning naming file and line; the other rows are kept. InputError when the file is unreadable.
+[[nodiscard]] GtBoxTable read_boxes_csv(const std::filesystem::path& path, std::size_t num_frames);
 
 }  // namespace semfuse::io

@@ -29,6 +29,18 @@ std::vector<double> parse_numbers(const std::string& text, const fs::path& file,
   return v;
 }
 
+/// Throws InputError unless R is a rotation up to KITTI's print precision (an all-zero or
+/// singular matrix makes every projection of the frame garbage).
+void check_rotation(const Eigen::Matrix3d& R, const std::string& where_text,
+                    const std::string& key) {
+  const double ortho = (R.transpose() * R - Eigen::Matrix3d::Identity()).norm();
+  const double det = R.determinant();
+  ensure<InputError>(std::isfinite(ortho) && ortho < 1e-2 && det > 0.9,
+                     "{}: key '{}': the 3x3 part is not a rotation (|R^T R - I| = {:.3g}, det = "
+                     "{:.3g}): all-zero or singular calibration",
+                     where_text, key, ortho, det);
+}
+
 Pose pose_from_3x4(const std::vector<double>& v) {
   Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
   for (int r = 0; r < 3; ++r) {
@@ -97,19 +109,30 @@ KittiCalib read_kitti_calib(const fs::path& path) {
   for (int r = 0; r < 3; ++r) {
     for (int c = 0; c < 4; ++c) calib.P2(r, c) = p2[static_cast<std::size_t>(r * 4 + c)];
   }
+  const auto at = [&](const std::string& key) {
+    return fmt::format("{}:{}", path.string(), lines[key]);
+  };
   ensure<InputError>(calib.P2(0, 0) > 0 && calib.P2(1, 1) > 0,
-                     "KITTI calib '{}': P2 has non-positive focal length", path.string());
+                     "{}: key 'P2': non-positive focal length (fx = {}, fy = {})", at("P2"),
+                     calib.P2(0, 0), calib.P2(1, 1));
+  const Eigen::Matrix3d K = calib.P2.block<3, 3>(0, 0);
+  ensure<InputError>(std::abs(K.determinant()) > 1e-6 * calib.P2(0, 0) * calib.P2(1, 1),
+                     "{}: key 'P2': the 3x3 camera matrix is singular", at("P2"));
   if (values.count("R0_rect")) {
     const auto& r0 = need("R0_rect", 9);
     for (int r = 0; r < 3; ++r) {
       for (int c = 0; c < 3; ++c) calib.R0_rect(r, c) = r0[static_cast<std::size_t>(r * 3 + c)];
     }
+    check_rotation(calib.R0_rect, at("R0_rect"), "R0_rect");
   }
-  if (values.count("Tr_velo_to_cam")) {
-    calib.T_C0_L = pose_from_3x4(need("Tr_velo_to_cam", 12));
-  } else {
-    calib.T_C0_L = pose_from_3x4(need("Tr", 12));
+  const std::string tr = values.count("Tr_velo_to_cam") ? "Tr_velo_to_cam" : "Tr";
+  const auto& tr_values = need(tr, 12);
+  Eigen::Matrix3d R;
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) R(r, c) = tr_values[static_cast<std::size_t>(r * 4 + c)];
   }
+  check_rotation(R, at(tr), tr);
+  calib.T_C0_L = pose_from_3x4(tr_values);
   return calib;
 }
 
@@ -203,6 +226,50 @@ std::vector<KittiObjectFrame> list_kitti_object(const fs::path& dir_in) {
   return frames;
 }
 
+std::vector<double> read_kitti_times(const fs::path& path) {
+  std::ifstream in(path);
+  ensure<InputError>(in.good(), "{}: cannot be read", path.string());
+  std::vector<double> times;
+  std::string line;
+  int n = 0;
+  while (std::getline(in, line)) {
+    ++n;
+    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+    const auto v = parse_numbers(line, path, n, "time");
+    ensure<InputError>(v.size() == 1, "{}:{}: expected one time in seconds", path.string(), n);
+    // Stamps order the replay and the trajectory: a repeated or earlier time is an error.
+    ensure<InputError>(times.empty() || v[0] > times.back(),
+                       "{}:{}: time {} s is not after the previous one ({} s)", path.string(), n,
+                       v[0], times.empty() ? 0.0 : times.back());
+    ensure<InputError>(std::abs(v[0]) < 1e9, "{}:{}: time {} s is out of range", path.string(), n,
+                       v[0]);
+    times.push_back(v[0]);
+  }
+  return times;
+}
+
+std::vector<Pose> read_kitti_poses(const fs::path& path) {
+  std::ifstream in(path);
+  ensure<InputError>(in.good(), "{}: cannot be read", path.string());
+  std::string line;
+  int n = 0;
+  std::vector<Pose> T_W_C0;
+  while (std::getline(in, line)) {
+    ++n;
+    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+    const auto v = parse_numbers(line, path, n, "pose");
+    ensure<InputError>(v.size() == 12, "{}:{}: a pose has 12 numbers (3×4 row-major), got {}",
+                       path.string(), n, v.size());
+    Eigen::Matrix3d R;
+    for (int r = 0; r < 3; ++r) {
+      for (int c = 0; c < 3; ++c) R(r, c) = v[static_cast<std::size_t>(r * 4 + c)];
+    }
+    check_rotation(R, fmt::format("{}:{}", path.string(), n), "pose");
+    T_W_C0.push_back(pose_from_3x4(v));
+  }
+  return T_W_C0;
+}
+
 KittiSequence read_kitti_sequence(const fs::path& dir) {
   KittiSequence seq;
   seq.dir = dir;
@@ -212,20 +279,8 @@ KittiSequence read_kitti_sequence(const fs::path& dir) {
     seq.calib = read_kitti_calib(dir / "calib.txt");
     seq.has_calib = true;
   }
-  std::vector<double> times;
-  if (fs::exists(dir / "times.txt")) {
-    std::ifstream in(dir / "times.txt");
-    std::string line;
-    int n = 0;
-    while (std::getline(in, line)) {
-      ++n;
-      if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
-      const auto v = parse_numbers(line, dir / "times.txt", n, "time");
-      ensure<InputError>(v.size() == 1, "{}:{}: expected one time in seconds",
-                         (dir / "times.txt").string(), n);
-      times.push_back(v[0]);
-    }
-  }
+  const std::vector<double> times =
+      fs::exists(dir / "times.txt") ? read_kitti_times(dir / "times.txt") : std::vector<double>{};
   const auto bins = sorted_files(dir / "velodyne", ".bin");
   ensure<InputError>(!bins.empty(), "KITTI sequence '{}' has no velodyne/*.bin", dir.string());
   for (std::size_t i = 0; i < bins.size(); ++i) {
@@ -247,18 +302,7 @@ KittiSequence read_kitti_sequence(const fs::path& dir) {
   if (!fs::exists(poses))
     poses = dir.parent_path().parent_path() / "poses" / (dir.filename().string() + ".txt");
   if (fs::exists(poses)) {
-    std::ifstream in(poses);
-    std::string line;
-    int n = 0;
-    std::vector<Pose> T_W_C0;
-    while (std::getline(in, line)) {
-      ++n;
-      if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
-      const auto v = parse_numbers(line, poses, n, "pose");
-      ensure<InputError>(v.size() == 12, "{}:{}: a pose has 12 numbers (3×4 row-major), got {}",
-                         poses.string(), n, v.size());
-      T_W_C0.push_back(pose_from_3x4(v));
-    }
+    const std::vector<Pose> T_W_C0 = read_kitti_poses(poses);
     std::vector<StampedPose> sp;
     const Pose T_C0_L = seq.calib.T_C0_L;
     for (const auto& f : seq.frames) {
@@ -269,7 +313,14 @@ KittiSequence read_kitti_sequence(const fs::path& dir) {
     if (!sp.empty()) {
       TrajectoryConfig tc;
       tc.out_of_range = OutOfRangePolicy::kClamp;
-      seq.trajectory = Trajectory(std::move(sp), tc);
+      try {
+        seq.trajectory = Trajectory(std::move(sp), tc);
+      } catch (const InputError& e) {
+        fail<InputError>("{} with the stamps of {}: {}", poses.string(),
+                         times.empty() ? std::string("the scan indices (no times.txt)")
+                                       : (dir / "times.txt").string(),
+                         e.what());
+      }
     }
   }
   return seq;

@@ -1,10 +1,13 @@
 #include "semfuse/io/ply.hpp"
 
 #include <algorithm>
+#include <charconv>
 #include <cstring>
 #include <fstream>
+#include <iterator>
 #include <sstream>
 
+#include "semfuse/core/checked.hpp"
 #include "semfuse/core/error.hpp"
 #include "semfuse/io/atomic_file.hpp"
 
@@ -112,69 +115,137 @@ bool PlyData::has(const std::string& name) const {
   return std::find(property_names.begin(), property_names.end(), name) != property_names.end();
 }
 
+namespace {
+
+/// The header of a PLY file: format, comments, the vertex element's properties and count.
+struct PlyHeader {
+  std::string format;
+  std::size_t body_offset = 0;  // first byte after "end_header\n"
+};
+
+/// A count in an `element` line: digits only (`element vertex abc` is not 0).
+std::size_t parse_count(const std::string& word, const std::string& file, std::size_t line_no) {
+  std::size_t v = 0;
+  const char* end = word.data() + word.size();
+  const auto r = std::from_chars(word.data(), end, v);
+  ensure<InputError>(!word.empty() && r.ec == std::errc() && r.ptr == end,
+                     "{}:{}: field 'element count': '{}' is not a non-negative integer", file,
+                     line_no, word);
+  return v;
+}
+
+/// One header line (after `ply`); returns false at end_header.
+bool parse_header_line(const std::string& line, std::size_t line_no, const std::string& file,
+                       PlyHeader& h, PlyData& ply, int& vertex_state) {
+  std::istringstream ss(line);
+  std::string word;
+  ss >> word;
+  if (word == "end_header") return false;
+  if (word == "format") {
+    ss >> h.format;
+  } else if (word == "comment") {
+    ply.comments.push_back(line.size() > 8 ? line.substr(8) : "");
+  } else if (word == "element") {
+    std::string name, count_word;
+    ss >> name >> count_word;
+    const std::size_t count = parse_count(count_word, file, line_no);
+    const bool vertex = name == "vertex";
+    ensure<InputError>(!vertex || vertex_state == 0, "{}:{}: a second 'element vertex'", file,
+                       line_no);
+    ensure<InputError>(vertex || count == 0 || vertex_state != 0,
+                       "{}:{}: element '{}' before 'vertex' is not supported", file, line_no, name);
+    if (vertex) ply.vertex_count = count;
+    vertex_state = vertex ? 1 : (vertex_state == 0 ? 0 : 2);
+  } else if (word == "property" && vertex_state == 1) {
+    std::string type, name;
+    ss >> type >> name;
+    ensure<InputError>(type != "list", "{}:{}: list properties in 'vertex' are not supported", file,
+                       line_no);
+    ensure<InputError>(type_size(type) > 0, "{}:{}: unknown PLY type '{}'", file, line_no, type);
+    ply.property_types.push_back(type);
+    ply.property_names.push_back(name);
+  }
+  return true;
+}
+
+PlyHeader parse_header(const std::string& data, const std::string& file, PlyData& ply) {
+  PlyHeader h;
+  std::size_t pos = 0;
+  std::size_t line_no = 0;
+  int vertex_state = 0;  // 0: not yet, 1: in the vertex element, 2: after it
+  bool ended = false;
+  while (pos < data.size() && !ended) {
+    const std::size_t nl = data.find('\n', pos);
+    std::string line = data.substr(pos, nl == std::string::npos ? std::string::npos : nl - pos);
+    pos = nl == std::string::npos ? data.size() : nl + 1;
+    ++line_no;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (line_no == 1) {
+      ensure<InputError>(line == "ply", "{}: not a PLY file (first line '{}')", file,
+                         line.substr(0, 40));
+      continue;
+    }
+    ended = !parse_header_line(line, line_no, file, h, ply, vertex_state);
+  }
+  ensure<InputError>(ended, "{}: PLY header has no end_header", file);
+  h.body_offset = pos;
+  return h;
+}
+
+void read_ascii_body(const std::string& data, const PlyHeader& h, const std::string& file,
+                     PlyData& ply) {
+  std::istringstream in(data.substr(h.body_offset));
+  for (std::size_t v = 0; v < ply.vertex_count; ++v) {
+    for (std::size_t p = 0; p < ply.property_names.size(); ++p) {
+      ensure<InputError>(static_cast<bool>(in >> ply.columns[p][v]),
+                         "{}: truncated ASCII PLY at vertex {}", file, v);
+    }
+  }
+}
+
+void read_binary_body(const std::string& data, const PlyHeader& h, std::size_t stride,
+                      PlyData& ply) {
+  const char* row = data.data() + h.body_offset;
+  for (std::size_t v = 0; v < ply.vertex_count; ++v, row += stride) {
+    std::size_t off = 0;
+    for (std::size_t p = 0; p < ply.property_types.size(); ++p) {
+      ply.columns[p][v] = read_value(row + off, ply.property_types[p]);
+      off += type_size(ply.property_types[p]);
+    }
+  }
+}
+
+}  // namespace
+
 PlyData read_ply(const std::filesystem::path& path) {
   std::ifstream in(path, std::ios::binary);
   ensure<InputError>(in.good(), "{}: cannot open PLY file", path.string());
-  std::string line;
-  std::getline(in, line);
-  ensure<InputError>(line == "ply", "{}: not a PLY file (first line '{}')", path.string(), line);
+  const std::string data((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  ensure<InputError>(!in.bad(), "{}: read error", path.string());
+  const std::string file = path.string();
   PlyData ply;
-  std::string format;
-  bool in_vertex = false;
-  while (std::getline(in, line)) {
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    std::istringstream ss(line);
-    std::string word;
-    ss >> word;
-    if (word == "end_header") break;
-    if (word == "format") {
-      ss >> format;
-    } else if (word == "comment") {
-      ply.comments.push_back(line.size() > 8 ? line.substr(8) : "");
-    } else if (word == "element") {
-      std::string name;
-      std::size_t count = 0;
-      ss >> name >> count;
-      in_vertex = name == "vertex";
-      ensure<InputError>(in_vertex || count == 0 || !ply.property_names.empty(),
-                         "{}: element '{}' before 'vertex' is not supported", path.string(), name);
-      if (in_vertex) ply.vertex_count = count;
-    } else if (word == "property" && in_vertex) {
-      std::string type, name;
-      ss >> type >> name;
-      ensure<InputError>(type != "list", "{}: list properties in 'vertex' are not supported",
-                         path.string());
-      ensure<InputError>(type_size(type) > 0, "{}: unknown PLY type '{}'", path.string(), type);
-      ply.property_types.push_back(type);
-      ply.property_names.push_back(name);
-    }
-  }
-  ensure<InputError>(line == "end_header", "{}: PLY header has no end_header", path.string());
-  ply.columns.assign(ply.property_names.size(), std::vector<double>(ply.vertex_count));
-  if (format == "ascii") {
-    for (std::size_t v = 0; v < ply.vertex_count; ++v) {
-      for (std::size_t p = 0; p < ply.property_names.size(); ++p) {
-        ensure<InputError>(static_cast<bool>(in >> ply.columns[p][v]),
-                           "{}: truncated ASCII PLY at vertex {}", path.string(), v);
-      }
-    }
-    return ply;
-  }
-  ensure<InputError>(format == "binary_little_endian", "{}: unsupported PLY format '{}'",
-                     path.string(), format);
+  const PlyHeader h = parse_header(data, file, ply);
+  const bool ascii = h.format == "ascii";
+  ensure<InputError>(ascii || h.format == "binary_little_endian", "{}: unsupported PLY format '{}'",
+                     file, h.format);
+  ensure<InputError>(ply.vertex_count == 0 || !ply.property_names.empty(),
+                     "{}: field 'element vertex': {} vertices without properties", file,
+                     ply.vertex_count);
   std::size_t stride = 0;
   for (const auto& t : ply.property_types) stride += type_size(t);
-  std::vector<char> row(stride);
-  for (std::size_t v = 0; v < ply.vertex_count; ++v) {
-    in.read(row.data(), static_cast<std::streamsize>(stride));
-    ensure<InputError>(in.gcount() == static_cast<std::streamsize>(stride),
-                       "{}: truncated PLY: {} vertices declared, data ends at vertex {}",
-                       path.string(), ply.vertex_count, v);
-    std::size_t off = 0;
-    for (std::size_t p = 0; p < ply.property_types.size(); ++p) {
-      ply.columns[p][v] = read_value(row.data() + off, ply.property_types[p]);
-      off += type_size(ply.property_types[p]);
-    }
+  // The declared count must fit in the file before anything is allocated from it (an ASCII value
+  // takes at least two bytes: a digit and a separator).
+  const std::size_t body = data.size() - h.body_offset;
+  const auto needed = checked_mul(ply.vertex_count, ascii ? 2 * ply.property_names.size() : stride);
+  ensure<InputError>(needed.has_value() && (ascii ? *needed <= body + 1 : *needed <= body),
+                     "{}: field 'element vertex': {} vertices declared, the data holds {} bytes "
+                     "(truncated PLY)",
+                     file, ply.vertex_count, body);
+  ply.columns.assign(ply.property_names.size(), std::vector<double>(ply.vertex_count));
+  if (ascii) {
+    read_ascii_body(data, h, file, ply);
+  } else {
+    read_binary_body(data, h, stride, ply);
   }
   return ply;
 }

@@ -1,13 +1,16 @@
 #include "semfuse/io/sequence.hpp"
 
 #include <fmt/format.h>
+#include <spdlog/spdlog.h>
 
 #include <array>
+#include <charconv>
 #include <cmath>
 #include <cstring>
 #include <fstream>
 #include <sstream>
 
+#include "semfuse/core/checked.hpp"
 #include "semfuse/core/error.hpp"
 #include "semfuse/core/yaml_util.hpp"
 #include "semfuse/io/atomic_file.hpp"
@@ -73,16 +76,19 @@ class Cursor {
   }
   template <typename T>
   void get_array(std::vector<T>& v, std::size_t n) {
-    need(n * sizeof(T));
+    const auto bytes = checked_mul(n, sizeof(T));
+    ensure<InputError>(bytes.has_value(), "{}: element count {} is impossibly large",
+                       path_.string(), n);
+    need(*bytes);
     v.resize(n);
-    std::memcpy(v.data(), data_.data() + pos_, n * sizeof(T));
-    pos_ += n * sizeof(T);
+    if (n > 0) std::memcpy(v.data(), data_.data() + pos_, *bytes);
+    pos_ += *bytes;
   }
   [[nodiscard]] std::size_t pos() const { return pos_; }
 
  private:
   void need(std::size_t n) const {
-    ensure<InputError>(pos_ + n <= data_.size(), "{}: file is truncated ({} bytes, expected more)",
+    ensure<InputError>(n <= data_.size() - pos_, "{}: file is truncated ({} bytes, expected more)",
                        path_.string(), data_.size());
   }
   const std::string& data_;
@@ -131,6 +137,10 @@ Pose pose_from_yaml(const YAML::Node& n, const std::string& src, const std::stri
   ensure<InputError>(t.size() == 3 && q.size() == 4,
                      "{}: '{}' needs translation [x, y, z] and quaternion_xyzw [x, y, z, w]",
                      where(src, n), what);
+  for (const double v : t) {
+    ensure<InputError>(std::isfinite(v), "{}: field '{}.translation': {} is not a finite number",
+                       where(src, n["translation"]), what, v);
+  }
   const Eigen::Quaterniond quat(q[3], q[0], q[1], q[2]);
   ensure<InputError>(std::abs(quat.norm() - 1.0) < 1e-3,
                      "{}: '{}' quaternion is not unit (|q| = {})", where(src, n), what,
@@ -170,20 +180,28 @@ std::vector<std::vector<std::string>> read_csv(const fs::path& path, std::size_t
   return rows;
 }
 
+/// s as a T (integers within T's range, floating-point values finite), or nullopt.
+template <typename T>
+std::optional<T> to_number(const std::string& s) {
+  T v{};
+  const char* end = s.data() + s.size();
+  const auto r = std::from_chars(s.data(), end, v);
+  if (r.ec != std::errc() || r.ptr != end) return std::nullopt;
+  if constexpr (std::is_floating_point_v<T>) {
+    if (!std::isfinite(v)) return std::nullopt;
+  }
+  return v;
+}
+
+template <typename T>
+const char* number_kind() {
+  return std::is_floating_point_v<T> ? "a finite number" : "an integer in range";
+}
+
 template <typename T>
 T parse_number(const std::string& s, const fs::path& path, std::size_t row) {
-  try {
-    std::size_t used = 0;
-    T v;
-    if constexpr (std::is_floating_point_v<T>) {
-      v = static_cast<T>(std::stod(s, &used));
-    } else {
-      v = static_cast<T>(std::stoll(s, &used));
-    }
-    if (used == s.size()) return v;
-  } catch (const std::exception&) {
-  }
-  fail<InputError>("{}: data row {}: '{}' is not a number", path.string(), row + 1, s);
+  if (const auto v = to_number<T>(s)) return *v;
+  fail<InputError>("{}: data row {}: '{}' is not {}", path.string(), row + 1, s, number_kind<T>());
 }
 
 std::vector<Stamp> read_stamps(const fs::path& path) {
@@ -342,6 +360,8 @@ void write_png_fast(const fs::path& path, const cv::Mat& m) {
 // ---------------------------------------------------------------------------------------------
 // Scan and voxel-map files
 
+std::uint64_t sequence_file_checksum(const char* data, std::size_t n) { return checksum(data, n); }
+
 void write_scan_file(const fs::path& path, const data::LidarScan& scan) {
   const PointCloud& c = scan.cloud;
   c.validate(path.string());
@@ -383,11 +403,16 @@ data::LidarScan read_scan_file(const fs::path& path) {
   ensure<InputError>(version == 1, "{}: scan format version {} not supported (expected 1)",
                      path.string(), version);
   const auto flags = cur.get<std::uint32_t>();
+  ensure<InputError>((flags & ~kScanHasLabels) == 0, "{}: field 'flags': unknown bits {:#x}",
+                     path.string(), flags);
   const auto n = cur.get<std::uint64_t>();
-  const std::size_t expected = 32 + n * (24 + ((flags & kScanHasLabels) ? 1 : 0)) + 8;
-  ensure<InputError>(data.size() == expected,
-                     "{}: size {} bytes does not match {} points ({} bytes)", path.string(),
-                     data.size(), n, expected);
+  const std::size_t point_bytes = 24 + ((flags & kScanHasLabels) ? 1 : 0);
+  // Checked before multiplying: a count near 2^62 wraps the product into a plausible size.
+  const auto expected = checked_file_size(32, n, point_bytes, 8);
+  ensure<InputError>(
+      expected.has_value() && data.size() == *expected,
+      "{}: field 'point count': {} points need {} bytes, the file has {}", path.string(), n,
+      expected ? fmt::format("{}", *expected) : std::string("more than 2^64"), data.size());
   data::LidarScan scan;
   PointCloud& c = scan.cloud;
   c.stamp = cur.get<std::int64_t>();
@@ -435,9 +460,14 @@ data::GtVoxelMap read_gt_voxel_map(const fs::path& path) {
   cur.get<std::uint32_t>();
   data::GtVoxelMap map;
   map.voxel_size_m = cur.get<double>();
+  ensure<InputError>(std::isfinite(map.voxel_size_m) && map.voxel_size_m > 0,
+                     "{}: field 'voxel size' = {} (expected a positive number)", path.string(),
+                     map.voxel_size_m);
   const auto n = cur.get<std::uint64_t>();
-  ensure<InputError>(data.size() == 32 + n * 17 + 8, "{}: size does not match {} voxels",
-                     path.string(), n);
+  const auto expected = checked_file_size(32, n, 17, 8);
+  ensure<InputError>(expected.has_value() && data.size() == *expected,
+                     "{}: field 'voxel count': {} voxels do not match the file size ({} bytes)",
+                     path.string(), n, data.size());
   map.voxels.resize(n);
   for (data::GtVoxel& v : map.voxels) {
     v.ix = cur.get<std::int32_t>();
@@ -698,6 +728,37 @@ Trajectory read_gt_poses(const fs::path& p) {
   }
 }
 
+/// Index of the first value >= limit, or nullopt.
+template <typename T>
+std::optional<std::size_t> first_at_or_above(const std::vector<T>& v, std::size_t limit) {
+  for (std::size_t i = 0; i < v.size(); ++i) {
+    if (static_cast<std::size_t>(v[i]) >= limit) return i;
+  }
+  return std::nullopt;
+}
+
+/// Rings, columns and labels of a scan must index the calibration's beams and columns and the
+/// sequence's classes (a ring beyond the beam table reads outside it downstream).
+void check_scan_ranges(const data::LidarScan& scan, const LidarModel& lidar,
+                       std::size_t num_classes, const fs::path& p) {
+  const PointCloud& c = scan.cloud;
+  const auto rings = static_cast<std::size_t>(lidar.rings());
+  if (const auto i = first_at_or_above(c.ring, rings)) {
+    fail<InputError>("{}: field 'ring': point {} has ring {}, the calibration has {} beams",
+                     p.string(), *i, c.ring[*i], rings);
+  }
+  const auto columns = static_cast<std::size_t>(lidar.columns);
+  if (const auto i = first_at_or_above(c.column, columns)) {
+    fail<InputError>("{}: field 'column': point {} has column {}, the calibration has {} columns",
+                     p.string(), *i, c.column[*i], columns);
+  }
+  if (num_classes == 0) return;
+  if (const auto i = first_at_or_above(scan.gt_labels, num_classes)) {
+    fail<InputError>("{}: field 'label': point {} has label {}, sequence.yaml lists {} classes",
+                     p.string(), *i, static_cast<int>(scan.gt_labels[*i]), num_classes);
+  }
+}
+
 }  // namespace
 
 SequenceReader::SequenceReader(const fs::path& dir) : dir_(dir) {
@@ -770,6 +831,7 @@ data::LidarScan SequenceReader::load_scan(std::size_t i) const {
   ensure<InputError>(scan.cloud.stamp == scan_stamps_[i],
                      "{}: stamp {} differs from lidar/stamps.csv ({})", p.string(),
                      scan.cloud.stamp, scan_stamps_[i]);
+  check_scan_ranges(scan, calibration_.lidar, info_.class_names.size(), p);
   return scan;
 }
 
@@ -810,27 +872,77 @@ data::CameraFrame SequenceReader::load_image(std::size_t camera, std::size_t i,
   return out;
 }
 
+namespace {
+
+/// Splits one CSV line at commas (no quoting: the formats never need it).
+std::vector<std::string> split_fields(const std::string& line) {
+  std::vector<std::string> f;
+  std::size_t start = 0;
+  while (true) {
+    const std::size_t comma = line.find(',', start);
+    f.push_back(line.substr(start, comma == std::string::npos ? std::string::npos : comma - start));
+    if (comma == std::string::npos) return f;
+    start = comma + 1;
+  }
+}
+
+template <typename T>
+T box_field(const std::vector<std::string>& f, std::size_t k, const char* name) {
+  if (const auto v = to_number<T>(f[k])) return *v;
+  fail<InputError>("field '{}': '{}' is not {}", name, f[k], number_kind<T>());
+}
+
+/// One data row of boxes_gt.csv: frame and box; InputError (without file and line) when bad.
+std::pair<std::size_t, data::GtBox> parse_box_row(const std::string& line, std::size_t n_frames) {
+  const std::vector<std::string> f = split_fields(line);
+  ensure<InputError>(f.size() == 9, "expected 9 comma-separated fields, got {}", f.size());
+  const auto frame = box_field<std::size_t>(f, 0, "frame");
+  ensure<InputError>(frame < n_frames, "field 'frame': {} is not below the camera's {} frames",
+                     frame, n_frames);
+  data::GtBox b;
+  b.instance_id = box_field<std::uint32_t>(f, 2, "instance_id");
+  const auto label = box_field<std::uint8_t>(f, 3, "label");
+  b.label = static_cast<Label>(label);
+  b.box = {box_field<float>(f, 4, "x0"), box_field<float>(f, 5, "y0"), box_field<float>(f, 6, "x1"),
+           box_field<float>(f, 7, "y1")};
+  b.visible_pixels = box_field<std::uint32_t>(f, 8, "visible_pixels");
+  return {frame, b};
+}
+
+}  // namespace
+
+GtBoxTable read_boxes_csv(const fs::path& path, std::size_t num_frames) {
+  GtBoxTable t;
+  t.frames.resize(num_frames);
+  std::istringstream in(read_text_file(path));
+  std::string line;
+  std::size_t line_no = 0;
+  while (std::getline(in, line)) {
+    ++line_no;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (line_no == 1 || line.empty()) continue;  // header
+    try {
+      auto [frame, box] = parse_box_row(line, num_frames);
+      t.frames[frame].push_back(box);
+    } catch (const InputError& e) {
+      // One bad row costs that row: the other boxes of the camera stay usable.
+      t.warnings.push_back(
+          fmt::format("{}:{}: {} (row skipped)", path.string(), line_no, e.what()));
+    }
+  }
+  return t;
+}
+
 void SequenceReader::load_boxes(std::size_t camera) const {
   auto table =
       std::make_unique<std::vector<std::vector<data::GtBox>>>(image_stamps_[camera].size());
   const fs::path p = dir_ / calibration_.cameras[camera].name / "boxes_gt.csv";
-  if (fs::exists(p)) {
-    const auto rows = read_csv(p, 9);
-    for (std::size_t r = 0; r < rows.size(); ++r) {
-      const auto frame = parse_number<std::size_t>(rows[r][0], p, r);
-      ensure<InputError>(frame < table->size(), "{}: data row {}: frame {} of {}", p.string(),
-                         r + 1, frame, table->size());
-      data::GtBox b;
-      b.instance_id = parse_number<std::uint32_t>(rows[r][2], p, r);
-      const int label = parse_number<int>(rows[r][3], p, r);
-      ensure<InputError>(label >= 0 && label < 256, "{}: data row {}: label {} out of range",
-                         p.string(), r + 1, label);
-      b.label = static_cast<Label>(label);
-      b.box = {parse_number<float>(rows[r][4], p, r), parse_number<float>(rows[r][5], p, r),
-               parse_number<float>(rows[r][6], p, r), parse_number<float>(rows[r][7], p, r)};
-      b.visible_pixels = parse_number<std::uint32_t>(rows[r][8], p, r);
-      (*table)[frame].push_back(b);
-    }
+  std::error_code ec;
+  if (fs::exists(p, ec)) {
+    GtBoxTable t = read_boxes_csv(p, table->size());
+    for (const std::string& w : t.warnings) spdlog::warn("{}", w);
+    skipped_box_rows_ += t.warnings.size();
+    *table = std::move(t.frames);
   }
   boxes_[camera] = std::move(table);
 }
@@ -842,6 +954,10 @@ const std::vector<data::GtBox>& SequenceReader::gt_boxes(std::size_t camera, std
 }
 
 bool SequenceReader::has_gt_voxel_map() const { return fs::exists(dir_ / "gt" / "voxel_map.bin"); }
+
+std::vector<Stamp> read_stamps_csv(const fs::path& path) { return read_stamps(path); }
+
+Trajectory read_gt_poses_csv(const fs::path& path) { return read_gt_poses(path); }
 
 data::GtVoxelMap SequenceReader::load_gt_voxel_map() const {
   return read_gt_voxel_map(dir_ / "gt" / "voxel_map.bin");
