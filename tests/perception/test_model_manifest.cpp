@@ -68,6 +68,50 @@ detector: {head: yolo9000}
   EXPECT_NE(error_of(head, testing::fixture_dir()).find("detector.head"), std::string::npos);
 }
 
+TEST(ModelManifest, ZeroStdIsAnErrorNamingTheField) {
+  // std is a divisor: [0, 0, 0] divided by zero later. Every std list is checked, including the
+  // colour statistics an image segmenter matches.
+  const auto input_std = testing::write_temp("std0.yaml", R"(
+name: std0
+task: image_segmentation
+format: onnx
+files: {model: image_red_blue.onnx}
+input: {width: 64, height: 32, std: [0, 0, 0]}
+classes: {mapping: {native_classes: [person], mapping: {person: person}}}
+)");
+  const std::string a = error_of(input_std, testing::fixture_dir());
+  EXPECT_NE(a.find(input_std.string()), std::string::npos) << a;
+  EXPECT_NE(a.find("input.std"), std::string::npos) << a;
+  const auto match_std = testing::write_temp("std_rgb0.yaml", R"(
+name: std_rgb0
+task: image_segmentation
+format: onnx
+files: {model: image_red_blue.onnx}
+input: {width: 64, height: 32}
+classes: {mapping: {native_classes: [person], mapping: {person: person}}}
+segmenter: {match_color_statistics: {mean_rgb: [0.4, 0.4, 0.4], std_rgb: [0.2, 0, 0.2]}}
+)");
+  const std::string b = error_of(match_std, testing::fixture_dir());
+  EXPECT_NE(b.find(match_std.string() + ":8"), std::string::npos) << b;
+  EXPECT_NE(b.find("std_rgb"), std::string::npos) << b;
+}
+
+TEST(ModelManifest, OverlongPathComponentIsAnErrorNamingTheField) {
+  const auto path = testing::write_temp("long.yaml",
+                                        "name: long\ntask: detection\nformat: onnx\n"
+                                        "files: {model: " +
+                                            std::string(300, 'x') +
+                                            ".onnx}\n"
+                                            "input: {width: 64, height: 32}\n"
+                                            "classes: {mapping: {native_classes: "
+                                            "[person], mapping: {person: person}}}\n"
+                                            "detector: {head: yolo_darknet}\n");
+  const std::string msg = error_of(path, testing::fixture_dir());
+  EXPECT_NE(msg.find(path.string() + ":4"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("files.model"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("bytes"), std::string::npos) << msg;
+}
+
 TEST(ModelManifest, NamesFileMustAgreeWithTheMapping) {
   const auto names = testing::write_temp("two.names", "person\ncar\n");
   const auto path = testing::write_temp("names.yaml", R"(

@@ -56,6 +56,22 @@ TEST(PipelineConfig, OutOfRangeNamesTheRange) {
   EXPECT_NE(e2.find("infinite, window, both"), std::string::npos) << e2;
 }
 
+TEST(PipelineConfig, OverlongPathComponentNamesFileLineAndKey) {
+  // A component over NAME_MAX used to escape as std::filesystem::filesystem_error (no file, key).
+  const std::string long_name(300, 'm');
+  for (const std::string key : {"lidar_segmenter", "rgb_detector", "models_root"}) {
+    const std::string e =
+        error_of("models:\n  threads: 1\n  " + key + ": models/" + long_name + ".yaml\n");
+    EXPECT_NE(e.find("test.yaml:3"), std::string::npos) << e;
+    EXPECT_NE(e.find(key), std::string::npos) << e;
+    EXPECT_NE(e.find("305 bytes"), std::string::npos) << e;  // name + ".yaml"
+  }
+  const std::string t = error_of("taxonomy: " + long_name + "\n");
+  EXPECT_NE(t.find("test.yaml:1"), std::string::npos) << t;
+  EXPECT_NE(t.find("'taxonomy'"), std::string::npos) << t;
+  EXPECT_EQ(error_of("taxonomy: " + std::string(255, 't') + "\n"), "");  // the limit itself is fine
+}
+
 TEST(PipelineConfig, ModulesListParses) {
   const PipelineModules m = parse_modules("lidar, cloud,map");
   EXPECT_TRUE(m.lidar_segmentation && m.cloud_fusion && m.map);

@@ -5,6 +5,7 @@
 #include <fstream>
 #include <numbers>
 
+#include "semfuse/config/detail/path_check.hpp"
 #include "semfuse/core/lidar_model.hpp"
 #include "semfuse/core/yaml_util.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
@@ -34,8 +35,22 @@ std::array<float, N> float_array(const YAML::Node& map, const char* key, const C
   ensure<InputError>(n.IsSequence() && n.size() == N, "{}: field '{}' must be a list of {} numbers",
                      where(c.source, n), key, N);
   std::array<float, N> out{};
-  for (std::size_t i = 0; i < N; ++i) out[i] = as<float>(n[i], c.source, key, "a number");
+  for (std::size_t i = 0; i < N; ++i) {
+    out[i] = as<float>(n[i], c.source, key, "a number");
+    ensure<InputError>(std::isfinite(out[i]), "{}: field '{}': value {} is not a finite number",
+                       where(c.source, n[i]), key, out[i]);
+  }
   return out;
+}
+
+/// Normalisation divides by std: every value must be > 0 (0 divides by zero later).
+template <std::size_t N>
+void check_positive(const std::array<float, N>& v, const YAML::Node& parent, const char* field,
+                    const Ctx& c) {
+  for (float x : v) {
+    ensure<InputError>(x > 0.f, "{}: field '{}': values must be > 0, got {}",
+                       where(c.source, parent), field, x);
+  }
 }
 
 fs::path model_file(const YAML::Node& files, const char* key, const Ctx& c, bool needed) {
@@ -43,6 +58,7 @@ fs::path model_file(const YAML::Node& files, const char* key, const Ctx& c, bool
   if (!needed && (!n.IsDefined() || n.IsNull())) return {};
   const std::string rel =
       required<std::string>(files, key, c.source, "a path relative to the models root");
+  detail::check_config_path(rel, where(c.source, n), std::string("files.") + key);
   fs::path p = fs::path(rel).is_absolute() ? fs::path(rel) : c.models_root / rel;
   std::error_code ec;
   if (fs::is_regular_file(p, ec)) return p;
@@ -98,11 +114,12 @@ ImageInputSpec parse_input(const YAML::Node& root, const Ctx& c) {
                      where(c.source, in), order);
   s.channel_order = order == "rgb" ? ChannelOrder::kRgb : ChannelOrder::kBgr;
   s.scale = optional<double>(in, "scale", c.source, "a number", 1.0 / 255.0);
+  ensure<InputError>(std::isfinite(s.scale) && s.scale > 0,
+                     "{}: field 'input.scale' = {} (expected a positive number)",
+                     where(c.source, in), s.scale);
   s.mean = float_array<3>(in, "mean", c, s.mean);
   s.std = float_array<3>(in, "std", c, s.std);
-  for (float v : s.std) {
-    ensure<InputError>(v > 0.f, "{}: field 'input.std' values must be > 0", where(c.source, in));
-  }
+  check_positive(s.std, in, "input.std", c);
   const std::string resize =
       optional<std::string>(in, "resize", c.source, "stretch|letterbox", "stretch");
   ensure<InputError>(resize == "stretch" || resize == "letterbox",
@@ -143,6 +160,7 @@ Classes parse_classes(const YAML::Node& root, const Ctx& c, const Taxonomy& taxo
                      where(c.source, cl));
   Classes out;
   if (m.IsScalar()) {
+    detail::check_config_path(m.Scalar(), where(c.source, m), "classes.mapping");
     const fs::path p = c.manifest_dir / m.as<std::string>();
     std::error_code ec;
     ensure<InputError>(fs::is_regular_file(p, ec),
@@ -155,7 +173,9 @@ Classes parse_classes(const YAML::Node& root, const Ctx& c, const Taxonomy& taxo
   out.names = out.mapping.native_names();
   const YAML::Node nf = cl["names_file"];
   if (nf.IsDefined() && !nf.IsNull()) {
-    const fs::path p = c.models_root / as<std::string>(nf, c.source, "names_file", "a path");
+    const std::string rel = as<std::string>(nf, c.source, "names_file", "a path");
+    detail::check_config_path(rel, where(c.source, nf), "classes.names_file");
+    const fs::path p = c.models_root / rel;
     std::error_code ec;
     ensure<InputError>(fs::is_regular_file(p, ec),
                        "{}: field 'classes.names_file': file not found, tried '{}'",
@@ -260,6 +280,8 @@ void parse_image_segmenter(const YAML::Node& root, const Ctx& c, ImageSegmenterC
     cfg->match_color_statistics = true;
     cfg->target_statistics.mean_rgb = float_array<3>(m, "mean_rgb", c, {0.f, 0.f, 0.f});
     cfg->target_statistics.std_rgb = float_array<3>(m, "std_rgb", c, {1.f, 1.f, 1.f});
+    check_positive(cfg->target_statistics.std_rgb, m, "segmenter.match_color_statistics.std_rgb",
+                   c);
   }
 }
 
@@ -283,9 +305,7 @@ void parse_lidar(const YAML::Node& root, const Ctx& c, ModelManifest* out) {
                      "{}: input size must be positive", where(c.source, in));
   cfg.mean = float_array<5>(in, "mean", c, cfg.mean);
   cfg.std = float_array<5>(in, "std", c, cfg.std);
-  for (float v : cfg.std) {
-    ensure<InputError>(v > 0.f, "{}: field 'input.std' values must be > 0", where(c.source, in));
-  }
+  check_positive(cfg.std, in, "input.std", c);
   cfg.intensity_scale = optional<float>(in, "intensity_scale", c.source, "a number", 1.f);
   cfg.projection.height = out->lidar_input_height;
   cfg.projection.width = out->lidar_input_width;

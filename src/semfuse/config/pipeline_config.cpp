@@ -5,6 +5,7 @@
 #include <limits>
 #include <sstream>
 
+#include "semfuse/config/detail/path_check.hpp"
 #include "semfuse/core/error.hpp"
 #include "semfuse/core/yaml_util.hpp"
 
@@ -83,6 +84,14 @@ struct Reader {
   void text(const YAML::Node& n, std::string_view key, std::string& v) const {
     if (n.IsDefined() && !n.IsNull()) v = optional<std::string>(n, key, src, "a string", v);
   }
+  /// A path field: text() checked for lengths the filesystem refuses (file, line and key named).
+  void path(const YAML::Node& n, std::string_view key, std::string& v) const {
+    if (!n.IsDefined() || n.IsNull()) return;
+    const YAML::Node x = n[std::string(key)];
+    if (!x.IsDefined() || x.IsNull()) return;
+    v = as<std::string>(x, src, key, "a path");
+    detail::check_config_path(v, where(src, x), key);
+  }
   template <typename T>
   void num(const YAML::Node& n, std::string_view key, T& v, T lo, T hi) const {
     if (n.IsDefined() && !n.IsNull()) v = optional_in_range<T>(n, key, src, v, lo, hi);
@@ -110,10 +119,11 @@ std::string resolve(const std::string& p, const fs::path& base) {
   if (p.empty()) return p;
   const fs::path path(p);
   if (path.is_absolute() || base.empty()) return p;
-  if (fs::exists(base / path)) return (base / path).lexically_normal().string();
+  std::error_code ec;  // e.g. ENAMETOOLONG for base / path: then the path is returned as it is
+  if (fs::exists(base / path, ec)) return (base / path).lexically_normal().string();
   // Shipped configs name manifests relative to the repository (models/...).
   const fs::path repo = fs::path(SEMFUSE_SOURCE_DIR);
-  if (fs::exists(repo / path)) return (repo / path).lexically_normal().string();
+  if (fs::exists(repo / path, ec)) return (repo / path).lexically_normal().string();
   return (base / path).lexically_normal().string();
 }
 
@@ -124,11 +134,11 @@ void read_models(const Reader& r, const YAML::Node& n, const fs::path& base_dir,
          {"models_root", "lidar_segmenter", "image_segmenter", "rgb_detector", "thermal_detector",
           "threads"},
          "models");
-  r.text(n, "models_root", m.models_root);
-  r.text(n, "lidar_segmenter", m.lidar_segmenter);
-  r.text(n, "image_segmenter", m.image_segmenter);
-  r.text(n, "rgb_detector", m.rgb_detector);
-  r.text(n, "thermal_detector", m.thermal_detector);
+  r.path(n, "models_root", m.models_root);
+  r.path(n, "lidar_segmenter", m.lidar_segmenter);
+  r.path(n, "image_segmenter", m.image_segmenter);
+  r.path(n, "rgb_detector", m.rgb_detector);
+  r.path(n, "thermal_detector", m.thermal_detector);
   r.num(n, "threads", m.threads, 1, 64);
   for (std::string* p :
        {&m.lidar_segmenter, &m.image_segmenter, &m.rgb_detector, &m.thermal_detector}) {
@@ -289,7 +299,7 @@ PipelineConfig parse_pipeline_config(const std::string& text, const std::string&
              {"taxonomy", "format", "perception", "sim_perception", "models", "modules", "runtime",
               "cloud_fusion", "image_fusion", "map", "output", "eval"},
              doc.source, "pipeline config");
-  r.text(root, "taxonomy", c.taxonomy);
+  r.path(root, "taxonomy", c.taxonomy);
   c.taxonomy = resolve(c.taxonomy, base_dir);
   r.text(root, "format", c.format);
   if (!c.format.empty()) {
@@ -303,7 +313,7 @@ PipelineConfig parse_pipeline_config(const std::string& text, const std::string&
       root, "perception",
       {{"simulated", PerceptionKind::kSimulated}, {"models", PerceptionKind::kModels}},
       c.perception);
-  r.text(root, "sim_perception", c.sim_perception_config);
+  r.path(root, "sim_perception", c.sim_perception_config);
   c.sim_perception_config = resolve(c.sim_perception_config, base_dir);
 
   if (const YAML::Node n = root["models"]) read_models(r, n, base_dir, c.models);
