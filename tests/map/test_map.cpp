@@ -3,8 +3,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <functional>
+#include <limits>
 #include <numeric>
 #include <random>
 #include <string>
@@ -13,6 +16,7 @@
 #include "semfuse/core/error.hpp"
 #include "semfuse/io/ply.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
+#include "semfuse/map/detail/map_file_format.hpp"
 #include "semfuse/map/semantic_map.hpp"
 
 namespace semfuse::map {
@@ -513,6 +517,9 @@ TEST(SemanticMap, RejectsBadConfig) {
   EXPECT_THROW(SemanticMap({.mode = HorizonMode::window, .window_scans = 0}, kC), InputError);
   EXPECT_THROW(SemanticMap({.mode = HorizonMode::both, .window_scans = 300}, kC), InputError);
   EXPECT_THROW(SemanticMap({.window_seconds = -1.0}, kC), InputError);
+  EXPECT_THROW(SemanticMap({.window_seconds = 1e300}, kC), InputError);  // overflowed queries
+  EXPECT_THROW(SemanticMap({.window_seconds = kMaxWindowSeconds * 2}, kC), InputError);
+  EXPECT_NO_THROW(SemanticMap({.window_seconds = kMaxWindowSeconds}, kC));
   EXPECT_THROW(SemanticMap({.clamp = true, .clamp_min_probability = 0.5f}, kC), InputError);
   EXPECT_THROW(SemanticMap({.num_threads = 0}, kC), InputError);
   EXPECT_THROW(SemanticMap(MapConfig{}, 0), InputError);
@@ -596,6 +603,88 @@ TEST(SemanticMap, LoadingABadFileFailsClearlyAndLeavesTheMapUntouched) {
   EXPECT_EQ(target.size(), size_before);
   fs::remove(good);
   fs::remove(bad);
+}
+
+/// Bytes with a valid size field and checksum after `edit` changed them (what a buggy writer or
+/// a hostile file gives: the header checks pass and the field checks must catch it).
+std::string resealed(std::string bytes, const std::function<void(std::string&)>& edit) {
+  edit(bytes);
+  const std::uint64_t total = bytes.size();
+  std::memcpy(bytes.data() + detail::kMapSizeOffset, &total, 8);
+  const std::uint64_t sum = detail::map_file_checksum(bytes.data(), bytes.size() - 8);
+  std::memcpy(bytes.data() + bytes.size() - 8, &sum, 8);
+  return bytes;
+}
+
+TEST(SemanticMap, LoadingValidatesFieldRangesBehindAValidChecksum) {
+  SemanticMap source({.mode = HorizonMode::window, .window_scans = 3, .window_seconds = 0.25}, kC);
+  std::mt19937 rng(5);
+  for (int k = 0; k < 4; ++k) {
+    const Scan s = random_scan(rng, 500, -2.f, 2.f);
+    (void)source.integrate(s.points, s.probs, k, k * 100'000'000LL);
+  }
+  const fs::path good = temp_file("fields.map"), bad = temp_file("fields_bad.map");
+  save_file(source, good, 42);
+  const std::string bytes = read_bytes(good);
+  double ws = 0;
+  std::memcpy(&ws, bytes.data() + detail::kMapWindowSecondsOffset, 8);
+  ASSERT_EQ(ws, 0.25);  // the offset in map_file_format.hpp is the writer's
+  SemanticMap target(MapConfig{}, kC);
+  load_file(target, good, 42);
+  EXPECT_EQ(target.size(), source.size());
+  const auto expect_fail = [&](const std::string& contents, const std::string& phrase) {
+    write_bytes(bad, contents);
+    try {
+      load_file(target, bad, 42);
+      ADD_FAILURE() << "expected InputError containing '" << phrase << "'";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(phrase), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find(bad.string()), std::string::npos) << e.what();
+    }
+    EXPECT_EQ(target.size(), source.size());
+  };
+  for (const double w : {1e300, -1.0, kMaxWindowSeconds * 10}) {
+    expect_fail(resealed(bytes,
+                         [w](std::string& b) {
+                           std::memcpy(b.data() + detail::kMapWindowSecondsOffset, &w, 8);
+                         }),
+                "window_seconds");
+  }
+  // Latest stamp (right after the config) far in the past: stamp − window would overflow.
+  const std::size_t latest_offset = detail::kMapWindowSecondsOffset + 8 + 4 + 4;
+  expect_fail(resealed(bytes,
+                       [&](std::string& b) {
+                         const std::int64_t t = std::numeric_limits<std::int64_t>::min();
+                         std::memcpy(b.data() + latest_offset, &t, 8);
+                       }),
+              "latest stamp");
+  fs::remove(good);
+  fs::remove(bad);
+}
+
+TEST(SemanticMap, MapWithEmptyExpiryListsRoundTrips) {
+  // A scan whose points are all outside the key range observes no block: its expiry list is
+  // empty, and save / load passed its null data() to memcpy (undefined; UBSan reports it).
+  SemanticMap map({.mode = HorizonMode::both, .window_scans = 4}, kC);
+  std::mt19937 rng(9);
+  const Scan s = random_scan(rng, 200, -1.f, 1.f);
+  (void)map.integrate(s.points, s.probs, 0, 0);
+  PointCloud far;
+  far.push_back(1e9f, 0.f, 0.f);
+  ClassProbabilities p(1, kC);
+  for (std::size_t k = 0; k < kC; ++k) p(0, k) = 1.f / kC;
+  const IntegrateResult r = map.integrate(far, p, 1, 100'000'000);
+  ASSERT_EQ(r.points_integrated, 0u);
+  const fs::path a = temp_file("empty_expiry.map"), b = temp_file("empty_expiry2.map");
+  save_file(map, a, 7);
+  SemanticMap loaded(MapConfig{}, kC);
+  load_file(loaded, a, 7);
+  EXPECT_EQ(loaded.size(), map.size());
+  EXPECT_EQ(loaded.scans_integrated(), 2u);
+  save_file(loaded, b, 7);
+  EXPECT_EQ(read_bytes(a), read_bytes(b));
+  fs::remove(a);
+  fs::remove(b);
 }
 
 TEST(SemanticMap, ExtractedCloudRoundTripsThroughPly) {

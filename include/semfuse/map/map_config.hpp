@@ -30,6 +30,9 @@ enum class BadInput : std::uint8_t {
   error  ///< throw InputError naming the first bad point; the map is left untouched
 };
 
+/// Upper bound of MapConfig::window_seconds (11.6 days; the pipeline config has the same bound).
+inline constexpr double kMaxWindowSeconds = 1e6;
+
 /// Configuration of a SemanticMap (flat, with defaults).
 struct MapConfig {
   float voxel_size_m = 0.25f;  ///< voxel edge length (the paper's 0.25 m)

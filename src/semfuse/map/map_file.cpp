@@ -10,6 +10,7 @@
 #include <string>
 
 #include "semfuse/core/error.hpp"
+#include "semfuse/map/detail/map_file_format.hpp"
 #include "semfuse/map/detail/map_store.hpp"
 #include "semfuse/map/semantic_map.hpp"
 
@@ -19,26 +20,13 @@ namespace {
 
 static_assert(std::endian::native == std::endian::little, "map files are little endian");
 
-constexpr char kMagic[8] = {'S', 'E', 'M', 'F', 'M', 'A', 'P', '\n'};
-constexpr std::uint32_t kVersion = 1;
-constexpr std::size_t kSizeOffset = 16;   // u64 file size
-constexpr std::size_t kHeaderBytes = 32;  // magic, version, reserved, size, fingerprint
+constexpr const char* kMagic = detail::kMapMagic;
+constexpr std::uint32_t kVersion = detail::kMapVersion;
+constexpr std::size_t kSizeOffset = detail::kMapSizeOffset;
+constexpr std::size_t kHeaderBytes = detail::kMapHeaderBytes;
 
-/// FNV-1a over 64-bit words (the tail zero-padded): fast and stable across platforms.
 std::uint64_t checksum(const char* data, std::size_t n) {
-  std::uint64_t h = 0xcbf29ce484222325ull;
-  std::size_t i = 0;
-  for (; i + 8 <= n; i += 8) {
-    std::uint64_t w;
-    std::memcpy(&w, data + i, 8);
-    h = (h ^ w) * 0x100000001b3ull;
-  }
-  if (i < n) {
-    std::uint64_t w = 0;
-    std::memcpy(&w, data + i, n - i);
-    h = (h ^ w) * 0x100000001b3ull;
-  }
-  return h;
+  return detail::map_file_checksum(data, n);
 }
 
 class Writer {
@@ -89,7 +77,7 @@ class Reader {
 void SemanticMap::save(std::ostream& out, std::uint64_t taxonomy_fingerprint) const {
   const detail::MapStore& s = *store_;
   Writer w;
-  w.put_bytes(kMagic, sizeof(kMagic));
+  w.put_bytes(kMagic, 8);
   w.put(kVersion);
   w.put(std::uint32_t{0});
   w.put(std::uint64_t{0});  // file size, patched below
@@ -118,7 +106,7 @@ void SemanticMap::save(std::ostream& out, std::uint64_t taxonomy_fingerprint) co
     w.put(e.seq);
     w.put(e.stamp);
     w.put(static_cast<std::uint64_t>(e.blocks.size()));
-    w.put_bytes(e.blocks.data(), e.blocks.size() * sizeof(std::uint64_t));
+    if (!e.blocks.empty()) w.put_bytes(e.blocks.data(), e.blocks.size() * sizeof(std::uint64_t));
   }
   // Blocks, sorted by key so that equal maps give equal files.
   std::vector<std::pair<std::uint64_t, const detail::Block*>> blocks;
@@ -213,12 +201,19 @@ std::unique_ptr<detail::MapStore> read_config(Reader& r, const MapConfig& runtim
 /// Latest stamp, scan table, expiry lists.
 void read_scans(Reader& r, detail::MapStore& s, std::size_t file_size, const std::string& name) {
   s.latest_stamp = r.get<Stamp>("latest stamp");
+  // Stamps stay within ±2^62 ns (146 years) so that stamp − window never overflows.
+  constexpr Stamp kStampLimit = Stamp{1} << 62;
+  ensure<InputError>(s.latest_stamp > -kStampLimit && s.latest_stamp < kStampLimit,
+                     "map file '{}': malformed (latest stamp {})", name, s.latest_stamp);
   const auto n_scans = r.get<std::uint64_t>("scan count");
   ensure<InputError>(n_scans <= (file_size / 16), "map file '{}': malformed (scan count)", name);
   s.scans.resize(n_scans);
   for (auto& sc : s.scans) {
     sc.scan_id = r.get<std::uint64_t>("scan id");
     sc.stamp = r.get<Stamp>("scan stamp");
+    ensure<InputError>(sc.stamp > -kStampLimit && sc.stamp <= s.latest_stamp,
+                       "map file '{}': malformed (scan stamp {} after the latest stamp {})", name,
+                       sc.stamp, s.latest_stamp);
   }
   const auto n_expiry = r.get<std::uint64_t>("expiry count");
   ensure<InputError>(n_expiry <= 256 + (file_size / 20), "map file '{}': malformed (expiry)", name);
@@ -228,9 +223,16 @@ void read_scans(Reader& r, detail::MapStore& s, std::size_t file_size, const std
     e.stamp = r.get<Stamp>("expiry stamp");
     const auto nk = r.get<std::uint64_t>("expiry size");
     ensure<InputError>(nk <= file_size / 8, "map file '{}': malformed (expiry size)", name);
+    ensure<InputError>(e.seq < s.scans.size() && e.stamp <= s.latest_stamp,
+                       "map file '{}': malformed (expiry list {} names scan {} of {})", name, i,
+                       e.seq, s.scans.size());
     const char* p = r.bytes(nk * 8, "expiry blocks");
     e.blocks.resize(nk);
-    std::memcpy(e.blocks.data(), p, nk * 8);
+    if (nk > 0) std::memcpy(e.blocks.data(), p, nk * 8);  // data() of an empty vector is null
+    for (const std::uint64_t k : e.blocks) {
+      ensure<InputError>((k >> 63) == 0, "map file '{}': malformed (expiry list {} has a bad key)",
+                         name, i);
+    }
     s.expiry.push_back(std::move(e));
   }
 }

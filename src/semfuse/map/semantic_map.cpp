@@ -27,8 +27,11 @@ void validate_config(const MapConfig& c, std::size_t num_classes) {
     ensure<InputError>(c.window_scans >= 1 && c.window_scans <= 255,
                        "map config: window_scans = {} (expected 1..255)", c.window_scans);
   }
-  ensure<InputError>(std::isfinite(c.window_seconds) && c.window_seconds >= 0.0,
-                     "map config: window_seconds = {} (expected >= 0, 0 = off)", c.window_seconds);
+  // Bounded so that latest_stamp − window stays far from int64 overflow (1e300 s wrapped).
+  ensure<InputError>(std::isfinite(c.window_seconds) && c.window_seconds >= 0.0 &&
+                         c.window_seconds <= kMaxWindowSeconds,
+                     "map config: window_seconds = {} (expected 0..{}, 0 = off)", c.window_seconds,
+                     kMaxWindowSeconds);
   if (c.clamp) {
     ensure<InputError>(c.clamp_min_probability > 0.f &&
                            c.clamp_min_probability < 1.f / static_cast<float>(num_classes),
