@@ -23,5 +23,6 @@ void add_eval_command(CLI::App& app);
 void add_sim_command(CLI::App& app);
 void add_demo_command(CLI::App& app);
 void add_bench_command(CLI::App& app);
+void add_map_command(CLI::App& app);
 
 }  // namespace semfuse::app

@@ -26,7 +26,7 @@ json_has() {  # json_has FILE KEY.PATH
 for k in sys.argv[2].split('.'): d=d[k]" "$1" "$2" || fail "$1 has no key $2"
 }
 
-COMMANDS="taxonomy detect segment segment-scan lidar-stats run eval sim demo bench"
+COMMANDS="taxonomy detect segment segment-scan lidar-stats run eval sim demo bench map"
 
 case "$CASE" in
   help)
@@ -114,6 +114,56 @@ case "$CASE" in
     printf 'name: t\nclasses:\n  - {name: a, color: [1,2]}\n' >bad.yaml
     expect 1 "$SEMFUSE" taxonomy --file bad.yaml
     grep -q "bad.yaml" err.txt || fail "file not named: $(cat err.txt)"
+    ;;
+  map_info_export_query)
+    expect 0 "$SEMFUSE" demo --seconds 1.5 --out d --no-progress
+    M=d/map.semfuse-map
+    expect 0 "$SEMFUSE" map info "$M"
+    grep -q "^voxels *[1-9]" out.txt || fail "info shows no voxels: $(cat out.txt)"
+    grep -q "^resolution *0.25 m" out.txt || fail "info shows no resolution: $(cat out.txt)"
+    grep -q "^bounds (m)" out.txt || fail "info shows no bounds: $(cat out.txt)"
+    # The histogram counts every non-empty voxel once.
+    voxels=$(sed -n 's/^voxels *[0-9]* stored, \([0-9]*\) non-empty.*/\1/p' out.txt)
+    sum=$(awk '/^classes/{on=1; next} on{s+=$3} END{print s}' out.txt)
+    [ "$voxels" = "$sum" ] || fail "histogram sums to $sum, not $voxels voxels"
+    expect 0 "$SEMFUSE" map export "$M" --out m.ply --probabilities
+    need_file m.ply
+    head -c 3000 m.ply | grep -aq "element vertex $voxels" || fail "PLY does not hold $voxels voxels"
+    head -c 3000 m.ply | grep -aq "property float prob_person" || fail "no probabilities in PLY"
+    ls .m.ply.tmp-* >/dev/null 2>&1 && fail "export left a temporary file"
+    # Query the first exported voxel: its class must be the one the PLY says.
+    read -r x y z label < <(/usr/bin/python3 - m.ply <<'PY'
+import struct, sys
+data = open(sys.argv[1], 'rb').read()
+head, body = data.split(b'end_header\n', 1)
+props = [l.split()[1:] for l in head.decode().splitlines() if l.startswith('property')]
+fmt = '<' + ''.join({'float': 'f', 'uchar': 'B', 'ushort': 'H'}[t] for t, _ in props)
+row = struct.unpack_from(fmt, body, 0)
+names = [n for _, n in props]
+print(*(row[names.index(k)] for k in ('x', 'y', 'z', 'label')))
+PY
+)
+    expect 0 "$SEMFUSE" map query "$M" --at "$x,$y,$z"
+    grep -q "class $label " out.txt || fail "query at $x,$y,$z does not give class $label: $(cat out.txt)"
+    [ "$(grep -c '^  ' out.txt)" -eq 15 ] || fail "query does not list 15 class probabilities"
+    expect 0 "$SEMFUSE" map query "$M" --at 1e5,1e5,1e5
+    grep -q "no voxel" out.txt || fail "empty space gave: $(cat out.txt)"
+    expect 2 "$SEMFUSE" map query "$M" --at 1,2
+    # Damaged files: exit 1 and one line naming the file.
+    size=$(stat -c %s "$M")
+    head -c $((size / 2)) "$M" >truncated.semfuse-map
+    /usr/bin/python3 -c "import sys; b=bytearray(open(sys.argv[1],'rb').read()); b[len(b)//3]^=0x55
+open(sys.argv[2],'wb').write(b)" "$M" corrupt.semfuse-map
+    printf 'not a map' >junk.semfuse-map
+    for bad in truncated corrupt junk missing; do
+      for sub in info "export --out x.ply" "query --at 0,0,0"; do
+        # shellcheck disable=SC2086
+        expect 1 "$SEMFUSE" map $sub "$bad.semfuse-map"
+        [ "$(wc -l <err.txt)" -eq 1 ] || fail "map $sub $bad: not one line: $(cat err.txt)"
+        grep -q "$bad.semfuse-map" err.txt || fail "map $sub $bad: file not named: $(cat err.txt)"
+      done
+    done
+    [ ! -e x.ply ] || fail "a failed export wrote x.ply"
     ;;
   *)
     fail "unknown case"
