@@ -70,6 +70,13 @@ void run_run(const RunOptions& o) {
   }
   fmt::print("{}\nOutputs in {} (report.md, metrics.json, clouds/, images/)\n", s.report.to_text(),
              o.out);
+  // A run whose every input was damaged or dropped wrote a report of nothing: that is a failure
+  // (exit 1), not a result.
+  const eval::RunCounts& c = s.report.counts;
+  ensure(c.scans + c.images > 0,
+         "{}: nothing usable was processed (0 scans, 0 images; {} damaged inputs skipped, {} "
+         "messages failed: see the warnings)",
+         o.data, c.skipped_inputs, c.failed_messages);
 }
 
 }  // namespace

@@ -7,3 +7,12 @@ foreach(case ${cli_cases})
             ${CMAKE_CURRENT_BINARY_DIR}/work)
   set_tests_properties(cli_${case} PROPERTIES LABELS cli SKIP_RETURN_CODE 77 TIMEOUT 300)
 endforeach()
+# Fault suite (ctest -L faults): a simulated sequence damaged one way per case; the run must not
+# abort, must name the file and field in one line, count what it skipped, and exit 1 only when
+# nothing usable was left.
+foreach(case truncated_scan nan_points missing_camera_files time_backwards nothing_usable)
+  add_test(NAME faults_${case}
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/faults_tests.sh $<TARGET_FILE:semfuse> ${case}
+            ${CMAKE_CURRENT_BINARY_DIR}/faults)
+  set_tests_properties(faults_${case} PROPERTIES LABELS faults TIMEOUT 300)
+endforeach()

@@ -60,6 +60,7 @@ struct RunCounts {
   std::size_t scans = 0, images = 0;  ///< messages read
   std::size_t skipped_inputs = 0;     ///< damaged files skipped by the source
   std::size_t failed_messages = 0;    ///< messages whose processing threw (skipped)
+  std::size_t points_skipped = 0;     ///< points the map skipped (non-finite, out of range)
   std::size_t clouds_written = 0, images_written = 0;
 };
 

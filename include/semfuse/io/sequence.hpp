@@ -8,6 +8,7 @@
 /// frame's files and throws InputError naming the file when one is missing or damaged, so a
 /// caller can skip just that frame.
 
+#include <atomic>
 #include <cstdint>
 #include <filesystem>
 #include <memory>
@@ -101,6 +102,7 @@ class SequenceReader {
 
  private:
   void load_boxes(std::size_t camera) const;
+  void warn_non_finite(const PointCloud& cloud, const std::filesystem::path& path) const;
 
   std::filesystem::path dir_;
   SequenceInfo info_;
@@ -112,6 +114,7 @@ class SequenceReader {
   mutable std::mutex boxes_mutex_;
   mutable std::vector<std::unique_ptr<std::vector<std::vector<data::GtBox>>>> boxes_;
   mutable std::size_t skipped_box_rows_ = 0;
+  mutable std::atomic<bool> warned_non_finite_{false};
 };
 
 /// Writes a sequence folder. write_scan / write_image are thread-safe (one file set per frame,

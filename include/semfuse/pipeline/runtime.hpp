@@ -40,9 +40,10 @@ struct RuntimeTotals {
   std::vector<eval::StageTiming> stages;  ///< enabled stages in pipeline order
   double wall_s = 0.0;
   double process_cpu_percent = 0.0;
-  std::size_t scans = 0, images = 0;  ///< messages pushed (images of the cameras in use)
-  std::size_t failed_messages = 0;    ///< messages whose processing threw (skipped)
-  std::vector<std::string> warnings;  ///< degradations (dropouts, failures, ...)
+  std::size_t scans = 0, images = 0;   ///< messages pushed (images of the cameras in use)
+  std::size_t failed_messages = 0;     ///< messages whose processing threw (skipped)
+  std::size_t map_points_skipped = 0;  ///< points the map skipped (NaN / Inf, out of range, ...)
+  std::vector<std::string> warnings;   ///< degradations (dropouts, failures, ...)
   /// FNV-1a hash of every fused scan's and image's labels in delivery order (determinism).
   std::uint64_t label_digest = 0;
 };

@@ -68,6 +68,7 @@ io::Json RunReport::to_json(const Taxonomy& taxonomy) const {
   c["images"] = counts.images;
   c["skipped_inputs"] = counts.skipped_inputs;
   c["failed_messages"] = counts.failed_messages;
+  c["points_skipped"] = counts.points_skipped;
   c["clouds_written"] = counts.clouds_written;
   c["images_written"] = counts.images_written;
   io::Json& w = m["warnings"];
@@ -89,6 +90,10 @@ std::string RunReport::to_text() const {
   if (counts.skipped_inputs + counts.failed_messages > 0) {
     out += fmt::format("skipped:    {} damaged input files, {} failed messages\n",
                        counts.skipped_inputs, counts.failed_messages);
+  }
+  if (counts.points_skipped > 0) {
+    out += fmt::format("skipped:    {} points in the map (NaN / Inf or out of range)\n",
+                       counts.points_skipped);
   }
   if (has_ground_truth) {
     out += "\nsemantic clouds vs GT points (mIoU %):\n";

@@ -102,7 +102,8 @@ void check_checksum(const std::string& data, const fs::path& path) {
   std::uint64_t stored;
   std::memcpy(&stored, data.data() + data.size() - 8, 8);
   ensure<InputError>(stored == checksum(data.data(), data.size() - 8),
-                     "{}: checksum mismatch (file is damaged or truncated)", path.string());
+                     "{}: field 'checksum': mismatch (file is damaged or truncated)",
+                     path.string());
 }
 
 std::string frame_name(std::size_t i, const char* ext) { return fmt::format("{:06d}.{}", i, ext); }
@@ -832,7 +833,23 @@ data::LidarScan SequenceReader::load_scan(std::size_t i) const {
                      "{}: stamp {} differs from lidar/stamps.csv ({})", p.string(),
                      scan.cloud.stamp, scan_stamps_[i]);
   check_scan_ranges(scan, calibration_.lidar, info_.class_names.size(), p);
+  warn_non_finite(scan.cloud, p);
   return scan;
+}
+
+void SequenceReader::warn_non_finite(const PointCloud& c, const fs::path& p) const {
+  std::size_t bad = 0;
+  for (std::size_t i = 0; i < c.size(); ++i) {
+    bad += std::isfinite(c.x[i]) && std::isfinite(c.y[i]) && std::isfinite(c.z[i]) ? 0 : 1;
+  }
+  // Sensors mark missing returns with NaN: the scan is kept (the map skips and counts those
+  // points); one line says so, for the first such scan of the sequence.
+  if (bad > 0 && !warned_non_finite_.exchange(true)) {
+    spdlog::warn(
+        "{}: field 'x, y, z': {} of {} points are NaN / Inf (kept; the map skips them; "
+        "later scans are not reported)",
+        p.string(), bad, c.size());
+  }
 }
 
 fs::path SequenceReader::image_path(std::size_t camera, std::size_t i,

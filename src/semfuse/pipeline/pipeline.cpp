@@ -126,6 +126,7 @@ RunSummary Pipeline::run(data::Source& source, const fs::path& out_dir, const Ru
   rep.counts.images = totals.images;
   rep.counts.skipped_inputs = source.skipped();
   rep.counts.failed_messages = totals.failed_messages;
+  rep.counts.points_skipped = totals.map_points_skipped;
   rep.counts.clouds_written = writer ? writer->clouds_written() : 0;
   rep.counts.images_written = writer ? writer->images_written() : 0;
   rep.warnings = totals.warnings;

@@ -153,6 +153,7 @@ struct Runtime::Impl {
   std::vector<std::thread> threads;
   std::atomic<std::size_t> scans_seen{0};
   std::size_t images_seen = 0;
+  std::atomic<std::size_t> map_points_skipped{0};  // NaN / Inf / out of range / bad rows
 
   // Warnings (any thread).
   std::mutex warn_mutex;
@@ -525,8 +526,9 @@ struct Runtime::Impl {
       if (semantic_map) {
         StageTimer timer(st_map);
         transform_to_world(*o);
-        (void)semantic_map->integrate(o->points_W, o->fused.cloud.probabilities, o->scan->seq,
-                                      o->scan->scan->cloud.stamp);
+        const map::IntegrateResult res = semantic_map->integrate(
+            o->points_W, o->fused.cloud.probabilities, o->scan->seq, o->scan->scan->cloud.stamp);
+        map_points_skipped += res.points_skipped();
         timer.finish();
         if (options.map_updates) o->changed = changed_voxels(o->points_W);
       } else if (options.world_points) {
@@ -912,6 +914,7 @@ struct Runtime::Impl {
     r.stages = end.stats.stages;
     r.scans = scans_seen;
     r.images = images_seen;
+    r.map_points_skipped = map_points_skipped.load();
     r.failed_messages = failures.load();
     r.label_digest = fnv1a(digest_cloud, &digest_image, sizeof(digest_image));
     {
