@@ -14,6 +14,8 @@
 #include "semfuse/core/yaml_util.hpp"
 #include "semfuse/io/kitti.hpp"
 #include "semfuse/io/ply.hpp"
+#include "semfuse/io/semantickitti.hpp"
+#include "semfuse/io/taxonomy_yaml.hpp"
 
 namespace semfuse::io {
 namespace {
@@ -152,6 +154,21 @@ TEST(KittiLimits, PosesWithNonFiniteOrSingularValuesAreErrorsNamingFileAndLine) 
   const TempFile zero("poses_zero.txt", "0 0 0 0 0 0 0 0 0 0 0 0\n");
   expect_input_error([&] { (void)read_kitti_poses(zero.path()); },
                      {zero.path().string() + ":1", "not a rotation"});
+}
+
+TEST(SemanticKittiLimits, LearningClassBeyondTheBoundIsAnErrorNamingFileAndKey) {
+  // The class-name list is sized by the largest learning class: 2^31 − 1 overflowed and threw
+  // std::length_error naming no file.
+  const TempFile f("skitti.yaml",
+                   "labels: {0: unlabeled, 10: car}\nlearning_map: {0: 0, 10: 2147483647}\n"
+                   "learning_map_inv: {0: 0}\n");
+  expect_input_error([&] { (void)load_semantickitti_mapping(f.path(), default_taxonomy()); },
+                     {f.path().string() + ":2", "learning_map", "2147483647"});
+  const TempFile ok("skitti_ok.yaml",
+                    "labels: {0: unlabeled, 10: car}\nlearning_map: {0: 0, 10: 1}\n"
+                    "learning_map_inv: {0: 0, 1: 10}\n");
+  const SemanticKittiMapping m = load_semantickitti_mapping(ok.path(), default_taxonomy());
+  EXPECT_EQ(m.map(10u), default_taxonomy().find("car").value());
 }
 
 }  // namespace

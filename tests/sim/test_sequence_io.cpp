@@ -368,6 +368,31 @@ TEST(SequenceFiles, NonFinitePoseValuesAreErrorsNamingTheFile) {
   fs::remove(p);
 }
 
+TEST_F(SequenceFolder, MissingMapsInTheMetadataAreErrorsNamingTheFile) {
+  // A missing key of a const YAML node is an invalid node: IsMap() on it threw
+  // YAML::InvalidNode ("invalid node; first invalid key: \"lidar\"", no file). Found by
+  // fuzz_seq_metadata (fuzz/regress/seq_metadata/).
+  const fs::path d = copy();
+  const std::string seq = bytes(d / "sequence.yaml");
+  const auto without = [](std::string text, const std::string& key) {
+    const std::size_t a = text.find("\n" + key + ":");
+    const std::size_t b = text.find('\n', a + 1);
+    return text.erase(a, b - a);
+  };
+  std::ofstream(d / "sequence.yaml", std::ios::trunc) << without(seq, "lidar");
+  expect_error_naming([&] { SequenceReader r(d); }, "sequence.yaml");
+  std::ofstream(d / "sequence.yaml", std::ios::trunc) << seq;
+  const std::string cal = bytes(d / "calibration.yaml");
+  std::string no_pose = cal;
+  const std::size_t p = no_pose.find("  T_B_S:");
+  no_pose.erase(p, no_pose.find('\n', p) - p + 1);
+  std::ofstream(d / "calibration.yaml", std::ios::trunc) << no_pose;
+  expect_error_naming([&] { SequenceReader r(d); }, "calibration.yaml");
+  std::ofstream(d / "calibration.yaml", std::ios::trunc) << cal;
+  EXPECT_NO_THROW(SequenceReader r(d));
+  fs::remove_all(d);
+}
+
 TEST(SequenceWriter, UnwritableFolderIsAnErrorNamingIt) {
   try {
     SequenceWriter w("/proc/semfuse-cannot-write-here", {}, {}, Trajectory{}, {}, {});

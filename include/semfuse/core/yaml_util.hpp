@@ -28,6 +28,15 @@ struct YamlDocument {
 /// Parses YAML text; `source` names it in errors.
 [[nodiscard]] YamlDocument parse_yaml(const std::string& text, const std::string& source);
 
+/// Whether `node` is a map / a list. Unlike node.IsMap(), false (not YAML::InvalidNode) for the
+/// missing key of a const node.
+[[nodiscard]] inline bool is_map(const YAML::Node& node) {
+  return node.IsDefined() && node.IsMap();
+}
+[[nodiscard]] inline bool is_list(const YAML::Node& node) {
+  return node.IsDefined() && node.IsSequence();
+}
+
 /// "file:line" of a node (1-based line), for messages.
 [[nodiscard]] std::string where(const std::string& source, const YAML::Node& node);
 
@@ -44,7 +53,8 @@ template <typename T>
   try {
     return node.as<T>();
   } catch (const YAML::Exception&) {
-    std::string got = node.IsScalar()     ? "'" + node.Scalar() + "'"
+    std::string got = !node.IsDefined()   ? std::string("nothing")
+                      : node.IsScalar()   ? "'" + node.Scalar() + "'"
                       : node.IsSequence() ? std::string("a list")
                       : node.IsMap()      ? std::string("a map")
                                           : std::string("nothing");
@@ -57,6 +67,8 @@ template <typename T>
 template <typename T>
 [[nodiscard]] T required(const YAML::Node& map, std::string_view key, const std::string& source,
                          std::string_view expected_type) {
+  ensure<InputError>(is_map(map), "{}: expected a map with field '{}' ({})", where(source, map),
+                     key, expected_type);
   const YAML::Node n = map[std::string(key)];
   ensure<InputError>(n.IsDefined() && !n.IsNull(), "{}: missing required field '{}' ({})",
                      where(source, map), key, expected_type);
@@ -67,9 +79,22 @@ template <typename T>
 template <typename T>
 [[nodiscard]] T optional(const YAML::Node& map, std::string_view key, const std::string& source,
                          std::string_view expected_type, T fallback) {
+  ensure<InputError>(is_map(map), "{}: expected a map with field '{}' ({})", where(source, map),
+                     key, expected_type);
   const YAML::Node n = map[std::string(key)];
   if (!n.IsDefined() || n.IsNull()) return fallback;
   return as<T>(n, source, key, expected_type);
+}
+
+/// Runs f() and returns its result; a yaml-cpp exception escaping it (a node of an unexpected
+/// kind deep in a reader: operator[] on a scalar, ...) becomes an InputError naming `source`.
+template <typename F>
+auto with_yaml_errors(const std::string& source, F&& f) -> decltype(f()) {
+  try {
+    return f();
+  } catch (const YAML::Exception& e) {
+    fail<InputError>("{}: {}", source, e.what());
+  }
 }
 
 /// As optional(), then checks lo <= value <= hi (InputError naming the range otherwise).

@@ -20,6 +20,10 @@
 #include "semfuse/core/trajectory.hpp"
 #include "semfuse/data/sensor_data.hpp"
 
+namespace YAML {
+class Node;
+}
+
 namespace semfuse::io {
 
 /// Format name and version written into sequence.yaml.
@@ -102,6 +106,8 @@ class SequenceReader {
 
  private:
   void load_boxes(std::size_t camera) const;
+  /// The camera stamp lists, checked against the frame counts of sequence.yaml.
+  void read_image_stamps(const YAML::Node& sequence_yaml, const std::string& source);
   void warn_non_finite(const PointCloud& cloud, const std::filesystem::path& path) const;
 
   std::filesystem::path dir_;

@@ -251,7 +251,7 @@ void parse_detector(const YAML::Node& root, const Ctx& c, DetectorConfig* cfg) {
       AnchorLevel l;
       l.stride = required<int>(level, "stride", c.source, "an integer");
       const YAML::Node sizes = level["sizes_px"];
-      ensure<InputError>(sizes.IsSequence() && sizes.size() > 0,
+      ensure<InputError>(is_list(sizes) && sizes.size() > 0,
                          "{}: field 'sizes_px' must be a list of [w, h]", where(c.source, level));
       for (const YAML::Node& wh : sizes) {
         ensure<InputError>(wh.IsSequence() && wh.size() == 2,
@@ -394,8 +394,10 @@ fs::path generated_models_root() {
   return fs::path(SEMFUSE_SOURCE_DIR) / "build" / "models";
 }
 
-ModelManifest load_model_manifest(const fs::path& path, const fs::path& models_root,
-                                  const Taxonomy& taxonomy) {
+namespace {
+
+ModelManifest load_model_manifest_checked(const fs::path& path, const fs::path& models_root,
+                                          const Taxonomy& taxonomy) {
   const YamlDocument doc = load_yaml_file(path);
   const YAML::Node& root = doc.root;
   Ctx c{doc.source, path.parent_path(), models_root};
@@ -451,6 +453,14 @@ ModelManifest load_model_manifest(const fs::path& path, const fs::path& models_r
     }
   }
   return m;
+}
+
+}  // namespace
+
+ModelManifest load_model_manifest(const fs::path& path, const fs::path& models_root,
+                                  const Taxonomy& taxonomy) {
+  return with_yaml_errors(path.string(),
+                          [&] { return load_model_manifest_checked(path, models_root, taxonomy); });
 }
 
 }  // namespace semfuse::config

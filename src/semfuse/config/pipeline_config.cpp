@@ -286,8 +286,10 @@ void read_eval(const Reader& r, const YAML::Node& n, EvalConfig& e) {
 
 }  // namespace
 
-PipelineConfig parse_pipeline_config(const std::string& text, const std::string& source,
-                                     const fs::path& base_dir) {
+namespace {
+
+PipelineConfig parse_pipeline_config_checked(const std::string& text, const std::string& source,
+                                             const fs::path& base_dir) {
   const YamlDocument doc = parse_yaml(text, source);
   const YAML::Node& root = doc.root;
   PipelineConfig c;
@@ -325,6 +327,14 @@ PipelineConfig parse_pipeline_config(const std::string& text, const std::string&
   if (const YAML::Node n = root["output"]) read_output(r, n, c.output);
   if (const YAML::Node n = root["eval"]) read_eval(r, n, c.eval);
   return c;
+}
+
+}  // namespace
+
+PipelineConfig parse_pipeline_config(const std::string& text, const std::string& source,
+                                     const fs::path& base_dir) {
+  return with_yaml_errors(source,
+                          [&] { return parse_pipeline_config_checked(text, source, base_dir); });
 }
 
 PipelineConfig load_pipeline_config(const fs::path& path) {

@@ -67,6 +67,8 @@ YamlDocument load_yaml_file(const std::filesystem::path& path) {
 }
 
 std::string where(const std::string& source, const YAML::Node& node) {
+  // A missing key of a const node is an invalid node whose Mark() throws: no line then.
+  if (!node.IsDefined()) return source;
   const YAML::Mark m = node.Mark();
   if (m.line < 0) return source;
   return fmt::format("{}:{}", source, m.line + 1);
@@ -76,7 +78,7 @@ namespace {
 template <typename Container>
 void check_keys_impl(const YAML::Node& node, const Container& allowed, const std::string& source,
                      std::string_view context) {
-  ensure<InputError>(node.IsMap(), "{}: '{}' must be a map of fields", where(source, node),
+  ensure<InputError>(is_map(node), "{}: '{}' must be a map of fields", where(source, node),
                      context);
   for (const auto& kv : node) {
     ensure<InputError>(kv.first.IsScalar(), "{}: a key in '{}' is a list or map, not a name",

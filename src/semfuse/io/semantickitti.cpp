@@ -11,6 +11,10 @@ namespace semfuse::io {
 using namespace semfuse::yaml;  // strict YAML helpers (core/yaml_util.hpp)
 namespace fs = std::filesystem;
 
+namespace {
+constexpr int kMaxLearningClass = 1023;  // SemanticKITTI has 20 learning classes
+}  // namespace
+
 std::vector<std::uint32_t> read_semantickitti_label(const fs::path& path,
                                                     std::size_t expected_points) {
   std::ifstream in(path, std::ios::binary | std::ios::ate);
@@ -43,11 +47,16 @@ std::vector<Label> SemanticKittiMapping::map(const std::vector<std::uint32_t>& r
   return out;
 }
 
-SemanticKittiMapping load_semantickitti_mapping(const fs::path& yaml, const Taxonomy& taxonomy) {
+namespace {
+
+SemanticKittiMapping load_semantickitti_mapping_checked(const fs::path& yaml,
+                                                        const Taxonomy& taxonomy) {
   const YamlDocument doc = load_yaml_file(yaml);
   const YAML::Node& root = doc.root;
+  ensure<InputError>(is_map(root), "{}: expected a map with labels, learning_map, learning_map_inv",
+                     doc.source);
   for (const char* key : {"labels", "learning_map", "learning_map_inv"}) {
-    ensure<InputError>(root[key].IsMap(), "{}: missing map '{}'", doc.source, key);
+    ensure<InputError>(is_map(root[key]), "{}: missing map '{}'", doc.source, key);
   }
   SemanticKittiMapping m;
   const auto ign = taxonomy.ignore_label();
@@ -61,6 +70,10 @@ SemanticKittiMapping load_semantickitti_mapping(const fs::path& yaml, const Taxo
   for (const auto& kv : root["learning_map"]) {
     const auto raw = as<int>(kv.first, doc.source, "learning_map", "an integer id");
     const auto l = as<int>(kv.second, doc.source, "learning_map", "an integer class");
+    // The class list is allocated from the largest class: bound it (2^31 − 1 took all memory).
+    ensure<InputError>(l >= -1 && l <= kMaxLearningClass,
+                       "{}: field 'learning_map': class {} of raw id {} is outside -1..{}",
+                       where(doc.source, kv.second), l, raw, kMaxLearningClass);
     m.learning[static_cast<std::uint32_t>(raw)] = l;
     max_learning = std::max(max_learning, l);
   }
@@ -88,6 +101,13 @@ SemanticKittiMapping load_semantickitti_mapping(const fs::path& yaml, const Taxo
     }
   }
   return m;
+}
+
+}  // namespace
+
+SemanticKittiMapping load_semantickitti_mapping(const fs::path& yaml, const Taxonomy& taxonomy) {
+  return with_yaml_errors(yaml.string(),
+                          [&] { return load_semantickitti_mapping_checked(yaml, taxonomy); });
 }
 
 }  // namespace semfuse::io

@@ -130,7 +130,7 @@ std::string pose_yaml(const Pose& T) {
 }
 
 Pose pose_from_yaml(const YAML::Node& n, const std::string& src, const std::string& what) {
-  ensure<InputError>(n.IsMap(), "{}: '{}' must be a map {{translation, quaternion_xyzw}}",
+  ensure<InputError>(is_map(n), "{}: '{}' must be a map {{translation, quaternion_xyzw}}",
                      where(src, n), what);
   check_keys(n, {"translation", "quaternion_xyzw"}, src, what);
   const auto t = required<std::vector<double>>(n, "translation", src, "a list of 3 numbers");
@@ -625,7 +625,7 @@ struct SequenceHeader {
 /// sequence.yaml: format and version checks, the sequence info, the counts.
 SequenceHeader read_sequence_header(const YAML::Node& s, const std::string& src) {
   SequenceHeader h;
-  ensure<InputError>(s.IsMap(), "{}: expected a map at the top level", src);
+  ensure<InputError>(is_map(s), "{}: expected a map at the top level", src);
   check_keys(s,
              {"format", "version", "name", "source", "seed", "duration_s", "taxonomy", "classes",
               "lidar", "cameras", "gt"},
@@ -643,10 +643,10 @@ SequenceHeader read_sequence_header(const YAML::Node& s, const std::string& src)
   h.info.taxonomy = optional<std::string>(s, "taxonomy", src, "a string", "");
   h.info.class_names = optional<std::vector<std::string>>(s, "classes", src, "a list of names", {});
   const YAML::Node lidar_n = s["lidar"];
-  ensure<InputError>(lidar_n.IsMap(), "{}: missing map 'lidar'", where(src, s));
+  ensure<InputError>(is_map(lidar_n), "{}: missing map 'lidar'", where(src, s));
   h.n_scans = required<std::size_t>(lidar_n, "scans", src, "an integer");
   const YAML::Node gt_n = s["gt"];
-  h.gt_poses = gt_n.IsMap() && optional<bool>(gt_n, "poses", src, "true/false", false);
+  h.gt_poses = is_map(gt_n) && optional<bool>(gt_n, "poses", src, "true/false", false);
   return h;
 }
 
@@ -654,7 +654,7 @@ SequenceHeader read_sequence_header(const YAML::Node& s, const std::string& src)
 void read_lidar_calibration(const YAML::Node& c, const std::string& csrc,
                             data::RigCalibration& cal) {
   const YAML::Node l = c["lidar"];
-  ensure<InputError>(l.IsMap(), "{}: missing map 'lidar'", where(csrc, c));
+  ensure<InputError>(is_map(l), "{}: missing map 'lidar'", where(csrc, c));
   check_keys(
       l,
       {"model", "columns", "rate_hz", "min_range_m", "max_range_m", "beam_elevation_rad", "T_B_S"},
@@ -729,6 +729,22 @@ Trajectory read_gt_poses(const fs::path& p) {
   }
 }
 
+/// calibration.yaml: the LiDAR and the cameras (names unique).
+void read_calibration(const YAML::Node& c, const std::string& csrc, data::RigCalibration& cal) {
+  check_keys(c, {"lidar", "cameras"}, csrc, "calibration");
+  read_lidar_calibration(c, csrc, cal);
+  const YAML::Node cams = c["cameras"];
+  ensure<InputError>(!cams.IsDefined() || cams.IsSequence(), "{}: 'cameras' must be a list",
+                     where(csrc, c));
+  for (std::size_t k = 0; cams.IsDefined() && k < cams.size(); ++k) {
+    const YAML::Node n = cams[k];
+    const data::CameraCalibration cc = read_camera_calibration(n, csrc);
+    ensure<InputError>(!cal.find_camera(cc.name), "{}: camera name '{}' used twice", where(csrc, n),
+                       cc.name);
+    cal.cameras.push_back(cc);
+  }
+}
+
 /// Index of the first value >= limit, or nullopt.
 template <typename T>
 std::optional<std::size_t> first_at_or_above(const std::vector<T>& v, std::size_t limit) {
@@ -772,7 +788,7 @@ SequenceReader::SequenceReader(const fs::path& dir) : dir_(dir) {
   const YamlDocument seq = load_yaml_file(seq_path);
   const std::string& src = seq.source;
   const YAML::Node& s = seq.root;
-  const SequenceHeader header = read_sequence_header(s, src);
+  const SequenceHeader header = with_yaml_errors(src, [&] { return read_sequence_header(s, src); });
   info_ = header.info;
   const std::size_t n_scans = header.n_scans;
 
@@ -780,42 +796,39 @@ SequenceReader::SequenceReader(const fs::path& dir) : dir_(dir) {
   const YamlDocument cal_doc = load_yaml_file(dir_ / "calibration.yaml");
   const std::string& csrc = cal_doc.source;
   const YAML::Node& c = cal_doc.root;
-  check_keys(c, {"lidar", "cameras"}, csrc, "calibration");
-  read_lidar_calibration(c, csrc, calibration_);
-  const YAML::Node cams = c["cameras"];
-  ensure<InputError>(!cams.IsDefined() || cams.IsSequence(), "{}: 'cameras' must be a list",
-                     where(csrc, c));
-  for (std::size_t k = 0; cams.IsDefined() && k < cams.size(); ++k) {
-    const YAML::Node n = cams[k];
-    const data::CameraCalibration cc = read_camera_calibration(n, csrc);
-    ensure<InputError>(!calibration_.find_camera(cc.name), "{}: camera name '{}' used twice",
-                       where(csrc, n), cc.name);
-    calibration_.cameras.push_back(cc);
-  }
+  with_yaml_errors(csrc, [&] { read_calibration(c, csrc, calibration_); });
 
   // Stamp lists must agree with sequence.yaml.
   scan_stamps_ = read_stamps(dir_ / "lidar" / "stamps.csv");
   ensure<InputError>(scan_stamps_.size() == n_scans,
                      "{}: {} stamps, but sequence.yaml says {} scans",
                      (dir_ / "lidar" / "stamps.csv").string(), scan_stamps_.size(), n_scans);
-  const YAML::Node seq_cams = s["cameras"];
-  for (const data::CameraCalibration& cc : calibration_.cameras) {
-    const fs::path p = dir_ / cc.name / "stamps.csv";
-    image_stamps_.push_back(read_stamps(p));
-    for (std::size_t k = 0; seq_cams.IsSequence() && k < seq_cams.size(); ++k) {
-      if (seq_cams[k]["name"].IsDefined() && seq_cams[k]["name"].as<std::string>() == cc.name) {
-        const auto frames = required<std::size_t>(seq_cams[k], "frames", src, "an integer");
-        ensure<InputError>(frames == image_stamps_.back().size(),
-                           "{}: {} stamps, but sequence.yaml says {} frames", p.string(),
-                           image_stamps_.back().size(), frames);
-      }
-    }
-  }
+  with_yaml_errors(src, [&] { read_image_stamps(s, src); });
   boxes_.resize(calibration_.cameras.size());
 
   // GT poses.
   if (header.gt_poses) {
     gt_trajectory_ = read_gt_poses(dir_ / "poses_gt.csv");
+  }
+}
+
+void SequenceReader::read_image_stamps(const YAML::Node& s, const std::string& src) {
+  const YAML::Node seq_cams = s["cameras"];
+  for (const data::CameraCalibration& cc : calibration_.cameras) {
+    const fs::path p = dir_ / cc.name / "stamps.csv";
+    image_stamps_.push_back(read_stamps(p));
+    for (std::size_t k = 0; is_list(seq_cams) && k < seq_cams.size(); ++k) {
+      const YAML::Node entry = seq_cams[k];
+      ensure<InputError>(entry.IsMap(), "{}: 'cameras' entries must be maps {{name, frames}}",
+                         where(src, entry));
+      const YAML::Node name = entry["name"];
+      if (name.IsDefined() && as<std::string>(name, src, "cameras[].name", "a string") == cc.name) {
+        const auto frames = required<std::size_t>(entry, "frames", src, "an integer");
+        ensure<InputError>(frames == image_stamps_.back().size(),
+                           "{}: {} stamps, but sequence.yaml says {} frames", p.string(),
+                           image_stamps_.back().size(), frames);
+      }
+    }
   }
 }
 

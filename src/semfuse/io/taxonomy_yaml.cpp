@@ -29,7 +29,9 @@ Rgb parse_color(const YAML::Node& n, const std::string& source, const std::strin
 
 }  // namespace
 
-Taxonomy parse_taxonomy(const std::string& yaml_text, const std::string& source) {
+namespace {
+
+Taxonomy parse_taxonomy_checked(const std::string& yaml_text, const std::string& source) {
   const YamlDocument doc = parse_yaml(yaml_text, source);
   const YAML::Node& root = doc.root;
   check_keys(root, {"name", "classes"}, source, "taxonomy");
@@ -62,6 +64,12 @@ Taxonomy parse_taxonomy(const std::string& yaml_text, const std::string& source)
   return Taxonomy(std::move(infos), name);
 }
 
+}  // namespace
+
+Taxonomy parse_taxonomy(const std::string& yaml_text, const std::string& source) {
+  return with_yaml_errors(source, [&] { return parse_taxonomy_checked(yaml_text, source); });
+}
+
 Taxonomy load_taxonomy(const std::filesystem::path& path) {
   return parse_taxonomy(read_text_file(path), path.string());
 }
@@ -73,8 +81,10 @@ Taxonomy default_taxonomy() {
   return parse_taxonomy(kText, "built-in configs/taxonomy/uav15.yaml");
 }
 
-LabelMapping label_mapping_from_node(const YAML::Node& node, const std::string& source,
-                                     const Taxonomy& taxonomy) {
+namespace {
+
+LabelMapping label_mapping_from_node_checked(const YAML::Node& node, const std::string& source,
+                                             const Taxonomy& taxonomy) {
   check_keys(node, {"name", "native_classes", "mapping"}, source, "label mapping");
   const YAML::Node natives = node["native_classes"];
   ensure<InputError>(
@@ -122,6 +132,14 @@ LabelMapping label_mapping_from_node(const YAML::Node& node, const std::string& 
         where(source, mapping), names[i]);
   }
   return LabelMapping(std::move(names), std::move(targets), taxonomy.size());
+}
+
+}  // namespace
+
+LabelMapping label_mapping_from_node(const YAML::Node& node, const std::string& source,
+                                     const Taxonomy& taxonomy) {
+  return with_yaml_errors(source,
+                          [&] { return label_mapping_from_node_checked(node, source, taxonomy); });
 }
 
 LabelMapping parse_label_mapping(const std::string& yaml_text, const std::string& source,

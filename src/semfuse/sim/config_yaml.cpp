@@ -298,10 +298,13 @@ void parse_cameras(const YAML::Node& cams, const std::string& src,
   for (std::size_t k = 0; k < cams.size(); ++k) {
     // A camera named like a default one starts from that one's values.
     sim::CameraSimConfig cam;
+    ensure<InputError>(is_map(cams[k]), "{}: 'cameras' entries must be maps of camera fields",
+                       where(src, cams[k]));
     const YAML::Node name = cams[k]["name"];
     if (name.IsDefined()) {
+      const auto n = as<std::string>(name, src, "cameras[].name", "a string");
       for (const auto& d : defaults) {
-        if (d.name == name.as<std::string>()) cam = d;
+        if (d.name == n) cam = d;
       }
     }
     parse_camera(cams[k], src, cam);
@@ -320,9 +323,7 @@ void parse_gt(const YAML::Node& n, const std::string& src, sim::SimConfig& c) {
   g.num("min_box_pixels", c.min_box_pixels, 1, 1'000'000);
 }
 
-}  // namespace
-
-sim::SimConfig parse_sim_config(const std::string& text, const std::string& source) {
+sim::SimConfig parse_sim_config_checked(const std::string& text, const std::string& source) {
   const YamlDocument doc = parse_yaml(text, source);
   const std::string& src = doc.source;
   sim::SimConfig c;
@@ -341,12 +342,8 @@ sim::SimConfig parse_sim_config(const std::string& text, const std::string& sour
   return c;  // semantic checks across fields: sim::validate(), run by the Simulator
 }
 
-sim::SimConfig load_sim_config(const std::filesystem::path& path) {
-  return parse_sim_config(read_text_file(path), path.string());
-}
-
-sim::SimPerceptionConfig parse_sim_perception_config(const std::string& text,
-                                                     const std::string& source) {
+sim::SimPerceptionConfig parse_sim_perception_config_checked(const std::string& text,
+                                                             const std::string& source) {
   const YamlDocument doc = parse_yaml(text, source);
   const std::string& src = doc.source;
   sim::SimPerceptionConfig c;
@@ -391,6 +388,22 @@ sim::SimPerceptionConfig parse_sim_perception_config(const std::string& text,
   parse_detector(top.child("rgb_detector"), src, "rgb_detector", c.rgb_detector);
   parse_detector(top.child("thermal_detector"), src, "thermal_detector", c.thermal_detector);
   return c;
+}
+
+}  // namespace
+
+sim::SimConfig parse_sim_config(const std::string& text, const std::string& source) {
+  return with_yaml_errors(source, [&] { return parse_sim_config_checked(text, source); });
+}
+
+sim::SimPerceptionConfig parse_sim_perception_config(const std::string& text,
+                                                     const std::string& source) {
+  return with_yaml_errors(source,
+                          [&] { return parse_sim_perception_config_checked(text, source); });
+}
+
+sim::SimConfig load_sim_config(const std::filesystem::path& path) {
+  return parse_sim_config(read_text_file(path), path.string());
 }
 
 sim::SimPerceptionConfig load_sim_perception_config(const std::filesystem::path& path) {
