@@ -1,13 +1,16 @@
 #include "semfuse/io/sequence.hpp"
 
 #include <fmt/format.h>
+#include <spdlog/spdlog.h>
 
 #include <array>
+#include <charconv>
 #include <cmath>
 #include <cstring>
 #include <fstream>
 #include <sstream>
 
+#include "semfuse/core/checked.hpp"
 #include "semfuse/core/error.hpp"
 #include "semfuse/core/yaml_util.hpp"
 #include "semfuse/io/atomic_file.hpp"
@@ -73,16 +76,19 @@ class Cursor {
   }
   template <typename T>
   void get_array(std::vector<T>& v, std::size_t n) {
-    need(n * sizeof(T));
+    const auto bytes = checked_mul(n, sizeof(T));
+    ensure<InputError>(bytes.has_value(), "{}: element count {} is impossibly large",
+                       path_.string(), n);
+    need(*bytes);
     v.resize(n);
-    std::memcpy(v.data(), data_.data() + pos_, n * sizeof(T));
-    pos_ += n * sizeof(T);
+    if (n > 0) std::memcpy(v.data(), data_.data() + pos_, *bytes);
+    pos_ += *bytes;
   }
   [[nodiscard]] std::size_t pos() const { return pos_; }
 
  private:
   void need(std::size_t n) const {
-    ensure<InputError>(pos_ + n <= data_.size(), "{}: file is truncated ({} bytes, expected more)",
+    ensure<InputError>(n <= data_.size() - pos_, "{}: file is truncated ({} bytes, expected more)",
                        path_.string(), data_.size());
   }
   const std::string& data_;
@@ -96,7 +102,8 @@ void check_checksum(const std::string& data, const fs::path& path) {
   std::uint64_t stored;
   std::memcpy(&stored, data.data() + data.size() - 8, 8);
   ensure<InputError>(stored == checksum(data.data(), data.size() - 8),
-                     "{}: checksum mismatch (file is damaged or truncated)", path.string());
+                     "{}: field 'checksum': mismatch (file is damaged or truncated)",
+                     path.string());
 }
 
 std::string frame_name(std::size_t i, const char* ext) { return fmt::format("{:06d}.{}", i, ext); }
@@ -123,7 +130,7 @@ std::string pose_yaml(const Pose& T) {
 }
 
 Pose pose_from_yaml(const YAML::Node& n, const std::string& src, const std::string& what) {
-  ensure<InputError>(n.IsMap(), "{}: '{}' must be a map {{translation, quaternion_xyzw}}",
+  ensure<InputError>(is_map(n), "{}: '{}' must be a map {{translation, quaternion_xyzw}}",
                      where(src, n), what);
   check_keys(n, {"translation", "quaternion_xyzw"}, src, what);
   const auto t = required<std::vector<double>>(n, "translation", src, "a list of 3 numbers");
@@ -131,6 +138,10 @@ Pose pose_from_yaml(const YAML::Node& n, const std::string& src, const std::stri
   ensure<InputError>(t.size() == 3 && q.size() == 4,
                      "{}: '{}' needs translation [x, y, z] and quaternion_xyzw [x, y, z, w]",
                      where(src, n), what);
+  for (const double v : t) {
+    ensure<InputError>(std::isfinite(v), "{}: field '{}.translation': {} is not a finite number",
+                       where(src, n["translation"]), what, v);
+  }
   const Eigen::Quaterniond quat(q[3], q[0], q[1], q[2]);
   ensure<InputError>(std::abs(quat.norm() - 1.0) < 1e-3,
                      "{}: '{}' quaternion is not unit (|q| = {})", where(src, n), what,
@@ -170,20 +181,28 @@ std::vector<std::vector<std::string>> read_csv(const fs::path& path, std::size_t
   return rows;
 }
 
+/// s as a T (integers within T's range, floating-point values finite), or nullopt.
+template <typename T>
+std::optional<T> to_number(const std::string& s) {
+  T v{};
+  const char* end = s.data() + s.size();
+  const auto r = std::from_chars(s.data(), end, v);
+  if (r.ec != std::errc() || r.ptr != end) return std::nullopt;
+  if constexpr (std::is_floating_point_v<T>) {
+    if (!std::isfinite(v)) return std::nullopt;
+  }
+  return v;
+}
+
+template <typename T>
+const char* number_kind() {
+  return std::is_floating_point_v<T> ? "a finite number" : "an integer in range";
+}
+
 template <typename T>
 T parse_number(const std::string& s, const fs::path& path, std::size_t row) {
-  try {
-    std::size_t used = 0;
-    T v;
-    if constexpr (std::is_floating_point_v<T>) {
-      v = static_cast<T>(std::stod(s, &used));
-    } else {
-      v = static_cast<T>(std::stoll(s, &used));
-    }
-    if (used == s.size()) return v;
-  } catch (const std::exception&) {
-  }
-  fail<InputError>("{}: data row {}: '{}' is not a number", path.string(), row + 1, s);
+  if (const auto v = to_number<T>(s)) return *v;
+  fail<InputError>("{}: data row {}: '{}' is not {}", path.string(), row + 1, s, number_kind<T>());
 }
 
 std::vector<Stamp> read_stamps(const fs::path& path) {
@@ -342,6 +361,8 @@ void write_png_fast(const fs::path& path, const cv::Mat& m) {
 // ---------------------------------------------------------------------------------------------
 // Scan and voxel-map files
 
+std::uint64_t sequence_file_checksum(const char* data, std::size_t n) { return checksum(data, n); }
+
 void write_scan_file(const fs::path& path, const data::LidarScan& scan) {
   const PointCloud& c = scan.cloud;
   c.validate(path.string());
@@ -383,11 +404,16 @@ data::LidarScan read_scan_file(const fs::path& path) {
   ensure<InputError>(version == 1, "{}: scan format version {} not supported (expected 1)",
                      path.string(), version);
   const auto flags = cur.get<std::uint32_t>();
+  ensure<InputError>((flags & ~kScanHasLabels) == 0, "{}: field 'flags': unknown bits {:#x}",
+                     path.string(), flags);
   const auto n = cur.get<std::uint64_t>();
-  const std::size_t expected = 32 + n * (24 + ((flags & kScanHasLabels) ? 1 : 0)) + 8;
-  ensure<InputError>(data.size() == expected,
-                     "{}: size {} bytes does not match {} points ({} bytes)", path.string(),
-                     data.size(), n, expected);
+  const std::size_t point_bytes = 24 + ((flags & kScanHasLabels) ? 1 : 0);
+  // Checked before multiplying: a count near 2^62 wraps the product into a plausible size.
+  const auto expected = checked_file_size(32, n, point_bytes, 8);
+  ensure<InputError>(
+      expected.has_value() && data.size() == *expected,
+      "{}: field 'point count': {} points need {} bytes, the file has {}", path.string(), n,
+      expected ? fmt::format("{}", *expected) : std::string("more than 2^64"), data.size());
   data::LidarScan scan;
   PointCloud& c = scan.cloud;
   c.stamp = cur.get<std::int64_t>();
@@ -435,9 +461,14 @@ data::GtVoxelMap read_gt_voxel_map(const fs::path& path) {
   cur.get<std::uint32_t>();
   data::GtVoxelMap map;
   map.voxel_size_m = cur.get<double>();
+  ensure<InputError>(std::isfinite(map.voxel_size_m) && map.voxel_size_m > 0,
+                     "{}: field 'voxel size' = {} (expected a positive number)", path.string(),
+                     map.voxel_size_m);
   const auto n = cur.get<std::uint64_t>();
-  ensure<InputError>(data.size() == 32 + n * 17 + 8, "{}: size does not match {} voxels",
-                     path.string(), n);
+  const auto expected = checked_file_size(32, n, 17, 8);
+  ensure<InputError>(expected.has_value() && data.size() == *expected,
+                     "{}: field 'voxel count': {} voxels do not match the file size ({} bytes)",
+                     path.string(), n, data.size());
   map.voxels.resize(n);
   for (data::GtVoxel& v : map.voxels) {
     v.ix = cur.get<std::int32_t>();
@@ -594,7 +625,7 @@ struct SequenceHeader {
 /// sequence.yaml: format and version checks, the sequence info, the counts.
 SequenceHeader read_sequence_header(const YAML::Node& s, const std::string& src) {
   SequenceHeader h;
-  ensure<InputError>(s.IsMap(), "{}: expected a map at the top level", src);
+  ensure<InputError>(is_map(s), "{}: expected a map at the top level", src);
   check_keys(s,
              {"format", "version", "name", "source", "seed", "duration_s", "taxonomy", "classes",
               "lidar", "cameras", "gt"},
@@ -612,10 +643,10 @@ SequenceHeader read_sequence_header(const YAML::Node& s, const std::string& src)
   h.info.taxonomy = optional<std::string>(s, "taxonomy", src, "a string", "");
   h.info.class_names = optional<std::vector<std::string>>(s, "classes", src, "a list of names", {});
   const YAML::Node lidar_n = s["lidar"];
-  ensure<InputError>(lidar_n.IsMap(), "{}: missing map 'lidar'", where(src, s));
+  ensure<InputError>(is_map(lidar_n), "{}: missing map 'lidar'", where(src, s));
   h.n_scans = required<std::size_t>(lidar_n, "scans", src, "an integer");
   const YAML::Node gt_n = s["gt"];
-  h.gt_poses = gt_n.IsMap() && optional<bool>(gt_n, "poses", src, "true/false", false);
+  h.gt_poses = is_map(gt_n) && optional<bool>(gt_n, "poses", src, "true/false", false);
   return h;
 }
 
@@ -623,7 +654,7 @@ SequenceHeader read_sequence_header(const YAML::Node& s, const std::string& src)
 void read_lidar_calibration(const YAML::Node& c, const std::string& csrc,
                             data::RigCalibration& cal) {
   const YAML::Node l = c["lidar"];
-  ensure<InputError>(l.IsMap(), "{}: missing map 'lidar'", where(csrc, c));
+  ensure<InputError>(is_map(l), "{}: missing map 'lidar'", where(csrc, c));
   check_keys(
       l,
       {"model", "columns", "rate_hz", "min_range_m", "max_range_m", "beam_elevation_rad", "T_B_S"},
@@ -698,6 +729,53 @@ Trajectory read_gt_poses(const fs::path& p) {
   }
 }
 
+/// calibration.yaml: the LiDAR and the cameras (names unique).
+void read_calibration(const YAML::Node& c, const std::string& csrc, data::RigCalibration& cal) {
+  check_keys(c, {"lidar", "cameras"}, csrc, "calibration");
+  read_lidar_calibration(c, csrc, cal);
+  const YAML::Node cams = c["cameras"];
+  ensure<InputError>(!cams.IsDefined() || cams.IsSequence(), "{}: 'cameras' must be a list",
+                     where(csrc, c));
+  for (std::size_t k = 0; cams.IsDefined() && k < cams.size(); ++k) {
+    const YAML::Node n = cams[k];
+    const data::CameraCalibration cc = read_camera_calibration(n, csrc);
+    ensure<InputError>(!cal.find_camera(cc.name), "{}: camera name '{}' used twice", where(csrc, n),
+                       cc.name);
+    cal.cameras.push_back(cc);
+  }
+}
+
+/// Index of the first value >= limit, or nullopt.
+template <typename T>
+std::optional<std::size_t> first_at_or_above(const std::vector<T>& v, std::size_t limit) {
+  for (std::size_t i = 0; i < v.size(); ++i) {
+    if (static_cast<std::size_t>(v[i]) >= limit) return i;
+  }
+  return std::nullopt;
+}
+
+/// Rings, columns and labels of a scan must index the calibration's beams and columns and the
+/// sequence's classes (a ring beyond the beam table reads outside it downstream).
+void check_scan_ranges(const data::LidarScan& scan, const LidarModel& lidar,
+                       std::size_t num_classes, const fs::path& p) {
+  const PointCloud& c = scan.cloud;
+  const auto rings = static_cast<std::size_t>(lidar.rings());
+  if (const auto i = first_at_or_above(c.ring, rings)) {
+    fail<InputError>("{}: field 'ring': point {} has ring {}, the calibration has {} beams",
+                     p.string(), *i, c.ring[*i], rings);
+  }
+  const auto columns = static_cast<std::size_t>(lidar.columns);
+  if (const auto i = first_at_or_above(c.column, columns)) {
+    fail<InputError>("{}: field 'column': point {} has column {}, the calibration has {} columns",
+                     p.string(), *i, c.column[*i], columns);
+  }
+  if (num_classes == 0) return;
+  if (const auto i = first_at_or_above(scan.gt_labels, num_classes)) {
+    fail<InputError>("{}: field 'label': point {} has label {}, sequence.yaml lists {} classes",
+                     p.string(), *i, static_cast<int>(scan.gt_labels[*i]), num_classes);
+  }
+}
+
 }  // namespace
 
 SequenceReader::SequenceReader(const fs::path& dir) : dir_(dir) {
@@ -710,7 +788,7 @@ SequenceReader::SequenceReader(const fs::path& dir) : dir_(dir) {
   const YamlDocument seq = load_yaml_file(seq_path);
   const std::string& src = seq.source;
   const YAML::Node& s = seq.root;
-  const SequenceHeader header = read_sequence_header(s, src);
+  const SequenceHeader header = with_yaml_errors(src, [&] { return read_sequence_header(s, src); });
   info_ = header.info;
   const std::size_t n_scans = header.n_scans;
 
@@ -718,42 +796,39 @@ SequenceReader::SequenceReader(const fs::path& dir) : dir_(dir) {
   const YamlDocument cal_doc = load_yaml_file(dir_ / "calibration.yaml");
   const std::string& csrc = cal_doc.source;
   const YAML::Node& c = cal_doc.root;
-  check_keys(c, {"lidar", "cameras"}, csrc, "calibration");
-  read_lidar_calibration(c, csrc, calibration_);
-  const YAML::Node cams = c["cameras"];
-  ensure<InputError>(!cams.IsDefined() || cams.IsSequence(), "{}: 'cameras' must be a list",
-                     where(csrc, c));
-  for (std::size_t k = 0; cams.IsDefined() && k < cams.size(); ++k) {
-    const YAML::Node n = cams[k];
-    const data::CameraCalibration cc = read_camera_calibration(n, csrc);
-    ensure<InputError>(!calibration_.find_camera(cc.name), "{}: camera name '{}' used twice",
-                       where(csrc, n), cc.name);
-    calibration_.cameras.push_back(cc);
-  }
+  with_yaml_errors(csrc, [&] { read_calibration(c, csrc, calibration_); });
 
   // Stamp lists must agree with sequence.yaml.
   scan_stamps_ = read_stamps(dir_ / "lidar" / "stamps.csv");
   ensure<InputError>(scan_stamps_.size() == n_scans,
                      "{}: {} stamps, but sequence.yaml says {} scans",
                      (dir_ / "lidar" / "stamps.csv").string(), scan_stamps_.size(), n_scans);
-  const YAML::Node seq_cams = s["cameras"];
-  for (const data::CameraCalibration& cc : calibration_.cameras) {
-    const fs::path p = dir_ / cc.name / "stamps.csv";
-    image_stamps_.push_back(read_stamps(p));
-    for (std::size_t k = 0; seq_cams.IsSequence() && k < seq_cams.size(); ++k) {
-      if (seq_cams[k]["name"].IsDefined() && seq_cams[k]["name"].as<std::string>() == cc.name) {
-        const auto frames = required<std::size_t>(seq_cams[k], "frames", src, "an integer");
-        ensure<InputError>(frames == image_stamps_.back().size(),
-                           "{}: {} stamps, but sequence.yaml says {} frames", p.string(),
-                           image_stamps_.back().size(), frames);
-      }
-    }
-  }
+  with_yaml_errors(src, [&] { read_image_stamps(s, src); });
   boxes_.resize(calibration_.cameras.size());
 
   // GT poses.
   if (header.gt_poses) {
     gt_trajectory_ = read_gt_poses(dir_ / "poses_gt.csv");
+  }
+}
+
+void SequenceReader::read_image_stamps(const YAML::Node& s, const std::string& src) {
+  const YAML::Node seq_cams = s["cameras"];
+  for (const data::CameraCalibration& cc : calibration_.cameras) {
+    const fs::path p = dir_ / cc.name / "stamps.csv";
+    image_stamps_.push_back(read_stamps(p));
+    for (std::size_t k = 0; is_list(seq_cams) && k < seq_cams.size(); ++k) {
+      const YAML::Node entry = seq_cams[k];
+      ensure<InputError>(entry.IsMap(), "{}: 'cameras' entries must be maps {{name, frames}}",
+                         where(src, entry));
+      const YAML::Node name = entry["name"];
+      if (name.IsDefined() && as<std::string>(name, src, "cameras[].name", "a string") == cc.name) {
+        const auto frames = required<std::size_t>(entry, "frames", src, "an integer");
+        ensure<InputError>(frames == image_stamps_.back().size(),
+                           "{}: {} stamps, but sequence.yaml says {} frames", p.string(),
+                           image_stamps_.back().size(), frames);
+      }
+    }
   }
 }
 
@@ -770,7 +845,24 @@ data::LidarScan SequenceReader::load_scan(std::size_t i) const {
   ensure<InputError>(scan.cloud.stamp == scan_stamps_[i],
                      "{}: stamp {} differs from lidar/stamps.csv ({})", p.string(),
                      scan.cloud.stamp, scan_stamps_[i]);
+  check_scan_ranges(scan, calibration_.lidar, info_.class_names.size(), p);
+  warn_non_finite(scan.cloud, p);
   return scan;
+}
+
+void SequenceReader::warn_non_finite(const PointCloud& c, const fs::path& p) const {
+  std::size_t bad = 0;
+  for (std::size_t i = 0; i < c.size(); ++i) {
+    bad += std::isfinite(c.x[i]) && std::isfinite(c.y[i]) && std::isfinite(c.z[i]) ? 0 : 1;
+  }
+  // Sensors mark missing returns with NaN: the scan is kept (the map skips and counts those
+  // points); one line says so, for the first such scan of the sequence.
+  if (bad > 0 && !warned_non_finite_.exchange(true)) {
+    spdlog::warn(
+        "{}: field 'x, y, z': {} of {} points are NaN / Inf (kept; the map skips them; "
+        "later scans are not reported)",
+        p.string(), bad, c.size());
+  }
 }
 
 fs::path SequenceReader::image_path(std::size_t camera, std::size_t i,
@@ -810,27 +902,77 @@ data::CameraFrame SequenceReader::load_image(std::size_t camera, std::size_t i,
   return out;
 }
 
+namespace {
+
+/// Splits one CSV line at commas (no quoting: the formats never need it).
+std::vector<std::string> split_fields(const std::string& line) {
+  std::vector<std::string> f;
+  std::size_t start = 0;
+  while (true) {
+    const std::size_t comma = line.find(',', start);
+    f.push_back(line.substr(start, comma == std::string::npos ? std::string::npos : comma - start));
+    if (comma == std::string::npos) return f;
+    start = comma + 1;
+  }
+}
+
+template <typename T>
+T box_field(const std::vector<std::string>& f, std::size_t k, const char* name) {
+  if (const auto v = to_number<T>(f[k])) return *v;
+  fail<InputError>("field '{}': '{}' is not {}", name, f[k], number_kind<T>());
+}
+
+/// One data row of boxes_gt.csv: frame and box; InputError (without file and line) when bad.
+std::pair<std::size_t, data::GtBox> parse_box_row(const std::string& line, std::size_t n_frames) {
+  const std::vector<std::string> f = split_fields(line);
+  ensure<InputError>(f.size() == 9, "expected 9 comma-separated fields, got {}", f.size());
+  const auto frame = box_field<std::size_t>(f, 0, "frame");
+  ensure<InputError>(frame < n_frames, "field 'frame': {} is not below the camera's {} frames",
+                     frame, n_frames);
+  data::GtBox b;
+  b.instance_id = box_field<std::uint32_t>(f, 2, "instance_id");
+  const auto label = box_field<std::uint8_t>(f, 3, "label");
+  b.label = static_cast<Label>(label);
+  b.box = {box_field<float>(f, 4, "x0"), box_field<float>(f, 5, "y0"), box_field<float>(f, 6, "x1"),
+           box_field<float>(f, 7, "y1")};
+  b.visible_pixels = box_field<std::uint32_t>(f, 8, "visible_pixels");
+  return {frame, b};
+}
+
+}  // namespace
+
+GtBoxTable read_boxes_csv(const fs::path& path, std::size_t num_frames) {
+  GtBoxTable t;
+  t.frames.resize(num_frames);
+  std::istringstream in(read_text_file(path));
+  std::string line;
+  std::size_t line_no = 0;
+  while (std::getline(in, line)) {
+    ++line_no;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (line_no == 1 || line.empty()) continue;  // header
+    try {
+      auto [frame, box] = parse_box_row(line, num_frames);
+      t.frames[frame].push_back(box);
+    } catch (const InputError& e) {
+      // One bad row costs that row: the other boxes of the camera stay usable.
+      t.warnings.push_back(
+          fmt::format("{}:{}: {} (row skipped)", path.string(), line_no, e.what()));
+    }
+  }
+  return t;
+}
+
 void SequenceReader::load_boxes(std::size_t camera) const {
   auto table =
       std::make_unique<std::vector<std::vector<data::GtBox>>>(image_stamps_[camera].size());
   const fs::path p = dir_ / calibration_.cameras[camera].name / "boxes_gt.csv";
-  if (fs::exists(p)) {
-    const auto rows = read_csv(p, 9);
-    for (std::size_t r = 0; r < rows.size(); ++r) {
-      const auto frame = parse_number<std::size_t>(rows[r][0], p, r);
-      ensure<InputError>(frame < table->size(), "{}: data row {}: frame {} of {}", p.string(),
-                         r + 1, frame, table->size());
-      data::GtBox b;
-      b.instance_id = parse_number<std::uint32_t>(rows[r][2], p, r);
-      const int label = parse_number<int>(rows[r][3], p, r);
-      ensure<InputError>(label >= 0 && label < 256, "{}: data row {}: label {} out of range",
-                         p.string(), r + 1, label);
-      b.label = static_cast<Label>(label);
-      b.box = {parse_number<float>(rows[r][4], p, r), parse_number<float>(rows[r][5], p, r),
-               parse_number<float>(rows[r][6], p, r), parse_number<float>(rows[r][7], p, r)};
-      b.visible_pixels = parse_number<std::uint32_t>(rows[r][8], p, r);
-      (*table)[frame].push_back(b);
-    }
+  std::error_code ec;
+  if (fs::exists(p, ec)) {
+    GtBoxTable t = read_boxes_csv(p, table->size());
+    for (const std::string& w : t.warnings) spdlog::warn("{}", w);
+    skipped_box_rows_ += t.warnings.size();
+    *table = std::move(t.frames);
   }
   boxes_[camera] = std::move(table);
 }
@@ -842,6 +984,10 @@ const std::vector<data::GtBox>& SequenceReader::gt_boxes(std::size_t camera, std
 }
 
 bool SequenceReader::has_gt_voxel_map() const { return fs::exists(dir_ / "gt" / "voxel_map.bin"); }
+
+std::vector<Stamp> read_stamps_csv(const fs::path& path) { return read_stamps(path); }
+
+Trajectory read_gt_poses_csv(const fs::path& path) { return read_gt_poses(path); }
 
 data::GtVoxelMap SequenceReader::load_gt_voxel_map() const {
   return read_gt_voxel_map(dir_ / "gt" / "voxel_map.bin");
