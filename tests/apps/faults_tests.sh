@@ -105,7 +105,9 @@ rows[3] = f"{i},{int(t) - 10**9}"
 open(p, 'w').write('\n'.join(rows) + '\n')
 PY
     expect 1 "$SEMFUSE" run --data seq --out r2 --no-progress
-    [ "$(wc -l <err.txt)" -eq 1 ] || fail "not one line: $(cat err.txt)"
+    # One error line (info lines of the log, such as the detected layout, aside).
+    [ "$(grep -c -v '\] \[info\] ' err.txt)" -eq 1 ] || fail "not one error line: $(cat err.txt)"
+    grep -q "^semfuse: error: .*stamps.csv" err.txt || fail "the file is not named: $(cat err.txt)"
     grep -q "lidar/stamps.csv: data row 3" err.txt || fail "file and row not named: $(cat err.txt)"
     ;;
   nothing_usable)
