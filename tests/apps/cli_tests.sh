@@ -178,8 +178,8 @@ sys.exit('SIMULATED' in p)" || fail "network perception is labelled simulated"
     grep -q "scene-0001, scene-0002" err.txt || fail "unknown scene does not list them: $(cat err.txt)"
     # A nuScenes scan through the KITTI reader is refused, not misread.
     scan=$(ls nu/samples/LIDAR_TOP/*.pcd.bin | head -1)
-    expect 1 "$SEMFUSE" segment-scan --model "$ROOT/models/mininet3d-tiny.yaml" --scan "$scan" \
-      --lidar velodyne-hdl64
+    # (lidar-stats reads the scan with the KITTI reader and needs no network: no shared data)
+    expect 1 "$SEMFUSE" lidar-stats --scan "$scan" --lidar velodyne-hdl64
     grep -q "not KITTI (size fits 5 floats per point: nuScenes? use import nuscenes)" err.txt ||
       fail "KITTI reader on a .pcd.bin: $(cat err.txt)"
     grep -q "$(basename "$scan")" err.txt || fail "the scan file is not named: $(cat err.txt)"
