@@ -141,6 +141,16 @@ TEST_F(PipelineOnSim, WritesEveryOutputAndFusionBeatsLidarOnlyInTheFov) {
     EXPECT_GE(t["cpu_percent"].as<double>(), 0.0) << st;
     EXPECT_EQ(t["drops"].as<int>(), 0) << st;  // offline: nothing dropped
   }
+  // End to end: every scan became a fused cloud; the cameras informed most of their view
+  // (offline nothing is dropped; occluded points in view are the rest).
+  EXPECT_EQ(m["timing"]["fused_clouds"].as<std::size_t>(), s.report.counts.scans);
+  EXPECT_GT(num(m["timing"]["fused_cloud_rate_hz"]), 0.0);
+  EXPECT_GT(num(m["timing"]["scan_to_cloud_latency_ms_median"]), 0.0);
+  EXPECT_GE(num(m["timing"]["scan_to_cloud_latency_ms_p99"]),
+            num(m["timing"]["scan_to_cloud_latency_ms_median"]));
+  EXPECT_GT(num(m["cloud"]["fov_camera_coverage"]), 0.8);
+  EXPECT_LE(num(m["cloud"]["fov_camera_coverage"]), 1.0);
+  EXPECT_GT(m["counts"]["fov_points"].as<std::size_t>(), 10000u);
   // Clouds and images parse; the report embeds PNGs that exist.
   const io::PlyData ply = io::read_ply(out / "clouds" / "000000.ply");
   EXPECT_GT(ply.vertex_count, 10000u);
@@ -190,6 +200,25 @@ TEST_F(PipelineOnSim, RealtimeModeDropsOldestWhenBehindAndCompletes) {
   for (const auto& st : s.report.timing.stages) drops += st.drops;
   EXPECT_GT(drops, 0u);
   EXPECT_GT(s.report.cloud.fused.evaluated, 0u);
+}
+
+TEST_F(PipelineOnSim, RealtimeRunWithoutCameraInputSaysSoInWarningsAndMetrics) {
+  config::PipelineConfig c = config(2);
+  c.runtime.realtime = true;
+  c.runtime.realtime_speed = 4.0;
+  // No camera sends anything: every cloud is LiDAR-only in the RGB cameras' view.
+  const RunSummary s =
+      run(c, {}, replay([](const data::SourceMessage& m) { return m.image == nullptr; }));
+  ASSERT_GT(s.report.timing.scan_to_cloud.clouds, 5u);
+  ASSERT_TRUE(s.report.counts.coverage_counted);
+  EXPECT_GT(s.report.counts.fov_points, 10000u);
+  EXPECT_EQ(s.report.counts.fov_points_covered, 0u);
+  EXPECT_DOUBLE_EQ(s.report.counts.fov_camera_coverage(), 0.0);
+  bool warned = false;
+  for (const auto& w : s.report.warnings)
+    warned = warned || w.find("a camera informed only 0 %") != std::string::npos;
+  EXPECT_TRUE(warned);
+  EXPECT_DOUBLE_EQ(num(YAML::Load(s.metrics.dump())["cloud"]["fov_camera_coverage"]), 0.0);
 }
 
 TEST_F(PipelineOnSim, GtVoxelMapBuiltBeforeTheRunEqualsTheOneBuiltOnTheWay) {

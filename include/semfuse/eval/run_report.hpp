@@ -53,6 +53,7 @@ struct RunTiming {
   double wall_s = 0.0;
   double data_s = 0.0;               ///< time span of the data processed
   double process_cpu_percent = 0.0;  ///< whole process CPU / wall × 100
+  EndToEndTiming scan_to_cloud;      ///< scan arrival → fused cloud at the outputs
 };
 
 /// What was read, skipped and written.
@@ -62,6 +63,13 @@ struct RunCounts {
   std::size_t failed_messages = 0;    ///< messages whose processing threw (skipped)
   std::size_t points_skipped = 0;     ///< points the map skipped (non-finite, out of range)
   std::size_t clouds_written = 0, images_written = 0;
+  /// Points inside the segmented RGB cameras' view and, of those, the ones a camera informed
+  /// (counted only when coverage_counted).
+  std::size_t fov_points = 0, fov_points_covered = 0;
+  bool coverage_counted = false;
+
+  /// fov_points_covered / fov_points; NaN when not counted or no point was in view.
+  [[nodiscard]] double fov_camera_coverage() const;
 };
 
 /// The report of one run.

@@ -20,6 +20,18 @@ struct StageTiming {
   double cpu_percent = 0.0;      ///< thread CPU time / wall time of the run × 100 (100 = 1 core)
 };
 
+/// From a LiDAR scan's arrival (Runtime::push) to its fused cloud reaching the sinks: the delay
+/// and the output rate a robot sees, whatever the stages in between.
+struct EndToEndTiming {
+  std::uint64_t clouds = 0;  ///< fused clouds delivered
+  double latency_ms_median = 0.0;
+  double latency_ms_p95 = 0.0;
+  double latency_ms_p99 = 0.0;
+  /// Fused clouds per second of wall time between the first and the last delivery (0 for fewer
+  /// than two clouds): start-up and the final drain do not dilute it.
+  double rate_hz = 0.0;
+};
+
 /// The q-quantile (0–1) of `values` with linear interpolation; 0 for an empty list.
 [[nodiscard]] double quantile(std::vector<double> values, double q);
 
@@ -28,6 +40,11 @@ struct StageTiming {
                                           const std::vector<double>& latencies_ms,
                                           std::uint64_t drops, std::uint64_t failures,
                                           double cpu_seconds, double wall_seconds);
+
+/// Builds an EndToEndTiming from the latency of every delivered cloud and the wall times (s) of
+/// the first and the last delivery.
+[[nodiscard]] EndToEndTiming summarize_end_to_end(const std::vector<double>& latencies_ms,
+                                                  double first_delivery_s, double last_delivery_s);
 
 /// A plain-text table (fixed-width columns) of the stages, for the terminal.
 [[nodiscard]] std::string timing_table_text(const std::vector<StageTiming>& stages);

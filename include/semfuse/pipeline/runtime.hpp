@@ -18,6 +18,7 @@
 #include "semfuse/data/models.hpp"
 #include "semfuse/data/source.hpp"
 #include "semfuse/eval/timing.hpp"
+#include "semfuse/fusion/camera_coverage.hpp"
 #include "semfuse/pipeline/sink.hpp"
 
 namespace semfuse::pipeline {
@@ -37,11 +38,19 @@ struct RuntimeOptions {
   /// a live run's trajectory snapshots stay bounded; messages older than that find no pose.
   /// A trajectory given whole (push_trajectory into an empty runtime) is kept whole.
   double pose_history_s = 30.0;
+  /// A real-time run warns when a camera informed less than this share of the points in the
+  /// segmented RGB cameras' view (fusion fell back to LiDAR-only labels there).
+  double min_camera_coverage = 0.9;
 };
 
 /// What the runtime did, at the end of a run.
 struct RuntimeTotals {
   std::vector<eval::StageTiming> stages;  ///< enabled stages in pipeline order
+  eval::EndToEndTiming scan_to_cloud;     ///< scan pushed → fused cloud at the sinks
+  /// Points in the segmented RGB cameras' view and those a camera informed (coverage_counted:
+  /// cloud fusion and image segmentation on, with at least one RGB camera in use).
+  fusion::CameraCoverage camera_coverage;
+  bool coverage_counted = false;
   double wall_s = 0.0;
   double process_cpu_percent = 0.0;
   std::size_t scans = 0, images = 0;   ///< messages pushed (images of the cameras in use)

@@ -17,6 +17,7 @@
 #include "semfuse/core/trajectory.hpp"
 #include "semfuse/data/sensor_data.hpp"
 #include "semfuse/eval/timing.hpp"
+#include "semfuse/fusion/camera_coverage.hpp"
 #include "semfuse/fusion/cloud_fusion.hpp"
 #include "semfuse/fusion/image_fusion.hpp"
 #include "semfuse/map/semantic_map.hpp"
@@ -38,6 +39,10 @@ struct FusedScan {
   const SemanticCloud* image_overlay = nullptr;
   const PointCloud* points_W = nullptr;  ///< points in the world frame (null when not computed)
   const Trajectory* trajectory = nullptr;
+  /// Wall time from Runtime::push of the scan to this delivery (ms).
+  double latency_ms = 0.0;
+  /// The share of the segmented cameras' view that a camera informed (null when not counted).
+  const fusion::CameraCoverage* coverage = nullptr;
 };
 
 /// One RGB frame after segmentation and image fusion.

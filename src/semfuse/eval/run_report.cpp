@@ -18,7 +18,27 @@ void rows_to_json(const std::vector<IouRow>& rows, const Taxonomy& taxonomy, io:
   for (const auto& row : rows) out[row.name] = iou_to_json(row.result, taxonomy);
 }
 
+/// "end to end: …" (one line, no newline): rate, latency and camera coverage of the fused clouds.
+std::string end_to_end_line(const RunTiming& t, const RunCounts& c) {
+  const EndToEndTiming& e = t.scan_to_cloud;
+  std::string s =
+      fmt::format("{} fused clouds at {} Hz, scan-to-cloud latency median {} ms (p95 {}, p99 {})",
+                  e.clouds, num(e.rate_hz, "{:.2f}"), num(e.latency_ms_median),
+                  num(e.latency_ms_p95), num(e.latency_ms_p99));
+  if (c.coverage_counted) {
+    s += fmt::format("; a camera informed {} % of the points in the RGB cameras' view",
+                     num(100 * c.fov_camera_coverage()));
+  }
+  return s;
+}
+
 }  // namespace
+
+double RunCounts::fov_camera_coverage() const {
+  return coverage_counted && fov_points > 0
+             ? static_cast<double>(fov_points_covered) / static_cast<double>(fov_points)
+             : std::nan("");
+}
 
 std::vector<IouRow> CloudScores::rows() const {
   std::vector<IouRow> r = {{"lidar_only", lidar_only},
@@ -47,6 +67,7 @@ io::Json RunReport::to_json(const Taxonomy& taxonomy) const {
   m["mode"] = mode;
   m["threads"] = threads;
   rows_to_json(cloud.rows(), taxonomy, m["cloud"]);
+  m["cloud"]["fov_camera_coverage"] = counts.fov_camera_coverage();
   rows_to_json(cloud_voxel.rows(), taxonomy, m["cloud_voxel"]);
   io::Json& mp = m["map"];
   mp["infinite"] = iou_to_json(map.infinite, taxonomy);
@@ -63,6 +84,12 @@ io::Json RunReport::to_json(const Taxonomy& taxonomy) const {
   tm["wall_s"] = timing.wall_s;
   tm["data_s"] = timing.data_s;
   tm["process_cpu_percent"] = timing.process_cpu_percent;
+  const EndToEndTiming& e2e = timing.scan_to_cloud;
+  tm["fused_clouds"] = e2e.clouds;
+  tm["fused_cloud_rate_hz"] = e2e.rate_hz;
+  tm["scan_to_cloud_latency_ms_median"] = e2e.latency_ms_median;
+  tm["scan_to_cloud_latency_ms_p95"] = e2e.latency_ms_p95;
+  tm["scan_to_cloud_latency_ms_p99"] = e2e.latency_ms_p99;
   io::Json& c = m["counts"];
   c["scans"] = counts.scans;
   c["images"] = counts.images;
@@ -71,6 +98,8 @@ io::Json RunReport::to_json(const Taxonomy& taxonomy) const {
   c["points_skipped"] = counts.points_skipped;
   c["clouds_written"] = counts.clouds_written;
   c["images_written"] = counts.images_written;
+  c["fov_points"] = counts.fov_points;
+  c["fov_points_covered"] = counts.fov_points_covered;
   io::Json& w = m["warnings"];
   w = io::Json::array();
   for (const auto& s : warnings) w.push_back(s);
@@ -87,6 +116,7 @@ std::string RunReport::to_text() const {
       "time), process CPU {:.0f} %\n",
       counts.scans, counts.images, timing.wall_s, timing.data_s, real_time_factor(timing),
       timing.process_cpu_percent);
+  out += "end to end: " + end_to_end_line(timing, counts) + "\n";
   if (counts.skipped_inputs + counts.failed_messages > 0) {
     out += fmt::format("skipped:    {} damaged input files, {} failed messages\n",
                        counts.skipped_inputs, counts.failed_messages);
@@ -150,6 +180,7 @@ std::string RunReport::to_markdown(const Taxonomy& taxonomy, const std::string& 
       "{:.2f}x real time); whole-process CPU load {:.0f} % (100 % = one core).\n",
       counts.scans, counts.images, timing.wall_s, timing.data_s, real_time_factor(timing),
       timing.process_cpu_percent);
+  md += "- End to end: " + end_to_end_line(timing, counts) + ".\n";
   if (counts.skipped_inputs + counts.failed_messages > 0) {
     md += fmt::format("- Skipped {} damaged input files and {} failed messages (see warnings).\n",
                       counts.skipped_inputs, counts.failed_messages);

@@ -35,6 +35,18 @@ StageTiming summarize_stage(const std::string& name, const std::vector<double>& 
   return t;
 }
 
+EndToEndTiming summarize_end_to_end(const std::vector<double>& latencies_ms,
+                                    double first_delivery_s, double last_delivery_s) {
+  EndToEndTiming t;
+  t.clouds = latencies_ms.size();
+  t.latency_ms_median = quantile(latencies_ms, 0.5);
+  t.latency_ms_p95 = quantile(latencies_ms, 0.95);
+  t.latency_ms_p99 = quantile(latencies_ms, 0.99);
+  const double span = last_delivery_s - first_delivery_s;
+  if (t.clouds >= 2 && span > 0) t.rate_hz = static_cast<double>(t.clouds - 1) / span;
+  return t;
+}
+
 std::string timing_table_text(const std::vector<StageTiming>& stages) {
   std::string out =
       fmt::format("{:<18} {:>9} {:>7} {:>10} {:>10} {:>9} {:>10} {:>8}\n", "stage", "processed",

@@ -18,6 +18,7 @@
 #include "semfuse/core/hash.hpp"
 #include "semfuse/core/scan_poses.hpp"
 #include "semfuse/core/voxel_key.hpp"
+#include "semfuse/fusion/camera_coverage.hpp"
 #include "semfuse/fusion/cloud_fusion.hpp"
 #include "semfuse/fusion/image_fusion.hpp"
 #include "semfuse/map/semantic_map.hpp"
@@ -53,8 +54,9 @@ struct Scan {
   std::shared_ptr<const data::RigCalibration> calib;
   std::shared_ptr<const Trajectory> traj;  ///< poses pushed before this scan
   std::shared_ptr<data::LidarScan> scan;
-  std::shared_ptr<ClassProbabilities> lidar;  ///< LiDAR segmentation output (may be null)
-  Stamp t_mid = 0;                            ///< mid-sweep time: images are matched to it
+  std::shared_ptr<ClassProbabilities> lidar;     ///< LiDAR segmentation output (may be null)
+  Stamp t_mid = 0;                               ///< mid-sweep time: images are matched to it
+  std::chrono::steady_clock::time_point pushed;  ///< when Runtime::push received it
 };
 using ScanPtr = std::shared_ptr<Scan>;
 
@@ -67,6 +69,7 @@ struct CloudOut {
   PointCloud points_W;  ///< filled by the map stage
   bool have_points_W = false;
   std::shared_ptr<const std::vector<map::VoxelInfo>> changed;  ///< map voxels after integration
+  fusion::CameraCoverage coverage;  ///< of the RGB cameras' field of view (cloud stage)
 };
 using CloudPtr = std::shared_ptr<CloudOut>;
 
@@ -109,7 +112,8 @@ struct Runtime::Impl {
   bool started = false;
 
   std::shared_ptr<const data::RigCalibration> calib0;
-  std::vector<std::size_t> cams;  ///< cameras in use (indices into calib0->cameras)
+  std::vector<std::size_t> cams;           ///< cameras in use (indices into calib0->cameras)
+  std::vector<std::size_t> coverage_cams;  ///< segmented cameras whose view coverage is counted
   std::vector<bool> cam_used;
 
   // Trajectory: a snapshot shared by the messages pushed after it; poses pushed one at a time
@@ -127,6 +131,10 @@ struct Runtime::Impl {
   StageStats st_lidar{"lidar_segmentation"}, st_seg{"image_segmentation"}, st_det{"rgb_detection"},
       st_therm{"thermal_detection"}, st_cloud{"cloud_fusion"}, st_ifuse{"image_fusion"},
       st_map{"map"}, st_sink{"evaluation_output"};
+  // Scan push → fused cloud at the sinks (sink thread only).
+  std::vector<double> e2e_latency_ms;
+  double e2e_first_s = 0.0, e2e_last_s = 0.0;
+  fusion::CameraCoverage coverage_total;
 
   // Queues (threaded mode).
   std::unique_ptr<BoundedQueue<ScanPtr>> q_lidar, q_cloud;
@@ -195,7 +203,10 @@ struct Runtime::Impl {
       cam_used[*k] = true;
     }
     for (std::size_t k = 0; k < cam_used.size(); ++k) {
-      if (cam_used[k]) cams.push_back(k);
+      if (!cam_used[k]) continue;
+      cams.push_back(k);
+      if (calib0->cameras[k].kind == SensorKind::kRgb && seg_on() && cfg.modules.cloud_fusion)
+        coverage_cams.push_back(k);
     }
     cam_state.resize(calib0->cameras.size());
 
@@ -458,6 +469,11 @@ struct Runtime::Impl {
         cloud_fusion->fuse_into(pts, s->lidar.get(), *s->traj, s->calib->T_B_L, outp->observations,
                                 &outp->fused);
         timer.finish();
+        if (!coverage_cams.empty()) {
+          const auto& c = cfg.cloud_fusion;
+          outp->coverage = fusion::camera_coverage(outp->fused.cloud, *s->calib, coverage_cams,
+                                                   c.min_range_m, c.max_range_m, c.min_depth_m);
+        }
       } catch (const std::exception& e) {
         st_cloud.add_failure();
         ++failures;
@@ -673,8 +689,19 @@ struct Runtime::Impl {
       u.changed = o.changed.get();
       for (Sink* k : sinks) k->on_map(u);
     }
+    const double now_s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - run_start).count();
+    const double latency_ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - o.scan->pushed)
+            .count();
+    if (e2e_latency_ms.empty()) e2e_first_s = now_s;
+    e2e_last_s = now_s;
+    e2e_latency_ms.push_back(latency_ms);
+    coverage_total += o.coverage;
     FusedScan fs;
     fs.seq = o.scan->seq;
+    fs.latency_ms = latency_ms;
+    fs.coverage = coverage_cams.empty() ? nullptr : &o.coverage;
     fs.id = o.scan->id;
     fs.calibration = o.scan->calib.get();
     fs.scan = o.scan->scan.get();
@@ -774,6 +801,7 @@ struct Runtime::Impl {
       s->calib = calib;
       s->traj = trajectory_now();
       s->scan = m.scan;
+      s->pushed = std::chrono::steady_clock::now();
       s->t_mid = m.scan->cloud.has_time()
                      ? m.scan->cloud.stamp + calib->lidar.sweep_duration_ns() / 2
                      : m.scan->cloud.stamp;
@@ -920,16 +948,33 @@ struct Runtime::Impl {
       }
     }
     r.stages = end.stats.stages;
+    r.scan_to_cloud = eval::summarize_end_to_end(e2e_latency_ms, e2e_first_s, e2e_last_s);
+    r.camera_coverage = coverage_total;
+    r.coverage_counted = !coverage_cams.empty();
     r.scans = scans_seen;
     r.images = images_seen;
     r.map_points_skipped = map_points_skipped.load();
     r.failed_messages = failures.load();
     r.label_digest = fnv1a(digest_cloud, &digest_image, sizeof(digest_image));
+    warn_low_coverage();
     {
       std::lock_guard lock(warn_mutex);
       r.warnings = warnings;
     }
     return r;
+  }
+
+  /// A real-time run that fused clouds without camera input (segmentation behind, frames
+  /// dropped, cameras silent) says so: its clouds look complete but are LiDAR-only in view.
+  void warn_low_coverage() {
+    const double share = coverage_total.share();
+    if (!realtime || !(share < options.min_camera_coverage)) return;
+    warn(fmt::format(
+        "real time: a camera informed only {:.0f} % of the points in the RGB cameras' view "
+        "({} of {}); the rest carry LiDAR-only labels (image segmentation dropped {} frame(s), "
+        "{:.0f} ms median per frame)",
+        100 * share, coverage_total.covered, coverage_total.in_fov, st_seg.drops(),
+        st_seg.summary(1.0).latency_ms_median));
   }
 
   void shutdown(std::vector<std::thread>& threads) {
