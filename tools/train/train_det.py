@@ -9,7 +9,6 @@ cells whose centre lies in the box's central region (radius 1.5 strides around t
 positives (the smaller box wins). Loss: sigmoid focal loss on all cells, distribution focal loss
 (GFL, reg_max 7) and GIoU on positives. Photometric augmentation as train_rgb.py, mirror.
 """
-import argparse
 import glob
 import json
 import math
@@ -24,6 +23,7 @@ import torch.nn.functional as F
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 import semfuse_data as sd  # noqa: E402
+import train_cli as tc  # noqa: E402
 from models import TinyDet, count_params  # noqa: E402
 
 DET_CLASSES = ["person", "bicycle", "car", "truck"]
@@ -266,22 +266,8 @@ def average_precision(model, I, Bx, mean, std, min_side=MIN_SIDE, thr=0.05):
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--data", default=os.path.join(HERE, "data"))
-    ap.add_argument("--out", default=os.path.join(HERE, "runs", "det"))
-    ap.add_argument("--test-seed", type=int, default=11)
-    ap.add_argument("--val-seed", type=int, default=20)
-    ap.add_argument("--minutes", type=float, default=40)
-    ap.add_argument("--batch", type=int, default=16)
-    ap.add_argument("--lr", type=float, default=3e-3)
-    ap.add_argument("--eval-every-min", type=float, default=10)
-    ap.add_argument("--threads", type=int, default=1)
-    ap.add_argument("--seed", type=int, default=0)
-    args = ap.parse_args()
-    torch.set_num_threads(args.threads)
-    torch.manual_seed(args.seed)
-    rng = np.random.default_rng(args.seed)
-    os.makedirs(args.out, exist_ok=True)
+    args = tc.training_parser("det", minutes=40, batch=16).parse_args()
+    rng = tc.start_training(args)
     I, Bx, seeds = load(args.data, exclude=(args.test_seed, args.val_seed))
     Iv, Bv, _ = load(args.data, seeds=[args.val_seed])
     Iv, Bv = Iv[::4], Bv[::4]

@@ -13,7 +13,6 @@ entropy + Lovasz-softmax. Writes last.pt (the model that ships: no selection on 
 validation seed, for information), stats.json; evaluate_lidar.py evaluates on the test seed and
 exports ONNX.
 """
-import argparse
 import json
 import math
 import os
@@ -28,6 +27,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 import lidar_common as lc  # noqa: E402
 import semfuse_data as sd  # noqa: E402
+import train_cli as tc  # noqa: E402
 from models import RangeDSNet, count_params  # noqa: E402
 
 NC = len(sd.LIDAR_CLASSES)
@@ -134,29 +134,14 @@ def evaluate_pixels(model, P, L, mean, std, batch=4):
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--data", default=os.path.join(HERE, "data"))
-    ap.add_argument("--out", default=os.path.join(HERE, "runs", "lidar"))
-    ap.add_argument("--test-seed", type=int, default=11, help="held out, never read here")
-    ap.add_argument("--val-seed", type=int, default=20, help="held out, periodic check")
-    ap.add_argument("--minutes", type=float, default=60)
-    ap.add_argument("--batch", type=int, default=4)
+    ap = tc.training_parser("lidar", minutes=60, batch=4, fine_tuning=True,
+                            arch_help="JSON kwargs of RangeDSNet")
     ap.add_argument("--crop-width", type=int, default=256)
-    ap.add_argument("--lr", type=float, default=3e-3)
     ap.add_argument("--lovasz", type=float, default=1.0)
     ap.add_argument("--rare-crop", type=float, default=0.0,
                     help="share of crops centred on a rare-class pixel")
-    ap.add_argument("--warmup", type=int, default=100)
-    ap.add_argument("--eval-every-min", type=float, default=10)
-    ap.add_argument("--arch", default="{}", help="JSON kwargs of RangeDSNet")
-    ap.add_argument("--threads", type=int, default=1)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--init", default="", help="start from this checkpoint (fine-tuning)")
     args = ap.parse_args()
-    torch.set_num_threads(args.threads)
-    torch.manual_seed(args.seed)
-    rng = np.random.default_rng(args.seed)
-    os.makedirs(args.out, exist_ok=True)
+    rng = tc.start_training(args)
 
     # Training seeds: every lidar_seed*.npz but the test and validation seeds; files that appear
     # while training runs (the export still going) are added every few minutes.

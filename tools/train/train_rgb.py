@@ -9,7 +9,6 @@ std). Augmentation (domain randomisation on top of the per-seed lighting of the 
 brightness, contrast, gamma, per-channel gain, saturation, Gaussian noise, blur, mirror, random
 scale / crop. Weighted cross entropy + Lovasz-softmax. The cosine schedule runs over --minutes.
 """
-import argparse
 import glob
 import json
 import math
@@ -24,6 +23,7 @@ import torch.nn.functional as F
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 import semfuse_data as sd  # noqa: E402
+import train_cli as tc  # noqa: E402
 from models import ImageDSNet, count_params  # noqa: E402
 from train_lidar import lovasz_softmax  # noqa: E402
 
@@ -136,26 +136,10 @@ def evaluate(model, I, L, mean, std, batch=16):
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--data", default=os.path.join(HERE, "data"))
-    ap.add_argument("--out", default=os.path.join(HERE, "runs", "rgb"))
-    ap.add_argument("--test-seed", type=int, default=11)
-    ap.add_argument("--val-seed", type=int, default=20)
-    ap.add_argument("--minutes", type=float, default=45)
-    ap.add_argument("--batch", type=int, default=8)
-    ap.add_argument("--lr", type=float, default=3e-3)
-    ap.add_argument("--eval-every-min", type=float, default=10)
+    ap = tc.training_parser("rgb", minutes=45, batch=8, fine_tuning=True)
     ap.add_argument("--rare-zoom", type=float, default=0.0)
-    ap.add_argument("--warmup", type=int, default=100)
-    ap.add_argument("--arch", default="{}")
-    ap.add_argument("--threads", type=int, default=1)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--init", default="", help="start from this checkpoint (fine-tuning)")
     args = ap.parse_args()
-    torch.set_num_threads(args.threads)
-    torch.manual_seed(args.seed)
-    rng = np.random.default_rng(args.seed)
-    os.makedirs(args.out, exist_ok=True)
+    rng = tc.start_training(args)
     I, L, seeds = load(args.data, exclude=(args.test_seed, args.val_seed))
     Iv, Lv, _ = load(args.data, seeds=[args.val_seed])
     Iv, Lv = Iv[::4], Lv[::4]
