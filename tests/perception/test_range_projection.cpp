@@ -168,20 +168,31 @@ void knn_reference(const RangeImage& img, const std::vector<float>& probs, std::
   }
 }
 
-TEST(BackProjection, KnnVoteMatchesTheNaiveReference) {
-  // A random 360° scan: many points per pixel, so many points lose their pixel.
-  std::mt19937 rng(11);
+/// `n` points at random directions (full turn, -24°..2° elevation) and ranges 2–40 m.
+PointCloud random_scan(int n, std::mt19937& rng) {
   std::uniform_real_distribution<double> az(-std::numbers::pi, std::numbers::pi),
       el(-24 * kDeg, 2 * kDeg), r(2.0, 40.0);
   PointCloud cloud;
-  for (int i = 0; i < 20000; ++i) {
+  for (int i = 0; i < n; ++i) {
     const PointCloud p = point_at(az(rng), el(rng), r(rng));
     cloud.push_back(p.x[0], p.y[0], p.z[0]);
   }
+  return cloud;
+}
+
+/// A coarse 16 × 128 range image of `cloud`: many points share a pixel.
+RangeImage project_16x128(const PointCloud& cloud) {
   RangeProjectionConfig pc;
   pc.height = 16;
   pc.width = 128;
-  const RangeImage img = RangeProjection(pc).project(cloud);
+  return RangeProjection(pc).project(cloud);
+}
+
+TEST(BackProjection, KnnVoteMatchesTheNaiveReference) {
+  // A random 360° scan: many points per pixel, so many points lose their pixel.
+  std::mt19937 rng(11);
+  const PointCloud cloud = random_scan(20000, rng);
+  const RangeImage img = project_16x128(cloud);
   const std::size_t C = 4;
   std::vector<float> probs(img.pixels() * C);
   std::uniform_real_distribution<float> u(0.01f, 1.f);
@@ -208,17 +219,7 @@ TEST(BackProjection, FilledPixelSoftmaxMatchesThePerPixelSoftmax) {
   // Planar logits (C × H·W) on a partly filled image: every filled pixel gets softmax(logits),
   // computed in planar vector loops; "probabilities" scores are copied as they are.
   std::mt19937 rng(5);
-  std::uniform_real_distribution<double> az(-std::numbers::pi, std::numbers::pi),
-      el(-24 * kDeg, 2 * kDeg), r(2.0, 40.0);
-  PointCloud cloud;
-  for (int i = 0; i < 900; ++i) {
-    const PointCloud p = point_at(az(rng), el(rng), r(rng));
-    cloud.push_back(p.x[0], p.y[0], p.z[0]);
-  }
-  RangeProjectionConfig pc;
-  pc.height = 16;
-  pc.width = 128;
-  const RangeImage img = RangeProjection(pc).project(cloud);
+  const RangeImage img = project_16x128(random_scan(900, rng));
   ASSERT_GT(img.filled(), 100u);
   ASSERT_LT(img.filled(), img.pixels());
   const std::size_t C = 13, P = img.pixels();
