@@ -4,12 +4,23 @@
 #include <cstdint>
 #include <filesystem>
 
+#include <opencv2/core.hpp>
+
 #include "semfuse/config/pipeline_config.hpp"
 #include "semfuse/core/taxonomy.hpp"
 #include "semfuse/eval/evaluator.hpp"
 #include "semfuse/pipeline/sink.hpp"
 
 namespace semfuse::pipeline {
+
+/// A fused frame as pictures: its labels (CV_8UC1, segmentation resolution) and the labels'
+/// colours blended over the camera image with the RGB detections drawn (BGR, camera resolution).
+struct FrameImages {
+  cv::Mat labels;
+  cv::Mat overlay;
+};
+/// The pictures of `frame`; both empty when the frame has no segmentation.
+[[nodiscard]] FrameImages render_frame(const FusedFrame& frame, const Taxonomy& taxonomy);
 
 /// Writes clouds/<frame>.ply, images/<camera>/<frame>_{overlay,labels}.png and, at the end,
 /// map.ply, map.semfuse-map and map_topdown.png into a folder, every file atomically.

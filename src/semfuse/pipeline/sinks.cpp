@@ -31,6 +31,17 @@ const SemanticCloud* map_to_write(const RunEnd& end) {
 
 }  // namespace
 
+FrameImages render_frame(const FusedFrame& f, const Taxonomy& taxonomy) {
+  if (f.raw == nullptr || f.labels == nullptr) return {};
+  FrameImages out;
+  out.labels = io::labels_to_mat(*f.labels, f.raw->width(), f.raw->height());
+  cv::Mat rgb = f.frame->image;
+  if (rgb.channels() == 1) cv::cvtColor(rgb, rgb, cv::COLOR_GRAY2BGR);
+  out.overlay = io::overlay_labels(rgb, resize_nearest(out.labels, rgb.cols, rgb.rows), taxonomy);
+  if (f.detections != nullptr) io::draw_detections(out.overlay, *f.detections, taxonomy);
+  return out;
+}
+
 OutputSink::OutputSink(fs::path dir, config::OutputConfig config, const Taxonomy& taxonomy)
     : dir_(std::move(dir)), config_(config), tax_(taxonomy) {}
 
@@ -47,15 +58,10 @@ void OutputSink::on_scan(const FusedScan& scan) {
 void OutputSink::on_frame(const FusedFrame& f) {
   ++frames_;
   if (f.raw == nullptr || !config_.images || !every(frames_, config_.images_every)) return;
-  const int w = f.raw->width(), h = f.raw->height();
-  const cv::Mat labels = io::labels_to_mat(*f.labels, w, h);
-  cv::Mat rgb = f.frame->image;
-  if (rgb.channels() == 1) cv::cvtColor(rgb, rgb, cv::COLOR_GRAY2BGR);
-  cv::Mat overlay = io::overlay_labels(rgb, resize_nearest(labels, rgb.cols, rgb.rows), tax_);
-  if (f.detections != nullptr) io::draw_detections(overlay, *f.detections, tax_);
+  const FrameImages images = render_frame(f, tax_);
   const fs::path dir = dir_ / "images" / f.calibration->cameras[f.camera].name;
-  io::write_png(dir / (f.id + "_overlay.png"), overlay);
-  io::write_png(dir / (f.id + "_labels.png"), labels);
+  io::write_png(dir / (f.id + "_overlay.png"), images.overlay);
+  io::write_png(dir / (f.id + "_labels.png"), images.labels);
   ++images_written_;
 }
 
