@@ -13,6 +13,9 @@ option(SEMFUSE_WERROR "Treat warnings as errors (CI sets this)" OFF)
 option(SEMFUSE_BUILD_TESTS "Build the unit tests" ON)
 option(SEMFUSE_BUILD_BENCHMARKS "Build the Google Benchmarks" ON)
 option(SEMFUSE_FUZZ "Build the libFuzzer targets in fuzz/ (clang; preset fuzz)" OFF)
+# The ROS 1 front-end (ros/): AUTO builds it when the ROS CMake configs are found.
+set(SEMFUSE_ROS AUTO CACHE STRING "Build the ROS 1 node and bag tools in ros/ (AUTO, ON, OFF)")
+set_property(CACHE SEMFUSE_ROS PROPERTY STRINGS AUTO ON OFF)
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(SemfuseModule)
@@ -45,4 +48,10 @@ endif()
 if(SEMFUSE_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)
   add_subdirectory(benchmarks)
+endif()
+
+# Last, and in its own directory: the ROS CMake files (catkin) set variables and targets that must
+# not reach the library targets above.
+if(NOT SEMFUSE_ROS STREQUAL "OFF")
+  add_subdirectory(ros)
 endif()

@@ -324,6 +324,16 @@ open(sys.argv[2],'wb').write(b)" "$M" corrupt.semfuse-map
     done
     [ ! -e x.ply ] || fail "a failed export wrote x.ply"
     ;;
+  export_bag_without_ros)
+    # A semfuse without semfuse-export-bag beside it (a build without ROS) says so in one line.
+    expect 0 "$SEMFUSE" --help
+    grep -q "export-bag" out.txt || fail "--help does not list export-bag"
+    mkdir -p alone && cp "$SEMFUSE" alone/semfuse
+    expect 1 alone/semfuse export-bag seq out.bag
+    [ "$(wc -l <err.txt)" -eq 1 ] || fail "not one line: $(cat err.txt)"
+    grep -q "built without ROS" err.txt || fail "no 'built without ROS': $(cat err.txt)"
+    [ ! -e out.bag ] || fail "a bag was written"
+    ;;
   *)
     fail "unknown case"
     ;;
