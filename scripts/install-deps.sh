@@ -9,6 +9,13 @@ PACKAGES=(
   libopencv-dev libtbb-dev libembree-dev libabsl-dev liboctomap-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   python3 python3-torch python3-onnx python3-opencv  # check-layering.py, CLI tests, export_mininet3d.py
+  # ROS 1 (ros/: semfuse_node, semfuse-export-bag; docs/ros.md): Debian 12's own packages.
+  ros-core rosbash python3-rosbag catkin
+  libroscpp-dev librosbag-dev librosbag-storage-dev libtf2-ros-dev libcv-bridge-dev
+  libsensor-msgs-dev libnav-msgs-dev libvisualization-msgs-dev libdiagnostic-msgs-dev
+  ros-std-msgs ros-geometry-msgs ros-sensor-msgs                 # .msg files (rosbag play, rostopic)
+  python3-sensor-msgs python3-geometry-msgs python3-tf2-msgs     # rostopic in the ROS tests
+  python3-nav-msgs python3-visualization-msgs python3-diagnostic-msgs
 )
 
 missing=()
