@@ -6,12 +6,11 @@
 #include <spdlog/spdlog.h>
 
 #include <CLI/CLI.hpp>
-#include <cstdio>
-#include <exception>
 
 #include "bag_export.hpp"
 #include "semfuse/io/sources.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
+#include "tool_main.hpp"
 
 namespace {
 
@@ -65,13 +64,5 @@ int main(int argc, char** argv) {
                "semfuse export-bag"};
   Options o;
   add_options(app, o);
-  try {
-    app.parse(argc, argv);
-    return run(o);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e);
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "semfuse export-bag: error: %s\n", e.what());
-    return 1;
-  }
+  return semfuse::ros1::tool_main(app, argc, argv, [&] { return run(o); });
 }

@@ -8,8 +8,13 @@ FrameAssembler::FrameAssembler(std::string camera, bool depth, bool labels, doub
       labels_(labels),
       timeout_ns_(from_seconds(part_timeout_s)) {}
 
-bool FrameAssembler::complete(const Pending& p) const {
-  return !p.image.empty() && (!depth_ || !p.depth.empty()) && (!labels_ || !p.labels.empty());
+bool FrameAssembler::settled(Stamp t, const Pending& p) const {
+  // A part is settled when it is here, not expected, or its topic has gone past t.
+  const auto done = [&](bool expected, const cv::Mat& m, FramePart part) {
+    return !expected || !m.empty() || last_[static_cast<int>(part)] > t;
+  };
+  return done(true, p.image, FramePart::kImage) && done(depth_, p.depth, FramePart::kDepth) &&
+         done(labels_, p.labels, FramePart::kLabels);
 }
 
 AssembledFrame FrameAssembler::make(Stamp stamp, Pending& p) {
@@ -28,6 +33,8 @@ AssembledFrame FrameAssembler::make(Stamp stamp, Pending& p) {
 }
 
 std::vector<AssembledFrame> FrameAssembler::add(FramePart part, Stamp stamp, cv::Mat image) {
+  Stamp& last = last_[static_cast<int>(part)];
+  last = std::max(last, stamp);
   Pending& p = pending_[stamp];
   (part == FramePart::kImage   ? p.image
    : part == FramePart::kDepth ? p.depth
@@ -38,7 +45,7 @@ std::vector<AssembledFrame> FrameAssembler::add(FramePart part, Stamp stamp, cv:
   while (!pending_.empty()) {
     auto it = pending_.begin();
     const bool timed_out = newest - it->first > timeout_ns_;
-    if (!complete(it->second) && !timed_out) break;
+    if (!settled(it->first, it->second) && !timed_out) break;
     if (!it->second.image.empty()) out.push_back(make(it->first, it->second));
     pending_.erase(it);  // parts without an image are of no use
   }

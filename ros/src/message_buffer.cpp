@@ -20,7 +20,7 @@ AddResult MessageBuffer::add(const std::string& stream, data::SourceMessage mess
   if (!any_) first_ = t;
   newest_ = any_ ? std::max(newest_, t) : t;
   any_ = true;
-  queue_.emplace(t, Entry{std::move(message), needs_poses_until});
+  queue_.emplace(t, Entry{std::move(message), needs_poses_until, std::chrono::steady_clock::now()});
   return AddResult::kQueued;
 }
 
@@ -40,12 +40,14 @@ bool MessageBuffer::streams_reached(Stamp t) const {
 
 Released MessageBuffer::take(Stamp poses_until, bool wait_for_streams) {
   Released out;
+  const auto now = std::chrono::steady_clock::now();
+  const std::chrono::duration<double> max_wait(config_.max_wait_s);
   while (!queue_.empty()) {
     auto head = queue_.begin();
     const Stamp t = head->first;
     if (wait_for_streams && !streams_reached(t)) break;
     if (head->second.needs_poses_until > poses_until) {
-      if (wait_for_streams && newest_ - t <= from_seconds(config_.max_wait_s)) break;
+      if (wait_for_streams && now - head->second.arrived <= max_wait) break;
       if (out.dropped_without_pose++ == 0) out.first_uncovered = head->second.needs_poses_until;
       queue_.erase(head);
       continue;

@@ -7,6 +7,7 @@
 /// no thermal), and a stamp far behind what was released is a time jump (bag loop, /clock
 /// reset) that the caller answers by resetting its temporal state.
 
+#include <chrono>
 #include <cstddef>
 #include <map>
 #include <string>
@@ -17,13 +18,15 @@
 
 namespace semfuse::ros1 {
 
-/// Timing of the buffer, in seconds of data time (message stamps).
+/// Timing of the buffer, in seconds of data time (message stamps) but for max_wait_s.
 struct MessageBufferConfig {
   double stale_after_s = 1.0;  ///< a stream this far behind the newest message is not waited for
   /// How long the first messages wait for every stream to deliver once (a topic that starts
   /// a little late must not be out of order).
   double startup_s = 0.5;
-  double max_wait_s = 2.0;   ///< a message held longer (no poses) is dropped
+  /// A message held this long (wall time: a loaded machine delays topics by different amounts,
+  /// a missing transform stays missing) without its poses is dropped.
+  double max_wait_s = 2.0;
   double jump_back_s = 1.0;  ///< a stamp this far before the last released one is a time jump
 };
 
@@ -73,6 +76,7 @@ class MessageBuffer {
   struct Entry {
     data::SourceMessage message;
     Stamp needs_poses_until = 0;
+    std::chrono::steady_clock::time_point arrived;
   };
   [[nodiscard]] bool streams_reached(Stamp t) const;
   [[nodiscard]] bool live(const Stream& s) const;

@@ -28,7 +28,9 @@ int main(int argc, char** argv) {
   try {
     ros::NodeHandle nh, pnh("~");
     semfuse::ros1::SemfuseNode node(nh, pnh);
-    ros::AsyncSpinner spinner(1);
+    // Several threads, so that tf and small topics are not queued behind image conversions
+    // (the callbacks of one topic still run one at a time, in order).
+    ros::AsyncSpinner spinner(4);
     spinner.start();
     while (!g_stop && ros::ok()) std::this_thread::sleep_for(std::chrono::milliseconds(50));
     spinner.stop();

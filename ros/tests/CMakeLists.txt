@@ -16,4 +16,4 @@ semfuse_warnings(semfuse-ros-check)
 add_test(NAME ros_node_integration
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/node_integration.sh ${CMAKE_BINARY_DIR}
           ${CMAKE_CURRENT_BINARY_DIR}/integration)
-set_tests_properties(ros_node_integration PROPERTIES LABELS ros TIMEOUT 240)
+set_tests_properties(ros_node_integration PROPERTIES LABELS ros TIMEOUT 480)

@@ -17,6 +17,7 @@
 #include "semfuse/io/ply.hpp"
 #include "semfuse/io/sources.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
+#include "tool_main.hpp"
 
 namespace {
 
@@ -112,13 +113,5 @@ int main(int argc, char** argv) {
   app.add_option("--min-agreement", o.min_agreement, "Least fraction of points with equal labels");
   app.add_option("--min-clouds", o.min_clouds, "Least number of clouds (from --after-s on)");
   app.add_option("--after-s", o.after_s, "Count clouds from this long after the first scan");
-  try {
-    app.parse(argc, argv);
-    return run(o);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e);
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "semfuse-ros-check: error: %s\n", e.what());
-    return 1;
-  }
+  return semfuse::ros1::tool_main(app, argc, argv, [&] { return run(o); });
 }

@@ -36,18 +36,29 @@ TEST(FrameAssembler, WithoutDepthTheFrameGoesOnAfterTheTimeoutSayingWhatIsMissin
   EXPECT_TRUE(out[0].frame->depth_mm.empty());
 }
 
-TEST(FrameAssembler, FramesLeaveInStampOrderAndPartsWithoutAnImageAreDropped) {
-  FrameAssembler a("thermal", /*depth=*/false, /*labels=*/true, 0.3);
+TEST(FrameAssembler, APartWhoseTopicMovedPastTheFrameIsMissingAndPartsWithoutImageAreDropped) {
+  FrameAssembler a("thermal", /*depth=*/false, /*labels=*/true, 1.0);
   EXPECT_TRUE(a.add(FramePart::kLabels, kT0, mat(CV_8UC1)).empty());  // its image never comes
   EXPECT_TRUE(a.add(FramePart::kImage, kT0 + from_seconds(0.1), mat(CV_8UC1)).empty());
-  EXPECT_TRUE(a.add(FramePart::kLabels, kT0 + from_seconds(0.2), mat(CV_8UC1)).empty());
-  // The 0.1 s frame is complete but waits behind the 0 s one until that one times out.
-  auto out = a.add(FramePart::kLabels, kT0 + from_seconds(0.1), mat(CV_8UC1));
-  EXPECT_TRUE(out.empty());
-  out = a.add(FramePart::kImage, kT0 + from_seconds(0.35), mat(CV_8UC1));
+  // The labels topic is at 0.2 s: the 0.1 s frame will get none and goes on without.
+  auto out = a.add(FramePart::kLabels, kT0 + from_seconds(0.2), mat(CV_8UC1));
   ASSERT_EQ(out.size(), 1u);
   EXPECT_EQ(out[0].frame->stamp, kT0 + from_seconds(0.1));
   EXPECT_EQ(out[0].frame->index, 0u);
+  EXPECT_EQ(out[0].missing, std::vector<FramePart>{FramePart::kLabels});
+  out = a.add(FramePart::kImage, kT0 + from_seconds(0.2), mat(CV_8UC1));
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_TRUE(out[0].missing.empty());
+}
+
+TEST(FrameAssembler, ALaggingPartTopicIsWaitedForUpToTheTimeout) {
+  FrameAssembler a("rgb0", /*depth=*/false, /*labels=*/true, 1.0);
+  EXPECT_TRUE(a.add(FramePart::kImage, kT0, mat(CV_8UC3)).empty());
+  EXPECT_TRUE(a.add(FramePart::kImage, kT0 + from_seconds(0.5), mat(CV_8UC3)).empty());
+  EXPECT_TRUE(a.add(FramePart::kImage, kT0 + from_seconds(0.9), mat(CV_8UC3)).empty());
+  const auto out = a.add(FramePart::kLabels, kT0, mat(CV_8UC1));  // 0.9 s late, still in time
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_TRUE(out[0].missing.empty());
 }
 
 }  // namespace

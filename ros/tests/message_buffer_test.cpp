@@ -3,6 +3,8 @@
 
 #include <gtest/gtest.h>
 
+#include <thread>
+
 #include "message_buffer.hpp"
 
 namespace semfuse::ros1 {
@@ -28,7 +30,7 @@ MessageBuffer two_streams() {
   MessageBufferConfig c;
   c.stale_after_s = 1.0;
   c.startup_s = 0.2;
-  c.max_wait_s = 2.0;
+  c.max_wait_s = 0.5;
   c.jump_back_s = 1.0;
   MessageBuffer b(c);
   b.add_stream("lidar");
@@ -58,12 +60,14 @@ TEST(MessageBuffer, WaitsForPosesAndDropsWhatTheyNeverCover) {
   ASSERT_EQ(b.add("rgb0", message(ms(110)), ms(310)), AddResult::kQueued);
   EXPECT_TRUE(b.release(ms(150)).messages.empty());  // the head needs poses until 200 ms
   EXPECT_EQ(stamps(b.release(ms(250))), (std::vector<Stamp>{ms(0), ms(10)}));
-  // Data moves on 2.5 s without poses: the held messages are dropped and reported.
-  ASSERT_EQ(b.add("lidar", message(ms(2600)), ms(2800)), AddResult::kQueued);
-  ASSERT_EQ(b.add("rgb0", message(ms(2610)), ms(2710)), AddResult::kQueued);
+  ASSERT_EQ(b.add("lidar", message(ms(200)), ms(400)), AddResult::kQueued);
+  ASSERT_EQ(b.add("rgb0", message(ms(210)), ms(310)), AddResult::kQueued);
+  EXPECT_TRUE(b.release(ms(250)).messages.empty());  // waiting, not dropped yet
+  // No poses for longer than max_wait_s (wall time): the held messages are dropped, reported.
+  std::this_thread::sleep_for(std::chrono::milliseconds(600));
   const Released r = b.release(ms(250));
   EXPECT_TRUE(r.messages.empty());
-  EXPECT_EQ(r.dropped_without_pose, 2u);
+  EXPECT_EQ(r.dropped_without_pose, 3u);  // 100, 110 and 200 ms; 210 waits for the LiDAR
   EXPECT_EQ(r.first_uncovered, ms(300));
 }
 

@@ -4,7 +4,8 @@
 #   1. the whole bag: the semantic clouds have the published fields and the labels of `semfuse run`
 #      on the same sequence with the same config for >= 99 % of the points (offline mode);
 #   2. the camera topics stop after 1 s: semantic clouds keep coming (LiDAR-only) and the node
-#      says which camera it fuses without.
+#      says which camera it fuses without; then the LiDAR data is played again (a bag loop): the
+#      node reports the time jump and its fresh run publishes the clouds again.
 # Everything it starts is stopped on exit. Usage: node_integration.sh BUILD_DIR WORK_DIR
 set -euo pipefail
 BUILD=$(cd "$1" && pwd)
@@ -106,12 +107,20 @@ PIDS+=($PLAY_PID)
 # shellcheck disable=SC2086
 rosbag play -q -d 1 -u 1 in.bag --topics $CAMERA_TOPICS >play_cameras.log 2>&1
 wait "$PLAY_PID"
+# 3. The same LiDAR data once more, as `rosbag play --loop` does: time jumps back 3.5 s, the
+#    node starts a fresh run instead of refusing the older poses.
+rosbag play -q in.bag --topics /lidar/points /tf /tf_static >play_again.log 2>&1
 end_node degraded
 "$BUILD/semfuse-ros-check" --bag degraded.bag --topic /degraded/semantic_cloud --data seq \
   --after-s 2.2 --min-clouds 5 ||
   fail "no semantic clouds after the cameras stopped (node log: $WORK/degraded.log)"
 grep -q "fusing without this camera" degraded.log ||
   fail "the node did not warn that it fuses without the cameras: $(cat degraded.log)"
+grep -q "time jumped back" degraded.log ||
+  fail "the node did not report the time jump of the second play: $(cat degraded.log)"
+"$BUILD/semfuse-ros-check" --bag degraded.bag --topic /degraded/semantic_cloud --data seq \
+  --min-clouds $((SCANS + SCANS - 4)) ||
+  fail "too few semantic clouds after the time jump (node log: $WORK/degraded.log)"
 
 stop "$MASTER_PID" TERM
-echo "PASS: node clouds match the offline run; LiDAR-only after the cameras stopped"
+echo "PASS: node clouds match the offline run; LiDAR-only after the cameras stopped; time jump"
