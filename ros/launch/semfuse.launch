@@ -1,7 +1,6 @@
 <!-- semfuse_node with the same YAML config as `semfuse run`. With a bag exported by
-     `semfuse export-bag` (docs/ros.md):
-       roslaunch semfuse semfuse.launch calibration:=$PWD/seq config:=$PWD/configs/default.yaml
-       rosbag play --clock seq.bag
+     `semfuse export-bag` (docs/ros.md): roslaunch semfuse semfuse.launch calibration:=$PWD/seq
+     config:=$PWD/configs/default.yaml, then rosbag play with the clock option (use_sim_time).
      Topic names follow ros/src/topics.hpp; remap them for your drivers below. -->
 <launch>
   <arg name="config" default="" doc="pipeline YAML (configs/default.yaml documents it); empty: defaults"/>
@@ -14,7 +13,7 @@
   <arg name="base_frame" default="base_link"/>
   <arg name="map_rate_hz" default="1.0"/>
   <arg name="publish_probabilities" default="false"/>
-  <arg name="use_sim_time" default="true" doc="true when playing a bag with rosbag play --clock"/>
+  <arg name="use_sim_time" default="true" doc="true when a bag is played with its clock (rosbag play, clock option)"/>
   <arg name="rviz" default="false"/>
 
   <param name="/use_sim_time" value="$(arg use_sim_time)"/>

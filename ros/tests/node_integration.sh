@@ -91,7 +91,9 @@ end_node() {
 
 # 1. The whole bag, offline-equivalent: the clouds of `semfuse run`.
 run_node full
-rosbag play -q -d 1 in.bag >play_full.log 2>&1
+# At half speed: a loaded machine (CI runs tests in parallel) delays topics by different amounts,
+# and the offline-equivalent run needs every message on time.
+rosbag play -q -d 1 -r 0.5 in.bag >play_full.log 2>&1
 end_node full
 "$BUILD/semfuse-ros-check" --bag full.bag --topic /full/semantic_cloud --data seq \
   --offline offline/clouds --min-agreement 0.99 --min-clouds $((SCANS - 2)) ||
