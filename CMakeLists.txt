@@ -13,6 +13,8 @@ option(SEMFUSE_WERROR "Treat warnings as errors (CI sets this)" OFF)
 option(SEMFUSE_BUILD_TESTS "Build the unit tests" ON)
 option(SEMFUSE_BUILD_BENCHMARKS "Build the Google Benchmarks" ON)
 option(SEMFUSE_FUZZ "Build the libFuzzer targets in fuzz/ (clang; preset fuzz)" OFF)
+set(SEMFUSE_VIEWER AUTO CACHE STRING "Browser viewer (needs cpp-httplib): AUTO, ON or OFF")
+set_property(CACHE SEMFUSE_VIEWER PROPERTY STRINGS AUTO ON OFF)
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(SemfuseModule)
@@ -30,6 +32,7 @@ find_package(nlohmann_json 3 REQUIRED)  # nuScenes tables (io)
 find_package(Threads REQUIRED)
 
 add_subdirectory(src/semfuse)
+add_subdirectory(web)
 add_subdirectory(apps/semfuse)
 
 if(SEMFUSE_BUILD_TESTS)

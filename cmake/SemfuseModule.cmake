@@ -32,9 +32,13 @@ function(semfuse_module name)
   add_library(semfuse::${name} ALIAS ${target})
 endfunction()
 
-# semfuse_test(<name> SOURCES... DEPS...) : a GoogleTest executable registered with CTest.
+# semfuse_test(<name> SOURCES... DEPS... [LABEL l]) : a GoogleTest executable registered with
+# CTest, labelled with its name (or LABEL).
 function(semfuse_test name)
-  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  cmake_parse_arguments(ARG "" "LABEL" "SOURCES;DEPS" ${ARGN})
+  if(NOT ARG_LABEL)
+    set(ARG_LABEL ${name})
+  endif()
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gtest_main GTest::gmock)
   # Tests check private kernels against their scalar references, so they see src/ too.
@@ -43,7 +47,7 @@ function(semfuse_test name)
     SEMFUSE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     SEMFUSE_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
   semfuse_warnings(${name})
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${name})
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${ARG_LABEL})
 endfunction()
 
 # semfuse_benchmark(<name> SOURCES... DEPS...) : a Google Benchmark executable.

@@ -24,6 +24,12 @@ ALLOWED = {
     "eval": {"core", "data", "io"},
     "config": {"core", "data", "io"},
     "pipeline": {"core", "data", "perception", "fusion", "map", "io", "config", "eval"},
+    "viewer": {"core", "data", "fusion", "map", "io", "eval", "pipeline"},
+}
+# Front-ends outside src/ held to the same rule: the viewer's HTTP server (web/server) is a thin
+# layer over the viewer library and must not reach into the stages.
+FRONTENDS = {
+    "web/": {"core", "io", "viewer"},
 }
 # Single headers a module may include beyond ALLOWED: the stages' own config structs.
 ALLOWED_HEADERS = {
@@ -43,7 +49,14 @@ def module_of(rel):
     parts = rel.split("/")
     if len(parts) >= 3 and parts[0] in ("include", "src") and parts[1] == "semfuse":
         return parts[2]
+    for prefix in FRONTENDS:
+        if rel.startswith(prefix):
+            return prefix
     return None
+
+
+def allowed_for(module):
+    return FRONTENDS[module] if module in FRONTENDS else ALLOWED[module]
 
 
 def check(root):
@@ -67,12 +80,14 @@ def check(root):
                 errors.append(f"{rel}:{line}: includes simulator header {header} "
                               "(only the simulator's folders and apps/ may)")
                 continue
-            if module is None or target == module or module not in ALLOWED:
+            if module is None or target == module or (module not in ALLOWED and
+                                                       module not in FRONTENDS):
                 continue
-            if target in ALLOWED[module] or header in ALLOWED_HEADERS.get(module, set()):
+            if target in allowed_for(module) or header in ALLOWED_HEADERS.get(module, set()):
                 continue
+            allowed = ', '.join(sorted(allowed_for(module))) or 'nothing of ours'
             errors.append(f"{rel}:{line}: module '{module}' may not include {header} "
-                          f"(allowed: {', '.join(sorted(ALLOWED[module])) or 'nothing of ours'})")
+                          f"(allowed: {allowed})")
     for module in ALLOWED:
         if not (root / "src" / "semfuse" / module).is_dir() and not (
                 root / "include" / "semfuse" / module).is_dir():

@@ -9,6 +9,9 @@ PACKAGES=(
   libopencv-dev libtbb-dev libembree-dev libabsl-dev liboctomap-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   python3 python3-torch python3-onnx python3-opencv  # check-layering.py, CLI tests, export_mininet3d.py
+  libcpp-httplib-dev  # the browser viewer's HTTP server (web/server; cmake SEMFUSE_VIEWER)
+  libjs-three         # three.js for the viewer page, served from /usr/share/javascript/three
+  chromium            # headless browser of the viewer's browser tests (ctest -L web)
 )
 
 missing=()

@@ -6,3 +6,9 @@ target_link_libraries(semfuse PRIVATE semfuse::pipeline semfuse::config semfuse:
 target_compile_definitions(semfuse PRIVATE SEMFUSE_VERSION="${PROJECT_VERSION}"
   SEMFUSE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 semfuse_warnings(semfuse)
+# The browser viewer: the viewer library always; its HTTP front-end when cpp-httplib was found.
+target_link_libraries(semfuse PRIVATE semfuse::viewer)
+if(SEMFUSE_HAVE_VIEWER)
+  target_link_libraries(semfuse PRIVATE semfuse::web)
+  target_compile_definitions(semfuse PRIVATE SEMFUSE_HAVE_VIEWER)
+endif()

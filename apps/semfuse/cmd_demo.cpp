@@ -9,6 +9,7 @@
 #include <opencv2/core.hpp>
 
 #include "commands.hpp"
+#include "demo.hpp"
 #include "perception_setup.hpp"
 #include "semfuse/config/model_manifest.hpp"
 #include "semfuse/config/pipeline_config.hpp"
@@ -22,21 +23,6 @@ namespace semfuse::app {
 namespace fs = std::filesystem;
 
 namespace {
-
-struct DemoOptions {
-  std::string out = "semfuse-demo";
-  // 15 s of flight: ≈ 150 scans and 600 camera frames, about a minute of CPU on 2 cores.
-  double seconds = 15.0;
-  std::uint64_t seed = 7;
-  std::string perception = "simulated";
-  std::string config;
-  std::string models_root;
-  std::string modules;
-  int threads = 2;
-  int render_threads = 1;
-  bool realtime = false;
-  bool no_progress = false;
-};
 
 config::PipelineConfig demo_config(const DemoOptions& o) {
   config::PipelineConfig cfg;
@@ -86,7 +72,8 @@ config::PipelineConfig with_models(config::PipelineConfig cfg, const Taxonomy& t
 }
 
 pipeline::RunSummary run_one(const sim::Simulator& simulator, const config::PipelineConfig& cfg,
-                             const Taxonomy& tax, const DemoOptions& o, const fs::path& out) {
+                             const Taxonomy& tax, const DemoOptions& o, const fs::path& out,
+                             LiveView* live) {
   auto models = make_perception_models(cfg, tax, 0);
   spdlog::info("perception: {}", models.description);
   sim::SimulatorSourceOptions so;
@@ -95,6 +82,7 @@ pipeline::RunSummary run_one(const sim::Simulator& simulator, const config::Pipe
   pipeline::Pipeline p(cfg, tax, std::move(models));
   pipeline::RunOptions ro;
   ro.progress = !o.no_progress;
+  if (live != nullptr) live->attach(ro);
   return p.run(*source, out, ro);
 }
 
@@ -126,6 +114,8 @@ std::string comparison_md(
   return md;
 }
 
+}  // namespace
+
 void run_demo(const DemoOptions& o) {
   const auto t0 = std::chrono::steady_clock::now();
   const Taxonomy tax = io::default_taxonomy();
@@ -137,16 +127,19 @@ void run_demo(const DemoOptions& o) {
   const sim::Simulator simulator(sc, tax);
   const fs::path out(o.out);
   config::PipelineConfig base = demo_config(o);
+  // The viewer shows the first run (the simulated perception one with --perception both).
+  const auto live = maybe_live_view(o.view, tax, base.map.voxel_size_m, out, "semfuse demo");
 
   std::vector<std::pair<std::string, pipeline::RunSummary>> runs;
   if (o.perception == "simulated" || o.perception == "both") {
     config::PipelineConfig cfg = base;
     cfg.perception = config::PerceptionKind::kSimulated;
-    runs.emplace_back("simulated perception", run_one(simulator, cfg, tax, o, out));
+    runs.emplace_back("simulated perception", run_one(simulator, cfg, tax, o, out, live.get()));
   }
   if (o.perception == "models" || o.perception == "both") {
     const fs::path mout = o.perception == "both" ? out / "models" : out;
-    runs.emplace_back("real networks", run_one(simulator, with_models(base, tax), tax, o, mout));
+    runs.emplace_back("real networks", run_one(simulator, with_models(base, tax), tax, o, mout,
+                                               runs.empty() ? live.get() : nullptr));
     if (o.perception == "both") {
       pipeline::write_report(mout, runs.back().second, tax, "semfuse demo — real networks");
     }
@@ -172,9 +165,8 @@ void run_demo(const DemoOptions& o) {
       "Demo finished in {:.0f} s. Open {}/report.md (metrics.json, timing.png, "
       "map_topdown.png, clouds/, images/).\n",
       total, out.string());
+  if (live) live->serve_until_done();
 }
-
-}  // namespace
 
 void add_demo_command(CLI::App& app) {
   auto opt = std::make_shared<DemoOptions>();
@@ -207,6 +199,7 @@ void add_demo_command(CLI::App& app) {
       ->capture_default_str();
   cmd->add_flag("--realtime", opt->realtime, "Pace by the data's timestamps (drops when behind)");
   cmd->add_flag("--no-progress", opt->no_progress, "No progress output");
+  add_view_options(*cmd, opt->view, true);
   cmd->callback([opt] { run_demo(*opt); });
 }
 

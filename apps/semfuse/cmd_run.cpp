@@ -8,6 +8,7 @@
 #include <opencv2/core.hpp>
 
 #include "commands.hpp"
+#include "live_view.hpp"
 #include "perception_setup.hpp"
 #include "semfuse/config/pipeline_config.hpp"
 #include "semfuse/io/nuscenes.hpp"
@@ -33,6 +34,7 @@ struct RunOptions {
   int threads = 0;
   int max_scans = -1;
   bool no_progress = false;
+  ViewOptions view;
 };
 
 /// The networks named by the shipped configs/default.yaml (used when no --config is given).
@@ -118,9 +120,12 @@ void run_run(const RunOptions& o) {
   choose_perception(o, *source, cfg);
   auto models = make_perception_models(cfg, taxonomy, 0);
   spdlog::info("perception: {}", models.description);
+  const auto live =
+      maybe_live_view(o.view, taxonomy, cfg.map.voxel_size_m, o.out, source->description());
   pipeline::Pipeline p(cfg, taxonomy, std::move(models));
   pipeline::RunOptions ro;
   ro.progress = !o.no_progress;
+  if (live) live->attach(ro);
   const pipeline::RunSummary s = p.run(*source, o.out, ro);
   if (cfg.output.report) {
     pipeline::write_report(o.out, s, taxonomy, "semfuse run");
@@ -134,6 +139,7 @@ void run_run(const RunOptions& o) {
          "{}: nothing usable was processed (0 scans, 0 images; {} damaged inputs skipped, {} "
          "messages failed: see the warnings)",
          o.data, c.skipped_inputs, c.failed_messages);
+  if (live) live->serve_until_done();
 }
 
 }  // namespace
@@ -174,6 +180,7 @@ void add_run_command(CLI::App& app) {
   cmd->add_option("--max-scans", opt->max_scans, "Stop after this many LiDAR scans (0 = all)")
       ->check(CLI::NonNegativeNumber);
   cmd->add_flag("--no-progress", opt->no_progress, "No progress output");
+  add_view_options(*cmd, opt->view, true);
   cmd->callback([opt] { run_run(*opt); });
 }
 

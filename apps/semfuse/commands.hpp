@@ -25,5 +25,6 @@ void add_demo_command(CLI::App& app);
 void add_bench_command(CLI::App& app);
 void add_import_command(CLI::App& app);
 void add_map_command(CLI::App& app);
+void add_view_command(CLI::App& app);
 
 }  // namespace semfuse::app

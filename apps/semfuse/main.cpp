@@ -49,6 +49,7 @@ int main(int argc, char** argv) {
   semfuse::app::add_bench_command(app);
   semfuse::app::add_import_command(app);
   semfuse::app::add_map_command(app);
+  semfuse::app::add_view_command(app);
 
   auto logger = spdlog::stderr_color_mt("semfuse");
   spdlog::set_default_logger(logger);

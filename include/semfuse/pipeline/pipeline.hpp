@@ -34,6 +34,9 @@ struct RunOptions {
   /// does; false: the map is built on the way and scores the map only.
   bool gt_map_before_run = true;
   std::vector<Sink*> extra_sinks;  ///< more sinks (not owned), e.g. a viewer
+  /// Deliver MapUpdate::changed and FusedScan::points_W to the sinks (RuntimeOptions::map_updates
+  /// and world_points), e.g. for a viewer.
+  bool map_updates = false;
 };
 
 /// Owns the config and models of a run.

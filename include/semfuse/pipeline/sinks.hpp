@@ -3,6 +3,8 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <opencv2/core.hpp>
+#include <vector>
 
 #include "semfuse/config/pipeline_config.hpp"
 #include "semfuse/core/taxonomy.hpp"
@@ -10,6 +12,13 @@
 #include "semfuse/pipeline/sink.hpp"
 
 namespace semfuse::pipeline {
+
+/// The fused overlay of a frame as OutputSink writes it (BGR): the labels (width × height, scaled
+/// to the image) blended over the image, with the detection boxes when given.
+[[nodiscard]] cv::Mat render_overlay(const cv::Mat& image, const std::vector<Label>& labels,
+                                     int width, int height,
+                                     const std::vector<Detection>* detections,
+                                     const Taxonomy& taxonomy);
 
 /// Writes clouds/<frame>.ply, images/<camera>/<frame>_{overlay,labels}.png and, at the end,
 /// map.ply, map.semfuse-map and map_topdown.png into a folder, every file atomically.

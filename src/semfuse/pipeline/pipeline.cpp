@@ -81,7 +81,9 @@ RunSummary Pipeline::run(data::Source& source, const fs::path& out_dir, const Ru
   }
   RuntimeOptions ro;
   ro.image_overlay = evaluate;
-  ro.world_points = evaluate && gt != nullptr;
+  // A viewer (map_updates) also draws each scan in W, with or without the map.
+  ro.world_points = (evaluate && gt != nullptr) || opt.map_updates;
+  ro.map_updates = opt.map_updates;
   const auto calibration = source.calibration();
   ensure<InputError>(calibration != nullptr, "the data source has no calibration");
 

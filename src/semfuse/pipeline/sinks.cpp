@@ -31,6 +31,18 @@ const SemanticCloud* map_to_write(const RunEnd& end) {
 
 }  // namespace
 
+cv::Mat render_overlay(const cv::Mat& image, const std::vector<Label>& labels, int width,
+                       int height, const std::vector<Detection>* detections,
+                       const Taxonomy& taxonomy) {
+  const cv::Mat label_mat = io::labels_to_mat(labels, width, height);
+  cv::Mat rgb = image;
+  if (rgb.channels() == 1) cv::cvtColor(rgb, rgb, cv::COLOR_GRAY2BGR);
+  cv::Mat overlay =
+      io::overlay_labels(rgb, resize_nearest(label_mat, rgb.cols, rgb.rows), taxonomy);
+  if (detections != nullptr) io::draw_detections(overlay, *detections, taxonomy);
+  return overlay;
+}
+
 OutputSink::OutputSink(fs::path dir, config::OutputConfig config, const Taxonomy& taxonomy)
     : dir_(std::move(dir)), config_(config), tax_(taxonomy) {}
 
@@ -49,10 +61,7 @@ void OutputSink::on_frame(const FusedFrame& f) {
   if (f.raw == nullptr || !config_.images || !every(frames_, config_.images_every)) return;
   const int w = f.raw->width(), h = f.raw->height();
   const cv::Mat labels = io::labels_to_mat(*f.labels, w, h);
-  cv::Mat rgb = f.frame->image;
-  if (rgb.channels() == 1) cv::cvtColor(rgb, rgb, cv::COLOR_GRAY2BGR);
-  cv::Mat overlay = io::overlay_labels(rgb, resize_nearest(labels, rgb.cols, rgb.rows), tax_);
-  if (f.detections != nullptr) io::draw_detections(overlay, *f.detections, tax_);
+  const cv::Mat overlay = render_overlay(f.frame->image, *f.labels, w, h, f.detections, tax_);
   const fs::path dir = dir_ / "images" / f.calibration->cameras[f.camera].name;
   io::write_png(dir / (f.id + "_overlay.png"), overlay);
   io::write_png(dir / (f.id + "_labels.png"), labels);

@@ -1,0 +1,33 @@
+# The viewer's HTTP front-end (web/server) over the viewer library, with cpp-httplib from Debian
+# (libcpp-httplib-dev). SEMFUSE_VIEWER: AUTO builds it when cpp-httplib is found, ON requires
+# it, OFF leaves it out; without it the rest builds and `semfuse view` says what is missing.
+set(SEMFUSE_HAVE_VIEWER OFF PARENT_SCOPE)
+if(SEMFUSE_VIEWER STREQUAL "OFF")
+  return()
+endif()
+find_package(PkgConfig QUIET)
+if(PkgConfig_FOUND)
+  pkg_check_modules(HTTPLIB QUIET IMPORTED_TARGET cpp-httplib)
+endif()
+if(NOT HTTPLIB_FOUND)
+  if(SEMFUSE_VIEWER STREQUAL "ON")
+    message(FATAL_ERROR "SEMFUSE_VIEWER=ON but cpp-httplib was not found (apt install libcpp-httplib-dev)")
+  endif()
+  message(STATUS "viewer: off (cpp-httplib not found; apt install libcpp-httplib-dev)")
+  return()
+endif()
+# three.js is served from Debian's file (libjs-three); the page says so when it is missing.
+find_path(SEMFUSE_THREE_DIR build/three.min.js PATHS /usr/share/javascript/three NO_DEFAULT_PATH)
+if(NOT SEMFUSE_THREE_DIR)
+  message(STATUS "viewer: three.js not found (apt install libjs-three); the page will say so")
+  set(SEMFUSE_THREE_DIR /usr/share/javascript/three)
+endif()
+message(STATUS "viewer: on (cpp-httplib ${HTTPLIB_VERSION}, three.js in ${SEMFUSE_THREE_DIR})")
+add_library(semfuse_web STATIC server/viewer_server.cpp)
+target_include_directories(semfuse_web PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/server)
+target_link_libraries(semfuse_web PUBLIC semfuse::viewer PRIVATE PkgConfig::HTTPLIB fmt::fmt)
+target_compile_definitions(semfuse_web PRIVATE SEMFUSE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  SEMFUSE_THREE_DIR="${SEMFUSE_THREE_DIR}")
+semfuse_warnings(semfuse_web)
+add_library(semfuse::web ALIAS semfuse_web)
+set(SEMFUSE_HAVE_VIEWER ON PARENT_SCOPE)
