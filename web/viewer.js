@@ -16,7 +16,7 @@
     classes: [], enabled: [], blocks: new Map(), mapSeq: 0, voxelSize: 0.25,
     dirty: false, lastRebuild: 0, drawnCounts: [], drawnTotal: 0, colourMode: 'class',
     scanSeq: -1, scanPoints: 0, cameraSeq: new Map(), imagesLoaded: new Map(), summary: null,
-    fitted: false, polls: 0, errors: 0,
+    userMoved: false, polls: 0, errors: 0,
   };
 
   // ------------------------------------------------------------------ three.js scene
@@ -35,6 +35,7 @@
   camera.up.set(0, 0, 1);  // the map's frame W is z-up
   camera.position.set(-30, -30, 30);
   const controls = THREE.OrbitControls ? new THREE.OrbitControls(camera, renderer.domElement) : null;
+  if (controls) controls.addEventListener('start', () => { view.userMoved = true; });
   const mapGeometry = new THREE.BufferGeometry();
   const mapMaterial = new THREE.PointsMaterial({ size: 0.3, vertexColors: THREE.VertexColors });
   const mapPoints = new THREE.Points(mapGeometry, mapMaterial);
@@ -131,7 +132,7 @@
     view.drawnTotal = n;
     view.dirty = false;
     view.lastRebuild = performance.now();
-    if (!view.fitted && n > 0) fitCamera(pos.subarray(0, 3 * n));
+    if (!view.userMoved && n > 0) fitCamera(pos.subarray(0, 3 * n));  // follow the growing map
     document.getElementById('voxel-count').textContent = ' · ' + n + ' voxels drawn';
     updateLegend();
     draw();  // also when animation frames are throttled (background tab, headless)
@@ -146,7 +147,6 @@
     camera.position.set(centre.x - 0.55 * r, centre.y - 0.75 * r, centre.z + 0.6 * r);
     camera.lookAt(centre);
     if (controls) { controls.target.copy(centre); controls.update(); }
-    view.fitted = true;
   }
 
   // ------------------------------------------------------------------ scan, trajectory
@@ -234,12 +234,15 @@
         ' scans; images never fetched: ' + v.unseen_images + '; run time ' + fmt(s.wall_s, 1) + ' s';
   }
 
+  const PEOPLE_LISTED = 12;  // the largest groups; the rest are counted
   function showPeople(people) {
     const list = document.getElementById('people');
     if (!people.length) { list.innerHTML = '<li class="none">none yet</li>'; return; }
-    list.innerHTML = people.map((p) => '<li>x ' + fmt(p.position_W[0], 1) + ' m, y ' + fmt(p.position_W[1], 1) +
+    const more = people.length > PEOPLE_LISTED ?
+        '<li class="none">… and ' + (people.length - PEOPLE_LISTED) + ' smaller groups</li>' : '';
+    list.innerHTML = people.slice(0, PEOPLE_LISTED).map((p) => '<li>x ' + fmt(p.position_W[0], 1) + ' m, y ' + fmt(p.position_W[1], 1) +
         ' m, z ' + fmt(p.position_W[2], 1) + ' m — ' + p.voxels + ' voxels, confidence ' +
-        fmt(100 * p.confidence, 0) + ' %</li>').join('');
+        fmt(100 * p.confidence, 0) + ' %</li>').join('') + more;
   }
 
   // ------------------------------------------------------------------ state for tests

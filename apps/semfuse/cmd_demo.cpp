@@ -120,15 +120,16 @@ void run_demo(const DemoOptions& o) {
   const auto t0 = std::chrono::steady_clock::now();
   const Taxonomy tax = io::default_taxonomy();
   cv::setNumThreads(1);
+  const fs::path out(o.out);
+  config::PipelineConfig base = demo_config(o);
+  // The viewer serves from the start and shows the first run (simulated perception with
+  // --perception both).
+  const auto live = maybe_live_view(o.view, tax, base.map.voxel_size_m, out, "semfuse demo");
   sim::SimConfig sc;
   sc.seed = o.seed;
   sc.seconds = o.seconds;
   spdlog::info("simulating the default scene: seed {}, {:.0f} s of flight", o.seed, o.seconds);
   const sim::Simulator simulator(sc, tax);
-  const fs::path out(o.out);
-  config::PipelineConfig base = demo_config(o);
-  // The viewer shows the first run (the simulated perception one with --perception both).
-  const auto live = maybe_live_view(o.view, tax, base.map.voxel_size_m, out, "semfuse demo");
 
   std::vector<std::pair<std::string, pipeline::RunSummary>> runs;
   if (o.perception == "simulated" || o.perception == "both") {

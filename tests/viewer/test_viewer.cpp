@@ -128,8 +128,8 @@ TEST(People, TouchingPersonVoxelsAreOneGroupAtTheirMeanPosition) {
   std::vector<PersonVoxel> v;
   for (int z = 0; z < 6; ++z) v.push_back({{0, 0, z}, {0.f, 0.f, 0.25f * z}, 0.8f});  // a person
   v.push_back({{0, 2, 0}, {0.f, 0.5f, 0.f}, 0.6f});  // one empty voxel apart: bridged
-  for (int z = 0; z < 3; ++z) v.push_back({{40, 0, z}, {10.f, 0.f, 0.25f * z}, 0.5f});
-  v.push_back({{-40, 0, 0}, {-10.f, 0.f, 0.f}, 0.5f});  // a lone voxel: noise
+  for (int z = 0; z < 4; ++z) v.push_back({{40, 0, z}, {10.f, 0.f, 0.25f * z}, 0.5f});
+  for (int z = 0; z < 3; ++z) v.push_back({{-40, 0, z}, {-10.f, 0.f, 0.f}, 0.5f});  // noise
   const auto people = find_people(v);
   ASSERT_EQ(people.size(), 2u);
   EXPECT_EQ(people[0].voxels, 7u);

@@ -25,8 +25,9 @@ struct PersonVoxel {
 };
 
 /// Groups voxels that touch (26-neighbourhood, gaps up to `gap_voxels` empty voxels bridged) and
-/// returns the groups of at least `min_voxels`, largest first.
+/// returns the groups of at least `min_voxels` (smaller ones are label noise: a standing person
+/// fills some 2 × 2 × 7 voxels of 0.25 m), largest first.
 [[nodiscard]] std::vector<Person> find_people(const std::vector<PersonVoxel>& voxels,
-                                              int gap_voxels = 1, std::size_t min_voxels = 2);
+                                              int gap_voxels = 1, std::size_t min_voxels = 4);
 
 }  // namespace semfuse::viewer
