@@ -139,14 +139,19 @@
     publish();
   }
 
+  // Looks at the voxels' mean from above and behind (a steep view keeps the near edge from
+  // filling the picture), far enough back to see the whole bounding box.
   function fitCamera(pos) {
     const box = new THREE.Box3();
     box.setFromArray(pos);
-    const centre = box.getCenter(new THREE.Vector3()), size = box.getSize(new THREE.Vector3());
+    const size = box.getSize(new THREE.Vector3());
+    const mean = new THREE.Vector3();
+    for (let i = 0; i < pos.length; i += 3) mean.x += pos[i], mean.y += pos[i + 1], mean.z += pos[i + 2];
+    mean.divideScalar(Math.max(1, pos.length / 3));
     const r = Math.max(size.x, size.y, size.z, 10);
-    camera.position.set(centre.x - 0.55 * r, centre.y - 0.75 * r, centre.z + 0.6 * r);
-    camera.lookAt(centre);
-    if (controls) { controls.target.copy(centre); controls.update(); }
+    camera.position.set(mean.x - 0.35 * r, mean.y - 0.8 * r, mean.z + 1.05 * r);
+    camera.lookAt(mean);
+    if (controls) { controls.target.copy(mean); controls.update(); }
   }
 
   // ------------------------------------------------------------------ scan, trajectory
@@ -224,11 +229,12 @@
 
   const fmt = (v, d) => (typeof v === 'number' && isFinite(v)) ? v.toFixed(d) : '–';
   function showStages(s) {
-    const rows = s.stages.map((t) => '<tr><td>' + t.name + '</td><td>' + fmt(t.rate_hz, 2) + '</td><td>' +
+    const rows = Object.entries(s.stages).map(([name, t]) => '<tr><td>' + name + '</td><td>' + fmt(t.rate_hz, 2) + '</td><td>' +
         fmt(t.latency_ms_median, 1) + '</td><td>' + fmt(t.latency_ms_p95, 1) + '</td><td>' + t.drops +
         '</td><td>' + fmt(t.cpu_percent, 1) + '</td></tr>');
     document.querySelector('#stages tbody').innerHTML = rows.join('');
     const v = s.viewer;
+    if (v.scans + v.frames === 0) return;  // a finished run's folder: nothing was streamed
     document.getElementById('viewer-counters').textContent = 'viewer: ' + v.scans + ' scans, ' + v.frames +
         ' frames received; dropped to keep up: ' + v.dropped_frames + ' frames, ' + v.dropped_scans +
         ' scans; images never fetched: ' + v.unseen_images + '; run time ' + fmt(s.wall_s, 1) + ' s';
@@ -257,7 +263,7 @@
       mapSeq: view.mapSeq, voxels: view.drawnTotal, voxelCountsByClass: countsByName(),
       scanPoints: view.scanPoints, imagesLoaded: Object.fromEntries(view.imagesLoaded),
       people: view.summary ? view.summary.people.length : 0,
-      stages: view.summary ? view.summary.stages.length : 0, polls: view.polls, errors: view.errors,
+      stages: view.summary ? Object.keys(view.summary.stages).length : 0, polls: view.polls, errors: view.errors,
     };
   }
   function publish() {

@@ -246,7 +246,7 @@ TEST(RunFolder, AFinishedRunsMapOverlaysAndStagesAreLoaded) {
   ASSERT_TRUE(state->image(0).has_value());
   EXPECT_EQ(*state->image(0)->bytes, "newer");
   const std::string s = state->summary().dump(-1);
-  EXPECT_NE(s.find(R"("name":"map")"), std::string::npos) << s;
+  EXPECT_NE(s.find(R"("stages":{"map":{)"), std::string::npos) << s;
   EXPECT_NE(s.find(R"("drops":2)"), std::string::npos) << s;
   EXPECT_NE(s.find(R"("finished":true)"), std::string::npos) << s;
 }

@@ -93,6 +93,7 @@ bool load_metrics(const fs::path& file, ViewerState& state) {
       s.latency_ms_median = number(v, "latency_ms_median", file);
       s.latency_ms_p95 = number(v, "latency_ms_p95", file);
       s.cpu_percent = number(v, "cpu_percent", file);
+      s.cpu_ms_per_item = number(v, "cpu_ms_per_item", file);
       stages.push_back(s);
     }
   }

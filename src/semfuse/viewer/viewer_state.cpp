@@ -5,6 +5,8 @@
 #include <cmath>
 #include <cstring>
 
+#include "semfuse/eval/report.hpp"
+
 namespace semfuse::viewer {
 
 static_assert(std::endian::native == std::endian::little,
@@ -42,19 +44,6 @@ void put_voxel(std::string& out, const VoxelSample& v, float inv_max_entropy) {
   put(out, to_byte(v.confidence));
   put(out, to_byte(v.entropy * inv_max_entropy));
   put(out, std::uint8_t{0});
-}
-
-io::Json stage_json(const eval::StageTiming& s) {
-  io::Json j = io::Json::object();
-  j["name"] = s.name;
-  j["processed"] = s.processed;
-  j["drops"] = s.drops;
-  j["failures"] = s.failures;
-  j["rate_hz"] = s.rate_hz;
-  j["latency_ms_median"] = s.latency_ms_median;
-  j["latency_ms_p95"] = s.latency_ms_p95;
-  j["cpu_percent"] = s.cpu_percent;
-  return j;
 }
 
 io::Json counters_json(const ViewerCounters& c, std::uint64_t unseen) {
@@ -264,9 +253,7 @@ io::Json ViewerState::summary() const {
     scan["points"] = scan_.labels.size();
     j["scan"] = std::move(scan);
     j["trajectory"] = trajectory_json_locked();
-    io::Json stages = io::Json::array();
-    for (const auto& s : stages_) stages.push_back(stage_json(s));
-    j["stages"] = std::move(stages);
+    j["stages"] = eval::timing_to_json(stages_);  // as metrics.json has it
     j["wall_s"] = wall_s_;
     j["viewer"] = counters_json(counters_, unseen_images_);
     person_voxels.reserve(person_voxels_.size());
