@@ -6,7 +6,7 @@ semfuse_test(test_viewer SOURCES test_viewer.cpp LABEL web
 if(SEMFUSE_HAVE_VIEWER)
   semfuse_test(test_viewer_server SOURCES test_viewer_server.cpp LABEL web
     DEPS semfuse::web semfuse::viewer semfuse::io semfuse::core)
-  foreach(case usage not_a_run token_off_loopback view_seconds)
+  foreach(case usage not_a_run token_off_loopback view_seconds run_view)
     add_test(NAME cli_view_${case}
       COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_view.sh $<TARGET_FILE:semfuse> ${case}
               ${CMAKE_CURRENT_BINARY_DIR}/cli)

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # `semfuse view` as a user meets it (ctest -L web): usage errors, a folder that is no run, the
-# token rule off loopback, and --view-seconds ending the serving on its own.
+# token rule off loopback, --view-seconds ending the serving on its own, `semfuse run --view`.
 #   cli_view.sh SEMFUSE CASE WORKDIR
 set -uo pipefail
 SEMFUSE=$1
@@ -43,6 +43,13 @@ case "$CASE" in
     expect 0 "still serving" -- "$SEMFUSE" view --data "$WORK/run" --bind 127.0.0.1:0 \
       --view-seconds 1
     [ $(($(date +%s) - start)) -lt 30 ] || { echo "FAIL: --view-seconds 1 did not stop"; exit 1; }
+    ;;
+  run_view)  # `semfuse run --view` serves during the run and stops after --view-seconds
+    expect 0 "" -- "$SEMFUSE" sim --seed 5 --seconds 0.3 --out "$WORK/seq" --no-progress
+    expect 0 "viewer: open http://127.0.0.1:[0-9]*/ in a browser" -- "$SEMFUSE" run \
+      --data "$WORK/seq" --out "$WORK/out" --no-progress --view --bind 127.0.0.1:0 \
+      --view-seconds 0
+    [ -f "$WORK/out/map.semfuse-map" ] || { echo "FAIL: the run wrote no map"; exit 1; }
     ;;
   *) echo "unknown case $CASE"; exit 2 ;;
 esac

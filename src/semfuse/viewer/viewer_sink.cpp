@@ -100,7 +100,9 @@ void ViewerSink::on_frame(const pipeline::FusedFrame& frame) {
   if (frame.labels == nullptr || frame.raw == nullptr || frame.frame == nullptr) return;
   FrameJob job;
   job.camera = frame.camera;
-  job.camera_name = frame.calibration->cameras[frame.camera].name;
+  job.camera_name = frame.calibration != nullptr && frame.camera < frame.calibration->cameras.size()
+                        ? frame.calibration->cameras[frame.camera].name
+                        : "camera " + std::to_string(frame.camera);
   job.id = frame.id;
   job.image = frame.frame->image;  // shared buffer: the runtime does not write it again
   job.labels = *frame.labels;
@@ -151,8 +153,7 @@ void ViewerSink::on_finish(const pipeline::RunEnd& end) {
     pending_.final_map = std::move(final_map);
     pending_.finished = true;
   }
-  wake_.notify_one();
-  flush();
+  wake_.notify_one();  // no flush here: the sink thread never waits on the viewer
 }
 
 bool ViewerSink::pending_locked() const {
