@@ -2,7 +2,6 @@
 
 #include <spdlog/spdlog.h>
 
-#include <atomic>
 #include <chrono>
 #include <csignal>
 #include <thread>
@@ -16,16 +15,6 @@
 
 namespace semfuse::app {
 namespace fs = std::filesystem;
-
-namespace {
-
-// Set by SIGINT / SIGTERM while the viewer serves after a run: a signal handler can only
-// reach a flag of static storage.
-volatile std::sig_atomic_t g_stop_serving = 0;
-
-extern "C" void on_stop_signal(int /*signal*/) { g_stop_serving = 1; }
-
-}  // namespace
 
 void add_view_options(CLI::App& cmd, ViewOptions& o, bool with_flag) {
   if (with_flag) {
@@ -43,6 +32,16 @@ void add_view_options(CLI::App& cmd, ViewOptions& o, bool with_flag) {
 }
 
 #ifdef SEMFUSE_HAVE_VIEWER
+
+namespace {
+
+// Set by SIGINT / SIGTERM while the viewer serves after a run: a signal handler can only
+// reach a flag of static storage.
+volatile std::sig_atomic_t g_stop_serving = 0;
+
+extern "C" void on_stop_signal(int /*signal*/) { g_stop_serving = 1; }
+
+}  // namespace
 
 struct LiveView::Impl {
   std::unique_ptr<viewer::ViewerState> state;
