@@ -16,6 +16,8 @@ option(SEMFUSE_FUZZ "Build the libFuzzer targets in fuzz/ (clang; preset fuzz)" 
 # The ROS 1 front-end (ros/): AUTO builds it when the ROS CMake configs are found.
 set(SEMFUSE_ROS AUTO CACHE STRING "Build the ROS 1 node and bag tools in ros/ (AUTO, ON, OFF)")
 set_property(CACHE SEMFUSE_ROS PROPERTY STRINGS AUTO ON OFF)
+set(SEMFUSE_VIEWER AUTO CACHE STRING "Browser viewer (needs cpp-httplib): AUTO, ON or OFF")
+set_property(CACHE SEMFUSE_VIEWER PROPERTY STRINGS AUTO ON OFF)
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(SemfuseModule)
@@ -33,6 +35,7 @@ find_package(nlohmann_json 3 REQUIRED)  # nuScenes tables (io)
 find_package(Threads REQUIRED)
 
 add_subdirectory(src/semfuse)
+add_subdirectory(web)
 add_subdirectory(apps/semfuse)
 
 if(SEMFUSE_BUILD_TESTS)

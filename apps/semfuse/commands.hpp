@@ -26,5 +26,6 @@ void add_bench_command(CLI::App& app);
 void add_import_command(CLI::App& app);
 void add_map_command(CLI::App& app);
 void add_export_bag_command(CLI::App& app);
+void add_view_command(CLI::App& app);
 
 }  // namespace semfuse::app

@@ -3,8 +3,8 @@
 
 #include <cstdint>
 #include <filesystem>
-
 #include <opencv2/core.hpp>
+#include <vector>
 
 #include "semfuse/config/pipeline_config.hpp"
 #include "semfuse/core/taxonomy.hpp"
@@ -21,6 +21,12 @@ struct FrameImages {
 };
 /// The pictures of `frame`; both empty when the frame has no segmentation.
 [[nodiscard]] FrameImages render_frame(const FusedFrame& frame, const Taxonomy& taxonomy);
+/// The fused overlay of a frame as OutputSink writes it (BGR): the labels (width × height, scaled
+/// to the image) blended over the image, with the detection boxes when given.
+[[nodiscard]] cv::Mat render_overlay(const cv::Mat& image, const std::vector<Label>& labels,
+                                     int width, int height,
+                                     const std::vector<Detection>* detections,
+                                     const Taxonomy& taxonomy);
 
 /// Writes clouds/<frame>.ply, images/<camera>/<frame>_{overlay,labels}.png and, at the end,
 /// map.ply, map.semfuse-map and map_topdown.png into a folder, every file atomically.

@@ -31,15 +31,33 @@ const SemanticCloud* map_to_write(const RunEnd& end) {
 
 }  // namespace
 
+namespace {
+
+/// `label_mat` (CV_8UC1, any size) coloured over `image` (scaled to it), detections drawn.
+cv::Mat overlay_of(const cv::Mat& image, const cv::Mat& label_mat,
+                   const std::vector<Detection>* detections, const Taxonomy& taxonomy) {
+  cv::Mat rgb = image;
+  if (rgb.channels() == 1) cv::cvtColor(rgb, rgb, cv::COLOR_GRAY2BGR);
+  cv::Mat overlay =
+      io::overlay_labels(rgb, resize_nearest(label_mat, rgb.cols, rgb.rows), taxonomy);
+  if (detections != nullptr) io::draw_detections(overlay, *detections, taxonomy);
+  return overlay;
+}
+
+}  // namespace
+
 FrameImages render_frame(const FusedFrame& f, const Taxonomy& taxonomy) {
   if (f.raw == nullptr || f.labels == nullptr) return {};
   FrameImages out;
   out.labels = io::labels_to_mat(*f.labels, f.raw->width(), f.raw->height());
-  cv::Mat rgb = f.frame->image;
-  if (rgb.channels() == 1) cv::cvtColor(rgb, rgb, cv::COLOR_GRAY2BGR);
-  out.overlay = io::overlay_labels(rgb, resize_nearest(out.labels, rgb.cols, rgb.rows), taxonomy);
-  if (f.detections != nullptr) io::draw_detections(out.overlay, *f.detections, taxonomy);
+  out.overlay = overlay_of(f.frame->image, out.labels, f.detections, taxonomy);
   return out;
+}
+
+cv::Mat render_overlay(const cv::Mat& image, const std::vector<Label>& labels, int width,
+                       int height, const std::vector<Detection>* detections,
+                       const Taxonomy& taxonomy) {
+  return overlay_of(image, io::labels_to_mat(labels, width, height), detections, taxonomy);
 }
 
 OutputSink::OutputSink(fs::path dir, config::OutputConfig config, const Taxonomy& taxonomy)
