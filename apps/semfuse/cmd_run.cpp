@@ -14,6 +14,7 @@
 #include "semfuse/io/sources.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
 #include "semfuse/pipeline/models.hpp"
+#include "semfuse/pipeline/monitor.hpp"
 #include "semfuse/pipeline/pipeline.hpp"
 
 namespace semfuse::app {
@@ -33,6 +34,10 @@ struct RunOptions {
   int threads = 0;
   int max_scans = -1;
   bool no_progress = false;
+  int loop = 1;
+  double duration_s = 0.0;
+  std::string monitor;
+  double monitor_interval_s = 60.0;
 };
 
 /// The networks named by the shipped configs/default.yaml (used when no --config is given).
@@ -87,6 +92,20 @@ std::string import_if_nuscenes(const RunOptions& o, const std::string& format,
   return io_opt.out.string();
 }
 
+/// The data folder's source; with --loop / --duration, replayed pass after pass.
+std::unique_ptr<data::Source> open_run_source(const RunOptions& o, const std::string& data,
+                                              const std::string& format, const Taxonomy& tax) {
+  const auto open = [&o, data, format, &tax] {
+    return io::open_source(data, format, tax, o.semantic_kitti_yaml);
+  };
+  if (o.loop == 1 && o.duration_s <= 0) return open();
+  io::LoopOptions lo;
+  lo.passes = o.duration_s > 0 && o.loop == 1 ? 0 : o.loop;
+  lo.duration_s = o.duration_s;
+  if (lo.passes == 0 && lo.duration_s <= 0) throw UsageError("--loop 0 needs --duration");
+  return io::make_looping_source(open, lo);
+}
+
 void run_run(const RunOptions& o) {
   config::PipelineConfig cfg;
   if (!o.config.empty()) cfg = config::load_pipeline_config(o.config);
@@ -113,7 +132,7 @@ void run_run(const RunOptions& o) {
   cv::setNumThreads(cfg.models.threads);
 
   const std::string data = import_if_nuscenes(o, cfg.format, taxonomy);
-  auto source = io::open_source(data, cfg.format, taxonomy, o.semantic_kitti_yaml);
+  auto source = open_run_source(o, data, cfg.format, taxonomy);
   spdlog::info("data: {}", source->description());
   choose_perception(o, *source, cfg);
   auto models = make_perception_models(cfg, taxonomy, 0);
@@ -121,6 +140,11 @@ void run_run(const RunOptions& o) {
   pipeline::Pipeline p(cfg, taxonomy, std::move(models));
   pipeline::RunOptions ro;
   ro.progress = !o.no_progress;
+  std::optional<pipeline::RunMonitor> monitor;
+  if (!o.monitor.empty()) {
+    monitor.emplace(pipeline::MonitorOptions{o.monitor, o.monitor_interval_s, true});
+    ro.extra_sinks.push_back(&*monitor);
+  }
   const pipeline::RunSummary s = p.run(*source, o.out, ro);
   if (cfg.output.report) {
     pipeline::write_report(o.out, s, taxonomy, "semfuse run");
@@ -174,6 +198,19 @@ void add_run_command(CLI::App& app) {
   cmd->add_option("--max-scans", opt->max_scans, "Stop after this many LiDAR scans (0 = all)")
       ->check(CLI::NonNegativeNumber);
   cmd->add_flag("--no-progress", opt->no_progress, "No progress output");
+  cmd->add_option("--loop", opt->loop,
+                  "Replay the data this many times, stamps continuing forward (0: until "
+                  "--duration); a soak from a short recording")
+      ->check(CLI::Range(0, 100000));
+  cmd->add_option("--duration", opt->duration_s,
+                  "Stop after this many seconds of data (looping the data as often as needed)")
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--monitor", opt->monitor,
+                  "CSV of scan-to-cloud latency p50/p99, scan rate, drops, RSS and CPU per "
+                  "--monitor-interval, rewritten atomically after every row");
+  cmd->add_option("--monitor-interval", opt->monitor_interval_s,
+                  "Seconds of wall time per --monitor row")
+      ->check(CLI::Range(0.1, 86400.0));
   cmd->callback([opt] { run_run(*opt); });
 }
 

@@ -17,3 +17,8 @@ foreach(case truncated_scan nan_points missing_camera_files time_backwards nothi
             ${CMAKE_CURRENT_BINARY_DIR}/faults)
   set_tests_properties(faults_${case} PROPERTIES LABELS faults TIMEOUT 300)
 endforeach()
+# The soak's machinery (scripts/soak.sh --short: 6 s of a looped recording in real time, monitored).
+add_test(NAME soak_short
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/soak_short_test.sh $<TARGET_FILE:semfuse>
+          ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/soak_short)
+set_tests_properties(soak_short PROPERTIES LABELS "cli;soak" TIMEOUT 300)

@@ -21,7 +21,7 @@ TEST(Timing, QuantilesInterpolateLinearly) {
 TEST(Timing, SummaryGivesRateAndCpuLoad) {
   std::vector<double> lat(20, 10.0);
   lat.back() = 100.0;
-  const StageTiming t = summarize_stage("x", lat, 3, 0, 0.5, 2.0);
+  const StageTiming t = summarize_stage("x", lat, lat.size(), 3, 0, 0.5, 2.0);
   EXPECT_EQ(t.processed, 20u);
   EXPECT_EQ(t.drops, 3u);
   EXPECT_DOUBLE_EQ(t.latency_ms_median, 10.0);

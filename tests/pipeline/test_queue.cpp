@@ -56,6 +56,26 @@ TEST(StageStats, ThreadCpuTimeCountsWorkNotSleep) {
   EXPECT_GT(sum.cpu_percent, 0.0);
 }
 
+TEST(StageStats, LongRunsKeepABoundedUniformSampleAndCountEveryInput) {
+  StageStats st("x");
+  const std::size_t n = 3 * StageStats::kLatencySample;
+  for (std::size_t i = 0; i < n; ++i) st.record(static_cast<double>(i), 0.0);
+  const auto sum = st.summary(1.0);
+  EXPECT_EQ(sum.processed, n);
+  EXPECT_DOUBLE_EQ(sum.rate_hz, static_cast<double>(n));
+  // A uniform sample of 0..n-1: quantiles near the true ones (a sample of the first inputs only,
+  // or of the last, would be off by n / 3).
+  const double step = static_cast<double>(n);
+  EXPECT_NEAR(sum.latency_ms_median, 0.5 * step, 0.02 * step);
+  EXPECT_NEAR(sum.latency_ms_p95, 0.95 * step, 0.02 * step);
+}
+
+TEST(StageStats, ShortRunsKeepEveryLatency) {
+  StageStats st("x");
+  for (int i = 1; i <= 5; ++i) st.record(i, 0.0);
+  EXPECT_DOUBLE_EQ(st.summary(1.0).latency_ms_median, 3.0);
+}
+
 TEST(Progress, PlainLinesWhenNotATerminal) {
   std::FILE* f = std::tmpfile();
   ASSERT_NE(f, nullptr);

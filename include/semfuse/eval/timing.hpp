@@ -23,11 +23,13 @@ struct StageTiming {
 /// The q-quantile (0–1) of `values` with linear interpolation; 0 for an empty list.
 [[nodiscard]] double quantile(std::vector<double> values, double q);
 
-/// Builds a StageTiming from raw measurements.
+/// Builds a StageTiming from raw measurements: `latencies_ms` holds every processed input's
+/// latency or a uniform sample of them (`processed` counts them all).
 [[nodiscard]] StageTiming summarize_stage(const std::string& name,
                                           const std::vector<double>& latencies_ms,
-                                          std::uint64_t drops, std::uint64_t failures,
-                                          double cpu_seconds, double wall_seconds);
+                                          std::uint64_t processed, std::uint64_t drops,
+                                          std::uint64_t failures, double cpu_seconds,
+                                          double wall_seconds);
 
 /// A plain-text table (fixed-width columns) of the stages, for the terminal.
 [[nodiscard]] std::string timing_table_text(const std::vector<StageTiming>& stages);

@@ -3,6 +3,7 @@
 /// SemanticKITTI, and a replay of messages held in memory.
 
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -45,6 +46,22 @@ namespace semfuse::io {
     std::shared_ptr<const data::RigCalibration> calibration, Trajectory trajectory,
     std::string description, bool has_ground_truth,
     std::shared_ptr<const data::GtVoxelMap> gt_map = nullptr);
+
+/// How often a looping source replays its data.
+struct LoopOptions {
+  int passes = 1;           ///< passes over the data; 0 = as many as duration_s needs
+  double duration_s = 0.0;  ///< > 0: stop after this much data time (from the first message)
+};
+
+/// Replays the sources that `open` makes, one pass after the other, with stamps continuing
+/// forward: pass k is shifted by k × P, where P is the span of the data's trajectory plus 0.1 s
+/// (so the poses of consecutive passes never share a stamp), and the trajectory is the passes'
+/// trajectories back to back. Frame ids of pass k > 0 get the prefix "<k>-". Where the recorded
+/// path is not closed the platform jumps from the last pose to the first between two passes, in a
+/// gap without messages (for the simulator: 1.1 s, the 0.5 s pose margins at both ends + 0.1 s).
+/// Throws InputError when the data has no trajectory or its messages reach past it.
+[[nodiscard]] std::unique_ptr<data::Source> make_looping_source(
+    std::function<std::unique_ptr<data::Source>()> open, LoopOptions options);
 
 /// Reads every message of `source` into memory.
 [[nodiscard]] std::shared_ptr<const std::vector<data::SourceMessage>> read_all(

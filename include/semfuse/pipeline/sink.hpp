@@ -38,6 +38,9 @@ struct FusedScan {
   const SemanticCloud* image_overlay = nullptr;
   const PointCloud* points_W = nullptr;  ///< points in the world frame (null when not computed)
   const Trajectory* trajectory = nullptr;
+  /// Wall time from Runtime::push of the scan to this delivery: the scan-to-cloud latency
+  /// (perception, fusion, map, queues).
+  double latency_ms = 0.0;
 };
 
 /// One RGB frame after segmentation and image fusion.

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cstdint>
 #include <mutex>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -16,9 +17,14 @@ namespace semfuse::pipeline {
 /// CPU time of the whole process (all threads), in seconds.
 [[nodiscard]] double process_cpu_seconds();
 
-/// Thread-safe accumulator of one stage's measurements.
+/// Thread-safe accumulator of one stage's measurements. Memory is bounded: the latencies are
+/// all kept up to kLatencySample inputs (exact quantiles), then a uniform reservoir sample of
+/// that size (a run of hours keeps a fixed-size sample, and a summary sorts at most that many).
 class StageStats {
  public:
+  /// Latencies kept for the quantiles (≈ 14 min of 10 Hz scans exactly).
+  static constexpr std::size_t kLatencySample = 8192;
+
   explicit StageStats(std::string name) : name_(std::move(name)) {}
   /// One processed input: wall latency and CPU time of the processing thread(s).
   void record(double latency_ms, double cpu_seconds);
@@ -33,7 +39,9 @@ class StageStats {
  private:
   std::string name_;
   mutable std::mutex mutex_;
-  std::vector<double> latencies_ms_;
+  std::vector<double> latencies_ms_;  ///< all latencies, or a reservoir sample of them
+  std::uint64_t processed_ = 0;
+  std::minstd_rand sample_rng_{20260117};  ///< fixed seed: a run's summary is reproducible
   double cpu_seconds_ = 0.0;
   std::uint64_t drops_ = 0, failures_ = 0;
 };

@@ -18,11 +18,11 @@ double quantile(std::vector<double> values, double q) {
 }
 
 StageTiming summarize_stage(const std::string& name, const std::vector<double>& latencies_ms,
-                            std::uint64_t drops, std::uint64_t failures, double cpu_seconds,
-                            double wall_seconds) {
+                            std::uint64_t processed, std::uint64_t drops, std::uint64_t failures,
+                            double cpu_seconds, double wall_seconds) {
   StageTiming t;
   t.name = name;
-  t.processed = latencies_ms.size();
+  t.processed = processed;
   t.drops = drops;
   t.failures = failures;
   t.latency_ms_median = quantile(latencies_ms, 0.5);

@@ -30,6 +30,8 @@ namespace fs = std::filesystem;
 namespace {
 
 constexpr Stamp kMinStamp = std::numeric_limits<Stamp>::min();
+/// Extra room of the sinks' queue in real-time mode (one scan and the frames around it).
+constexpr std::size_t kSinkBurst = 8;
 
 /// One camera frame moving through the pipeline.
 struct Frame {
@@ -53,8 +55,9 @@ struct Scan {
   std::shared_ptr<const data::RigCalibration> calib;
   std::shared_ptr<const Trajectory> traj;  ///< poses pushed before this scan
   std::shared_ptr<data::LidarScan> scan;
-  std::shared_ptr<ClassProbabilities> lidar;  ///< LiDAR segmentation output (may be null)
-  Stamp t_mid = 0;                            ///< mid-sweep time: images are matched to it
+  std::shared_ptr<ClassProbabilities> lidar;     ///< LiDAR segmentation output (may be null)
+  Stamp t_mid = 0;                               ///< mid-sweep time: images are matched to it
+  std::chrono::steady_clock::time_point pushed;  ///< when push() received it
 };
 using ScanPtr = std::shared_ptr<Scan>;
 
@@ -238,8 +241,12 @@ struct Runtime::Impl {
     q_therm = std::make_unique<BoundedQueue<FramePtr>>(qcap);
     q_cloud = std::make_unique<BoundedQueue<ScanPtr>>(realtime ? qcap : unbounded);
     q_ifuse = std::make_unique<BoundedQueue<FramePtr>>(realtime ? qcap : unbounded);
-    q_map = std::make_unique<BoundedQueue<CloudPtr>>(unbounded);
-    q_sink = std::make_unique<BoundedQueue<SinkItem>>(unbounded);
+    // Real time: every queue is bounded, the map's and the sinks' too, so a stage that falls
+    // behind drops (counted) instead of growing a backlog of latency and memory without end (the
+    // soak test found the map queue growing by 350 MiB a minute on an overloaded machine). The
+    // sinks get a few items more: results arrive in bursts (a scan and several frames at once).
+    q_map = std::make_unique<BoundedQueue<CloudPtr>>(realtime ? qcap : unbounded);
+    q_sink = std::make_unique<BoundedQueue<SinkItem>>(realtime ? qcap + kSinkBurst : unbounded);
   }
 
   [[nodiscard]] bool lidar_on() const { return cfg.modules.lidar_segmentation && models.lidar; }
@@ -379,10 +386,11 @@ struct Runtime::Impl {
   }
   void on_drop(ScanPtr, StageStats& stats) { stats.add_drop(); }
   void on_drop(CloudPtr, StageStats& stats) { stats.add_drop(); }
+  void on_drop(SinkItem, StageStats& stats) { stats.add_drop(); }
 
   void to_sink(SinkItem item) {
     if (threaded) {
-      q_sink->push_blocking(std::move(item));
+      push(*q_sink, std::move(item), st_sink);
     } else {
       sink(item);
     }
@@ -477,7 +485,7 @@ struct Runtime::Impl {
       c.update_labels();
     }
     if (threaded) {
-      q_map->push_blocking(outp);
+      push(*q_map, outp, st_map);
     } else {
       process_map(outp);
     }
@@ -685,6 +693,9 @@ struct Runtime::Impl {
     fs.image_overlay = overlay ? &overlay->cloud : nullptr;
     fs.points_W = o.have_points_W ? &o.points_W : nullptr;
     fs.trajectory = o.scan->traj.get();
+    fs.latency_ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - o.scan->pushed)
+            .count();
     for (Sink* k : sinks) k->on_scan(fs);
   }
 
@@ -770,6 +781,7 @@ struct Runtime::Impl {
       ++scans_seen;
       auto s = std::make_shared<Scan>();
       s->seq = scans_seen.load() - 1;
+      s->pushed = std::chrono::steady_clock::now();
       s->id = m.frame_id.empty() ? fmt::format("{:06d}", m.scan->index) : m.frame_id;
       s->calib = calib;
       s->traj = trajectory_now();

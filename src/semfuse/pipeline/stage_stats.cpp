@@ -17,8 +17,16 @@ double process_cpu_seconds() { return clock_seconds(CLOCK_PROCESS_CPUTIME_ID); }
 
 void StageStats::record(double latency_ms, double cpu_seconds) {
   std::lock_guard lock(mutex_);
-  latencies_ms_.push_back(latency_ms);
+  ++processed_;
   cpu_seconds_ += cpu_seconds;
+  if (latencies_ms_.size() < kLatencySample) {
+    latencies_ms_.push_back(latency_ms);
+    return;
+  }
+  // Reservoir sampling (Vitter's algorithm R): input n replaces a kept one with chance k / n.
+  std::uniform_int_distribution<std::uint64_t> pick(0, processed_ - 1);
+  const std::uint64_t j = pick(sample_rng_);
+  if (j < kLatencySample) latencies_ms_[j] = latency_ms;
 }
 
 void StageStats::add_drop(std::uint64_t n) {
@@ -38,12 +46,13 @@ std::uint64_t StageStats::drops() const {
 
 std::uint64_t StageStats::processed() const {
   std::lock_guard lock(mutex_);
-  return latencies_ms_.size();
+  return processed_;
 }
 
 eval::StageTiming StageStats::summary(double wall_seconds) const {
   std::lock_guard lock(mutex_);
-  return eval::summarize_stage(name_, latencies_ms_, drops_, failures_, cpu_seconds_, wall_seconds);
+  return eval::summarize_stage(name_, latencies_ms_, processed_, drops_, failures_, cpu_seconds_,
+                               wall_seconds);
 }
 
 void StageTimer::finish() {
