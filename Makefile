@@ -18,7 +18,7 @@ build: deps
 	cmake --build --preset $(PRESET) -j $(JOBS)
 
 demo: build
-	$(BUILD)/semfuse demo --out $(OUT)
+	$(BUILD)/semfuse demo --out $(OUT) --overwrite
 
 test: build format-check
 	ctest --preset $(PRESET) -j $(JOBS)

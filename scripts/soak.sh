@@ -33,6 +33,7 @@ echo "soak: $seconds s of data in real time from $seq, a row every $interval s i
 start=$(date -u +%FT%TZ)
 "$semfuse" run --config "$here/configs/soak.yaml" --data "$seq" --out "$out/run" \
   --duration "$seconds" --monitor "$out/soak.csv" --monitor-interval "$interval" --no-progress \
+  --overwrite \
   2>&1 | tee "$out/soak.log"
 echo "soak: started $start, ended $(date -u +%FT%TZ)" >&2
 /usr/bin/python3 "$here/scripts/soak_chart.py" "$out/soak.csv" "$out/soak.svg" | tee "$out/soak.txt"

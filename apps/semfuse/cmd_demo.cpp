@@ -36,6 +36,7 @@ struct DemoOptions {
   int render_threads = 1;
   bool realtime = false;
   bool no_progress = false;
+  bool overwrite = false;
 };
 
 config::PipelineConfig demo_config(const DemoOptions& o) {
@@ -137,6 +138,7 @@ void run_demo(const DemoOptions& o) {
   const sim::Simulator simulator(sc, tax);
   const fs::path out(o.out);
   config::PipelineConfig base = demo_config(o);
+  pipeline::OutputFolder folder = open_output_folder(o.out, o.overwrite, "semfuse demo");
 
   std::vector<std::pair<std::string, pipeline::RunSummary>> runs;
   if (o.perception == "simulated" || o.perception == "both") {
@@ -164,6 +166,7 @@ void run_demo(const DemoOptions& o) {
             "real ones).\n\n"
           : "";
   pipeline::write_report(out, main_run, tax, "semfuse demo", note + extra);
+  folder.complete();
   const double total = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   for (const auto& [name, r] : runs) {
     fmt::print("== {} ==\n{}\n", name, r.report.to_text());
@@ -182,7 +185,11 @@ void add_demo_command(CLI::App& app) {
       "demo",
       "Simulate the default scene, run the full pipeline, evaluate against ground truth and "
       "write clouds, images, the map, metrics.json and report.md");
-  cmd->add_option("--out", opt->out, "Output folder")->capture_default_str();
+  cmd->add_option("--out", opt->out,
+                  "Output folder (an earlier run's outputs need --overwrite; INCOMPLETE in it "
+                  "until the demo ends)")
+      ->capture_default_str();
+  cmd->add_flag("--overwrite", opt->overwrite, "Replace the outputs of an earlier run in --out");
   cmd->add_option("--seconds", opt->seconds, "Length of the simulated flight (s)")
       ->check(CLI::Range(1.0, 600.0))
       ->capture_default_str();

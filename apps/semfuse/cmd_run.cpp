@@ -38,6 +38,7 @@ struct RunOptions {
   double duration_s = 0.0;
   std::string monitor;
   double monitor_interval_s = 60.0;
+  bool overwrite = false;
 };
 
 /// The networks named by the shipped configs/default.yaml (used when no --config is given).
@@ -128,6 +129,7 @@ void run_run(const RunOptions& o) {
   if (o.max_scans >= 0) cfg.runtime.max_scans = o.max_scans;
   const Taxonomy taxonomy =
       cfg.taxonomy.empty() ? io::default_taxonomy() : io::load_taxonomy(cfg.taxonomy);
+  pipeline::OutputFolder out = open_output_folder(o.out, o.overwrite, "semfuse run");
   // OpenCV's thread pool is process-wide: the front-end sets it once.
   cv::setNumThreads(cfg.models.threads);
 
@@ -149,6 +151,7 @@ void run_run(const RunOptions& o) {
   if (cfg.output.report) {
     pipeline::write_report(o.out, s, taxonomy, "semfuse run");
   }
+  out.complete();
   fmt::print("{}\nOutputs in {} (report.md, metrics.json, clouds/, images/)\n", s.report.to_text(),
              o.out);
   // A run whose every input was damaged or dropped wrote a report of nothing: that is a failure
@@ -173,7 +176,11 @@ void add_run_command(CLI::App& app) {
                   "Pipeline config YAML (configs/default.yaml documents every field)")
       ->check(CLI::ExistingFile);
   cmd->add_option("--data", opt->data, "Data folder")->required()->check(CLI::ExistingDirectory);
-  cmd->add_option("--out", opt->out, "Output folder (created)")->required();
+  cmd->add_option("--out", opt->out,
+                  "Output folder (created; an earlier run's outputs need --overwrite; INCOMPLETE "
+                  "in it until the run ends)")
+      ->required();
+  cmd->add_flag("--overwrite", opt->overwrite, "Replace the outputs of an earlier run in --out");
   cmd->add_option("--format", opt->format, "Data format (default: detected from the folder)")
       ->check(
           CLI::IsMember({"semfuse", "plain", "kitti-object", "kitti-odometry", "semantic-kitti"}));

@@ -3,8 +3,10 @@
 /// its callback runs the command and throws on failure (main maps exceptions to exit codes).
 
 #include <CLI/CLI.hpp>
+#include <string>
 
 #include "semfuse/core/error.hpp"
+#include "semfuse/pipeline/output_folder.hpp"
 
 namespace semfuse::app {
 
@@ -13,6 +15,17 @@ class UsageError : public Error {
  public:
   explicit UsageError(const std::string& message) : Error(message) {}
 };
+
+/// The `--out` folder of a run, checked before anything runs (pipeline::OutputFolder); its
+/// refusals are usage errors (exit 2).
+inline pipeline::OutputFolder open_output_folder(const std::string& out, bool overwrite,
+                                                 const std::string& command) {
+  try {
+    return pipeline::OutputFolder(out, overwrite, command);
+  } catch (const InputError& e) {
+    throw UsageError(e.what());
+  }
+}
 
 void add_taxonomy_command(CLI::App& app);
 void add_detect_command(CLI::App& app);

@@ -120,6 +120,44 @@ case "$CASE" in
     expect 0 "$SEMFUSE" eval --metrics r/metrics.json
     grep -q "cloud fused_fov" out.txt || fail "eval --metrics printed no table"
     ;;
+  out_folder)
+    # --out tells the truth: checked before anything runs, never mixing two runs, complete only
+    # without INCOMPLETE, temporary files of killed writes removed.
+    expect 0 "$SEMFUSE" sim --seed 4 --seconds 0.5 --out seq --no-progress
+    : >afile
+    expect 2 "$SEMFUSE" run --data seq --out afile --no-progress
+    grep -q "^semfuse: error: --out 'afile' exists and is not a folder" err.txt ||
+      fail "--out on a file: $(cat err.txt)"
+    ! grep -q "data layout" err.txt || fail "the data was opened before --out was checked"
+    expect 0 "$SEMFUSE" run --data seq --out r --no-progress
+    [ ! -e r/INCOMPLETE ] || fail "a finished run left r/INCOMPLETE"
+    need_file r/metrics.json
+    before=$(md5sum r/metrics.json)
+    expect 2 "$SEMFUSE" run --data seq --out r --no-progress
+    grep -q "^semfuse: error: --out 'r' holds the outputs of an earlier run (.*metrics.json.*): --overwrite replaces them" err.txt ||
+      fail "a second run into r: $(cat err.txt)"
+    [ "$(md5sum r/metrics.json)" = "$before" ] || fail "the refused run touched r/metrics.json"
+    # An earlier run's stale cloud and a killed write's temporary files are gone after --overwrite.
+    cp "$(ls r/clouds/*.ply | head -1)" r/clouds/999999.ply
+    printf 'partial' >r/.metrics.json.tmp-123-00000000deadbeef
+    printf 'partial' >r/clouds/.000001.ply.tmp-123-00000000deadbeef
+    expect 0 "$SEMFUSE" run --data seq --out r --overwrite --no-progress
+    [ ! -e r/clouds/999999.ply ] || fail "a stale cloud of an earlier run survived --overwrite"
+    [ -z "$(find r -name '.*.tmp-*')" ] || fail "temporary files left: $(find r -name '.*.tmp-*')"
+    grep -q "removed 2 temporary file(s) of interrupted writes" err.txt || fail "not said: $(cat err.txt)"
+    [ ! -e r/INCOMPLETE ] || fail "r/INCOMPLETE after the run"
+    # Files no run writes are never deleted: refused even with --overwrite.
+    printf 'my notes' >r/notes.txt
+    expect 2 "$SEMFUSE" run --data seq --out r --overwrite --no-progress
+    grep -q "holds files that no semfuse run writes (notes.txt)" err.txt || fail "foreign file: $(cat err.txt)"
+    [ -f r/notes.txt ] || fail "notes.txt was deleted"
+    # A run that fails leaves its folder marked INCOMPLETE.
+    mkdir empty
+    expect 1 "$SEMFUSE" run --data empty --out failed --no-progress
+    [ -f failed/INCOMPLETE ] || fail "a failed run's folder is not marked INCOMPLETE"
+    grep -q "semfuse run (pid [0-9]*) started writing this folder" failed/INCOMPLETE ||
+      fail "INCOMPLETE says: $(cat failed/INCOMPLETE)"
+    ;;
   demo_outputs)
     expect 0 "$SEMFUSE" demo --seconds 1.5 --out d --no-progress
     for f in metrics.json report.md timing.png map_topdown.png map.ply map.semfuse-map; do
