@@ -22,3 +22,8 @@ add_test(NAME soak_short
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/soak_short_test.sh $<TARGET_FILE:semfuse>
           ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/soak_short)
 set_tests_properties(soak_short PROPERTIES LABELS "cli;soak" TIMEOUT 300)
+# kill -9 at random points of map saves and runs (52 trials): outputs stay complete or absent.
+add_test(NAME faults_kill9
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/kill9_test.sh $<TARGET_FILE:semfuse>
+          $<TARGET_FILE:map_save_loop> ${CMAKE_CURRENT_BINARY_DIR}/kill9)
+set_tests_properties(faults_kill9 PROPERTIES LABELS faults TIMEOUT 300)
