@@ -42,7 +42,7 @@ struct DemoOptions {
 config::PipelineConfig demo_config(const DemoOptions& o) {
   config::PipelineConfig cfg;
   if (!o.config.empty()) {
-    cfg = config::load_pipeline_config(o.config);
+    cfg = load_config_option(o.config);
   } else {
     // A few clouds and images as examples; the metrics cover every frame.
     cfg.output.clouds_every = 10;

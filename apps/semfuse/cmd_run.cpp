@@ -109,7 +109,7 @@ std::unique_ptr<data::Source> open_run_source(const RunOptions& o, const std::st
 
 void run_run(const RunOptions& o) {
   config::PipelineConfig cfg;
-  if (!o.config.empty()) cfg = config::load_pipeline_config(o.config);
+  if (!o.config.empty()) cfg = load_config_option(o.config);
   if (o.config.empty()) cfg.models = shipped_default_models();
   if (!o.format.empty()) cfg.format = o.format;
   if (!o.modules.empty()) {

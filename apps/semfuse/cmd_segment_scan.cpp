@@ -7,6 +7,7 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <fstream>
 #include <memory>
@@ -117,11 +118,28 @@ void run_lidar_stats(const LidarStatsOptions& opt) {
       perception::projection_for_lidar(lidar, opt.height, opt.width));
   perception::RangeStatisticsAccumulator acc;
   perception::RangeImage img;
+  std::size_t pixels = 0;
   for (const std::string& s : opt.scans) {
     proj.project(io::read_kitti_velodyne(s), &img);
     acc.add(img, opt.intensity_scale);
+    const std::size_t now = acc.result().pixels;
+    if (now == pixels) spdlog::warn("{}: no finite point in range: the scan adds nothing", s);
+    pixels = now;
   }
   const perception::RangeChannelStatistics st = acc.result();
+  // A manifest divides by these: statistics of nothing (empty or all-NaN scans) are no result.
+  ensure<InputError>(st.pixels > 1,
+                     "lidar-stats: the {} scan(s) have {} finite point(s) in the {}x{} range image "
+                     "of {} (empty or all-NaN scans?): no statistics",
+                     opt.scans.size(), st.pixels, opt.height, opt.width, lidar.name);
+  constexpr std::array<const char*, 5> kChannel = {"range", "x", "y", "z", "intensity"};
+  for (std::size_t k = 0; k < kChannel.size(); ++k) {
+    if (st.std[k] > 0) continue;
+    spdlog::warn(
+        "lidar-stats: {} is the same at every point (std 0): a manifest cannot normalise "
+        "by it; keep the training set's value for that channel",
+        kChannel[k]);
+  }
   fmt::print("# {} scans, {} filled pixels of {}x{} range images ({})\n", st.scans, st.pixels,
              opt.height, opt.width, lidar.name);
   fmt::print(

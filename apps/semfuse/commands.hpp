@@ -5,6 +5,7 @@
 #include <CLI/CLI.hpp>
 #include <string>
 
+#include "semfuse/config/pipeline_config.hpp"
 #include "semfuse/core/error.hpp"
 #include "semfuse/pipeline/output_folder.hpp"
 
@@ -22,6 +23,16 @@ inline pipeline::OutputFolder open_output_folder(const std::string& out, bool ov
                                                  const std::string& command) {
   try {
     return pipeline::OutputFolder(out, overwrite, command);
+  } catch (const InputError& e) {
+    throw UsageError(e.what());
+  }
+}
+
+/// A pipeline config given with --config; what is wrong in it (file, line, key) is a usage error
+/// (exit 2), like a bad flag.
+inline config::PipelineConfig load_config_option(const std::string& file) {
+  try {
+    return config::load_pipeline_config(file);
   } catch (const InputError& e) {
     throw UsageError(e.what());
   }

@@ -11,7 +11,9 @@ endforeach()
 # Fault suite (ctest -L faults): a simulated sequence damaged one way per case; the run must not
 # abort, must name the file and field in one line, count what it skipped, and exit 1 only when
 # nothing usable was left.
-foreach(case truncated_scan nan_points missing_camera_files time_backwards nothing_usable)
+foreach(case truncated_scan nan_points missing_camera_files time_backwards nothing_usable
+    camera_silent_5s thermal_never_starts duplicate_stamps config_fields truncated_weights
+    lidar_stats_empty)
   add_test(NAME faults_${case}
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/faults_tests.sh $<TARGET_FILE:semfuse> ${case}
             ${CMAKE_CURRENT_BINARY_DIR}/faults)

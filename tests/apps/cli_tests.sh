@@ -96,7 +96,7 @@ case "$CASE" in
       grep -q "$what" err.txt || fail "the layouts looked for do not include $what: $(cat err.txt)"
     done
     printf 'runtime:\n  threads: many\n' >bad.yaml
-    expect 1 "$SEMFUSE" run --config bad.yaml --data empty --out o
+    expect 2 "$SEMFUSE" run --config bad.yaml --data empty --out o  # a bad value: usage
     grep -q "bad.yaml" err.txt || fail "the config file is not named: $(cat err.txt)"
     ;;
   sim_writes_sequence)

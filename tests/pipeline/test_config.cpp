@@ -1,4 +1,9 @@
 #include <gtest/gtest.h>
+#include <yaml-cpp/yaml.h>
+
+#include <cctype>
+#include <functional>
+#include <set>
 
 #include "semfuse/config/pipeline_config.hpp"
 #include "semfuse/core/error.hpp"
@@ -70,6 +75,54 @@ TEST(PipelineConfig, OverlongPathComponentNamesFileLineAndKey) {
   EXPECT_NE(t.find("test.yaml:1"), std::string::npos) << t;
   EXPECT_NE(t.find("'taxonomy'"), std::string::npos) << t;
   EXPECT_EQ(error_of("taxonomy: " + std::string(255, 't') + "\n"), "");  // the limit itself is fine
+}
+
+/// Wrong values for a field whose default is `value`: a wrong type, and where the field has a
+/// range or a set of values, values out of it. Path fields name files that are opened (and named
+/// when missing) where they are used, so they get wrong types only.
+std::vector<std::string> wrong_values(const std::string& key, const YAML::Node& value) {
+  static const std::set<std::string> paths = {"taxonomy",        "sim_perception",  "models_root",
+                                              "lidar_segmenter", "image_segmenter", "rgb_detector",
+                                              "thermal_detector"};
+  if (value.IsSequence()) return {"7", "{a: 1}"};
+  const std::string v = value.as<std::string>();
+  if (v == "true" || v == "false") return {"maybe", "[1, 2]"};
+  if (!v.empty() && (std::isdigit(static_cast<unsigned char>(v[0])) != 0 || v[0] == '-')) {
+    return {"abc", "[1, 2]", "-1000000", "1e300"};
+  }
+  if (paths.count(key) != 0) return {"[1, 2]", "{a: 1}"};
+  return {"[1, 2]", "{a: 1}", "nonsense"};
+}
+
+TEST(PipelineConfig, EveryFieldOfTheDefaultYamlSetWrongIsRefusedNamingLineAndKey) {
+  const YAML::Node d = YAML::LoadFile(std::string(SEMFUSE_SOURCE_DIR) + "/configs/default.yaml");
+  std::size_t fields = 0, cases = 0;
+  std::function<void(const YAML::Node&, const std::vector<std::string>&)> walk;
+  walk = [&](const YAML::Node& n, const std::vector<std::string>& path) {
+    if (n.IsMap()) {
+      for (const auto& kv : n) {
+        auto p = path;
+        p.push_back(kv.first.as<std::string>());
+        walk(kv.second, p);
+      }
+      return;
+    }
+    ++fields;
+    for (const std::string& bad : wrong_values(path.back(), n)) {
+      std::string yaml, indent;
+      for (std::size_t i = 0; i < path.size(); ++i, indent += "  ") {
+        yaml += indent + path[i] + ":" + (i + 1 < path.size() ? "\n" : " " + bad + "\n");
+      }
+      const std::string e = error_of(yaml);
+      const std::string where = "test.yaml:" + std::to_string(path.size());
+      EXPECT_NE(e.find(where), std::string::npos) << yaml << "-> '" << e << "'";
+      EXPECT_NE(e.find("'" + path.back() + "'"), std::string::npos) << yaml << "-> '" << e << "'";
+      ++cases;
+    }
+  };
+  walk(d, {});
+  EXPECT_GT(fields, 70u);  // the whole file was walked
+  EXPECT_GT(cases, 180u);
 }
 
 TEST(PipelineConfig, ModulesListParses) {

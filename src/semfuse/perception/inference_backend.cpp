@@ -3,7 +3,9 @@
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
+#include <cstdint>
 #include <filesystem>
+#include <fstream>
 #include <opencv2/imgproc.hpp>
 
 #include "semfuse/core/error.hpp"
@@ -29,6 +31,31 @@ void require_file(const ModelFiles& files, const std::filesystem::path& p, const
   ensure<InputError>(std::filesystem::is_regular_file(p, ec),
                      "{}: model file '{}' (field '{}') not found: tried '{}'", files.manifest,
                      p.filename().string(), field, p.string());
+}
+
+/// Darknet .weights: a header (major, minor, revision: int32; images seen: int64 from version
+/// 0.2 on, else int32), then every parameter as float32. OpenCV reads a short file without a word
+/// (the missing weights are left as they were: a truncated file detects nothing), so the size is
+/// checked against the parameters of the network the cfg builds.
+void check_darknet_weights(cv::dnn::Net& net, const ModelFiles& files) {
+  std::ifstream in(files.model, std::ios::binary);
+  std::int32_t version[3] = {0, 0, 0};
+  in.read(reinterpret_cast<char*>(version), sizeof version);
+  const std::uint64_t header = 12 + (version[0] * 10 + version[1] >= 2 ? 8 : 4);
+  std::uint64_t params = 0;
+  for (const std::string& name : net.getLayerNames()) {
+    const cv::Ptr<cv::dnn::Layer> layer = net.getLayer(net.getLayerId(name));
+    if (layer->type == "Region") continue;  // its blob holds the cfg's anchors, not weights
+    for (const cv::Mat& blob : layer->blobs) params += blob.total();
+  }
+  std::error_code ec;
+  const std::uint64_t size = std::filesystem::file_size(files.model, ec);
+  const std::uint64_t expected = header + 4 * params;
+  ensure<InputError>(!ec && size == expected,
+                     "{}: weights file '{}' has {} bytes, but the network of '{}' needs {} ({} "
+                     "parameters): {}",
+                     files.manifest, files.model.string(), size, files.config.string(), expected,
+                     params, size < expected ? "the file is truncated" : "weights of another cfg");
 }
 
 }  // namespace
@@ -65,6 +92,7 @@ InferenceBackend::InferenceBackend(const ModelFiles& files) : files_(files) {
   net_.setPreferableBackend(cv::dnn::DNN_BACKEND_OPENCV);
   net_.setPreferableTarget(cv::dnn::DNN_TARGET_CPU);
   output_names_ = net_.getUnconnectedOutLayersNames();
+  if (files_.format == ModelFormat::kDarknet) check_darknet_weights(net_, files_);
 }
 
 std::string InferenceBackend::describe() const {
