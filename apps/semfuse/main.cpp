@@ -9,6 +9,7 @@
 #include <CLI/CLI.hpp>
 #include <cstdio>
 #include <exception>
+#include <opencv2/core/utils/logger.hpp>
 #include <string>
 
 #include "commands.hpp"
@@ -57,6 +58,10 @@ int main(int argc, char** argv) {
     spdlog::set_level(verbose ? spdlog::level::debug
                       : quiet ? spdlog::level::warn
                               : spdlog::level::info);
+    // OpenCV's own log lines (e.g. six lines of DNN shape internals before an exception) are not
+    // messages for the user: semfuse reports the failure itself, in one line. -v shows them.
+    cv::utils::logging::setLogLevel(verbose ? cv::utils::logging::LOG_LEVEL_WARNING
+                                            : cv::utils::logging::LOG_LEVEL_SILENT);
   });
 
   // CLI11 reports an unknown first word as "a subcommand is required"; say what was wrong instead.

@@ -1,7 +1,8 @@
 # CLI tests (ctest -L cli): the `semfuse` binary run as a user would, one case each.
 set(cli_cases help help_commands unknown_command bad_usage runtime_failure sim_writes_sequence
   run_on_sequence demo_outputs detect_outputs eval_kitti taxonomy bench_outputs demo_networks
-  import_nuscenes run_nuscenes own_data_doc map_info_export_query out_folder)
+  import_nuscenes run_nuscenes own_data_doc map_info_export_query out_folder
+  input_messages)
 foreach(case ${cli_cases})
   add_test(NAME cli_${case}
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_tests.sh $<TARGET_FILE:semfuse> ${case}

@@ -158,6 +158,59 @@ case "$CASE" in
     grep -q "semfuse run (pid [0-9]*) started writing this folder" failed/INCOMPLETE ||
       fail "INCOMPLETE says: $(cat failed/INCOMPLETE)"
     ;;
+  input_messages)
+    # Messages a new user met (issue #13): each names the file or key, in one line.
+    /usr/bin/python3 - <<'PY'
+import os, struct, zlib
+os.makedirs("ko/velodyne", exist_ok=True)
+os.makedirs("ko/image_2", exist_ok=True)
+for i in range(2):  # a ring of points 10 m around the sensor
+    pts = b"".join(struct.pack("<4f", 10 * (k % 7 - 3), 10, 0.1 * (k % 5), 0.5) for k in range(300))
+    open(f"ko/velodyne/{i:06d}.bin", "wb").write(pts)
+raw = b"".join(b"\0" + b"\x80" * (64 * 3) for _ in range(32))
+chunk = lambda t, d: struct.pack(">I", len(d)) + t + d + struct.pack(">I", zlib.crc32(t + d))
+png = (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", 64, 32, 8, 2, 0, 0, 0))
+       + chunk(b"IDAT", zlib.compress(raw)) + chunk(b"IEND", b""))
+for i in range(2):
+    open(f"ko/image_2/{i:06d}.png", "wb").write(png)
+PY
+    run_ko() { "$SEMFUSE" run --data ko --out "$1" --format kitti-odometry --modules cloud,map \
+      --perception models --no-progress >out.txt 2>err.txt; }
+    # A KITTI odometry folder without calib.txt: its images cannot be used; said, naming the file.
+    run_ko o1 || fail "no calib.txt: exit $?: $(cat err.txt)"
+    grep -q "no ko/calib.txt (camera intrinsics P2 and Tr), so its images are not used" err.txt ||
+      fail "calib.txt not named: $(cat err.txt)"
+    # times.txt / poses.txt that do not cover every scan.
+    printf '0.0\n' >ko/times.txt
+    run_ko o2 && fail "a short times.txt was accepted"
+    grep -q "^semfuse: error: ko/times.txt: 1 time(s), but velodyne/ has scans up to 000001.bin" err.txt ||
+      fail "short times.txt: $(cat err.txt)"
+    printf '0.0\n0.1\n' >ko/times.txt
+    printf '1 0 0 0 0 1 0 0 0 0 1 0\n' >ko/poses.txt
+    run_ko o3 && fail "a short poses.txt was accepted"
+    grep -q "^semfuse: error: ko/poses.txt: 1 pose(s), but velodyne/ has scans up to 000001.bin" err.txt ||
+      fail "short poses.txt: $(cat err.txt)"
+    # A camera name given as a list, in a pipeline config and in a plain folder's rig.yaml.
+    printf 'runtime:\n  cameras: [[rgb0, rgb1]]\n' >cams.yaml
+    expect 2 "$SEMFUSE" run --config cams.yaml --data ko --out o4
+    grep -q "^semfuse: error: cams.yaml:2: field 'cameras' must be a camera name, got a list" err.txt ||
+      fail "camera list in a config: $(cat err.txt)"
+    mkdir -p pf/lidar && cp ko/velodyne/000000.bin pf/lidar/
+    printf 'lidar:\n  preset: velodyne-hdl64\n  fields: [x, y, z, intensity]\n  types: [float32]\ncameras:\n  - name: [front]\n    width: 64\n    height: 32\n    fx: 50\n    fy: 50\n    cx: 31.5\n    cy: 15.5\n' >pf/rig.yaml
+    expect 1 "$SEMFUSE" run --data pf --out o5 --no-progress
+    grep -q "pf/rig.yaml:6: field 'name' must be a string, got a list" err.txt ||
+      fail "camera list in rig.yaml: $(cat err.txt)"
+    # A manifest input size the network cannot take: one line naming the manifest's fields (not
+    # OpenCV's six lines of layer shapes).
+    m=$ROOT/models/imageds-sim-224x128
+    sed "s/width: 224/width: 833/; s|model: imageds-sim-224x128.onnx|model: $m/imageds-sim-224x128.onnx|" \
+      "$m/imageds-sim-224x128.yaml" >w833.yaml
+    cp ko/image_2/000000.png img.png
+    expect 1 "$SEMFUSE" segment --model w833.yaml --image img.png
+    [ "$(grep -c . err.txt)" -eq 1 ] || fail "not one line: $(cat err.txt)"
+    grep -q "forward pass on a 1x3x128x833 input failed.*input.width x input.height" err.txt ||
+      fail "width 833: $(cat err.txt)"
+    ;;
   demo_outputs)
     expect 0 "$SEMFUSE" demo --seconds 1.5 --out d --no-progress
     for f in metrics.json report.md timing.png map_topdown.png map.ply map.semfuse-map; do

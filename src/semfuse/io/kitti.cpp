@@ -318,11 +318,21 @@ KittiSequence read_kitti_sequence(const fs::path& dir) {
       fs::exists(dir / "times.txt") ? read_kitti_times(dir / "times.txt") : std::vector<double>{};
   const auto bins = sorted_files(dir / "velodyne", ".bin");
   ensure<InputError>(!bins.empty(), "KITTI sequence '{}' has no velodyne/*.bin", dir.string());
+  const auto index_of = [](const fs::path& bin) {
+    return static_cast<std::size_t>(std::strtoul(bin.stem().string().c_str(), nullptr, 10));
+  };
+  const fs::path last_bin =
+      *std::max_element(bins.begin(), bins.end(),
+                        [&](const auto& a, const auto& b) { return index_of(a) < index_of(b); });
+  const std::size_t last_index = index_of(last_bin);
+  ensure<InputError>(times.empty() || last_index < times.size(),
+                     "{}: {} time(s), but velodyne/ has scans up to {} (one line per scan)",
+                     (dir / "times.txt").string(), times.size(), last_bin.filename().string());
   for (std::size_t i = 0; i < bins.size(); ++i) {
     KittiSequenceFrame f;
     f.id = bins[i].stem().string();
     f.velodyne = bins[i];
-    const std::size_t index = static_cast<std::size_t>(std::strtoul(f.id.c_str(), nullptr, 10));
+    const std::size_t index = index_of(bins[i]);
     f.stamp =
         index < times.size() ? from_seconds(times[index]) : static_cast<Stamp>(index) * 100'000'000;
     const fs::path img = dir / "image_2" / (f.id + ".png");
@@ -338,12 +348,13 @@ KittiSequence read_kitti_sequence(const fs::path& dir) {
     poses = dir.parent_path().parent_path() / "poses" / (dir.filename().string() + ".txt");
   if (fs::exists(poses)) {
     const std::vector<Pose> T_W_C0 = read_kitti_poses(poses);
+    ensure<InputError>(last_index < T_W_C0.size(),
+                       "{}: {} pose(s), but velodyne/ has scans up to {} (one pose per scan)",
+                       poses.string(), T_W_C0.size(), last_bin.filename().string());
     std::vector<StampedPose> sp;
     const Pose T_C0_L = seq.calib.T_C0_L;
     for (const auto& f : seq.frames) {
-      const std::size_t index = static_cast<std::size_t>(std::strtoul(f.id.c_str(), nullptr, 10));
-      if (index >= T_W_C0.size()) continue;
-      sp.push_back({f.stamp, T_C0_L.inverse() * T_W_C0[index] * T_C0_L});
+      sp.push_back({f.stamp, T_C0_L.inverse() * T_W_C0[index_of(f.velodyne)] * T_C0_L});
     }
     if (!sp.empty()) {
       TrajectoryConfig tc;

@@ -117,8 +117,15 @@ class KittiSequenceSource final : public data::Source {
       } catch (const InputError&) {
       }
     }
-    if (seq_.has_calib && std::any_of(seq_.frames.begin(), seq_.frames.end(),
-                                      [](const auto& f) { return f.image.has_value(); })) {
+    const bool images = std::any_of(seq_.frames.begin(), seq_.frames.end(),
+                                    [](const auto& f) { return f.image.has_value(); });
+    if (images && !seq_.has_calib) {
+      spdlog::warn(
+          "KITTI sequence '{}': no {} (camera intrinsics P2 and Tr), so its images are "
+          "not used: LiDAR only",
+          dir.string(), (dir / "calib.txt").string());
+    }
+    if (seq_.has_calib && images) {
       calibration_ = kitti_calibration(seq_.calib, w, h);
     } else {  // LiDAR only (no calib.txt means no camera model to build)
       calibration_ = std::make_shared<data::RigCalibration>();

@@ -106,8 +106,10 @@ const std::vector<cv::Mat>& InferenceBackend::forward(const cv::Mat& blob) {
     net_.setInput(blob);
     net_.forward(outputs_, output_names_);
   } catch (const cv::Exception& e) {
-    fail<InputError>("{}: forward pass on a {} input failed: OpenCV DNN says: {}", describe(),
-                     shape_string(blob), e.err);
+    fail<InputError>(
+        "{}: forward pass on a {} input failed: OpenCV DNN says: {} (the size is the manifest's "
+        "input.width x input.height; a network accepts only some sizes)",
+        describe(), shape_string(blob), e.err);
   }
   return outputs_;
 }
