@@ -10,7 +10,9 @@
 #            (the ctest `soak_short` runs it, so the machinery is tested in CI)
 # Env: SEMFUSE (default build/release/semfuse), SOAK_SEQ (a recorded sequence folder to replay;
 #      default OUT/sequence, recorded with `semfuse sim --seed 7 --seconds 60`),
-#      SOAK_INTERVAL (seconds per row, default 60).
+#      SOAK_INTERVAL (seconds per row, default 60), SOAK_WALL_S (stop the run after this much
+#      wall time, for a machine where the replay cannot keep real time: the run is killed, its CSV
+#      is complete up to the last row, and the figures are drawn from it).
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
 short=0
@@ -31,9 +33,18 @@ if [ ! -f "$seq/sequence.yaml" ]; then  # written last: a complete recording
 fi
 echo "soak: $seconds s of data in real time from $seq, a row every $interval s into $out/soak.csv" >&2
 start=$(date -u +%FT%TZ)
-"$semfuse" run --config "$here/configs/soak.yaml" --data "$seq" --out "$out/run" \
+limit=()
+[ -n "${SOAK_WALL_S:-}" ] && limit=(timeout --signal=KILL "$SOAK_WALL_S")
+rc=0
+"${limit[@]}" "$semfuse" run --config "$here/configs/soak.yaml" --data "$seq" --out "$out/run" \
   --duration "$seconds" --monitor "$out/soak.csv" --monitor-interval "$interval" --no-progress \
-  --overwrite \
-  2>&1 | tee "$out/soak.log"
+  --overwrite >"$out/soak.log" 2>&1 || rc=$?
+tail -n 40 "$out/soak.log"
+if [ "$rc" = 137 ] && [ -n "${SOAK_WALL_S:-}" ]; then
+  echo "soak: stopped after SOAK_WALL_S=$SOAK_WALL_S s of wall time" >&2
+elif [ "$rc" != 0 ]; then
+  echo "soak: semfuse run exited $rc (see $out/soak.log)" >&2
+  exit "$rc"
+fi
 echo "soak: started $start, ended $(date -u +%FT%TZ)" >&2
 /usr/bin/python3 "$here/scripts/soak_chart.py" "$out/soak.csv" "$out/soak.svg" | tee "$out/soak.txt"
