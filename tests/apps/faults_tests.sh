@@ -216,7 +216,7 @@ PY
     cp stamps.orig seq/rgb1/stamps.csv
     prev=$(awk -F, 'NR == 3 { print $2 }' seq/lidar/stamps.csv)
     scan_edit seq/lidar/000002.scan "struct.pack_into('<q', b, 24, $prev)"
-    expect 0 "$SEMFUSE" run --data seq --out r3 --no-progress
+    expect 0 "$SEMFUSE" run --data seq --out r --overwrite --no-progress  # r: the failed run's
     warned 000002.scan "stamp"
     [ "$(count scans)" -eq $((scans - 1)) ] || fail "scans = $(count scans), expected $((scans - 1))"
     ;;

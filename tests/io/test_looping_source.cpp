@@ -57,10 +57,16 @@ TEST(LoopingSource, PassesFollowEachOtherWithStampsMovingForward) {
     const auto& inner = (*rec.messages)[i % rec.messages->size()];
     const Stamp shift = static_cast<Stamp>(i / rec.messages->size()) * period;
     EXPECT_EQ(got[i].stamp, inner.stamp + shift);
-    if (i > 0) EXPECT_GT(got[i].stamp, got[i - 1].stamp);
+    if (i > 0) {
+      EXPECT_GT(got[i].stamp, got[i - 1].stamp);
+    }
     EXPECT_TRUE(src->trajectory().covers(got[i].stamp)) << i;
-    if (got[i].scan) EXPECT_EQ(got[i].scan->cloud.stamp, got[i].stamp);
-    if (got[i].image) EXPECT_EQ(got[i].image->stamp, got[i].stamp);
+    if (got[i].scan) {
+      EXPECT_EQ(got[i].scan->cloud.stamp, got[i].stamp);
+    }
+    if (got[i].image) {
+      EXPECT_EQ(got[i].image->stamp, got[i].stamp);
+    }
   }
   EXPECT_EQ(got[1].frame_id, "f0");
   EXPECT_EQ(got[rec.messages->size()].frame_id, "1-000000");  // pass 1's first scan
