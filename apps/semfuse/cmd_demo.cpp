@@ -130,15 +130,16 @@ std::string comparison_md(
 void run_demo(const DemoOptions& o) {
   const auto t0 = std::chrono::steady_clock::now();
   const Taxonomy tax = io::default_taxonomy();
+  const fs::path out(o.out);
+  config::PipelineConfig base = demo_config(o);
+  // Before the scene is built: a bad --out fails at once.
+  pipeline::OutputFolder folder = open_output_folder(o.out, o.overwrite, "semfuse demo");
   cv::setNumThreads(1);
   sim::SimConfig sc;
   sc.seed = o.seed;
   sc.seconds = o.seconds;
   spdlog::info("simulating the default scene: seed {}, {:.0f} s of flight", o.seed, o.seconds);
   const sim::Simulator simulator(sc, tax);
-  const fs::path out(o.out);
-  config::PipelineConfig base = demo_config(o);
-  pipeline::OutputFolder folder = open_output_folder(o.out, o.overwrite, "semfuse demo");
 
   std::vector<std::pair<std::string, pipeline::RunSummary>> runs;
   if (o.perception == "simulated" || o.perception == "both") {

@@ -129,6 +129,10 @@ case "$CASE" in
     grep -q "^semfuse: error: --out 'afile' exists and is not a folder" err.txt ||
       fail "--out on a file: $(cat err.txt)"
     ! grep -q "data layout" err.txt || fail "the data was opened before --out was checked"
+    expect 2 "$SEMFUSE" demo --seconds 1 --out afile --no-progress
+    grep -q "^semfuse: error: --out 'afile' exists and is not a folder" err.txt ||
+      fail "demo --out on a file: $(cat err.txt)"
+    ! grep -q "simulating" err.txt || fail "the demo built its scene before --out was checked"
     expect 0 "$SEMFUSE" run --data seq --out r --no-progress
     [ ! -e r/INCOMPLETE ] || fail "a finished run left r/INCOMPLETE"
     need_file r/metrics.json
