@@ -10,6 +10,7 @@ memory, scan-to-cloud latency, scan rate and drops; and prints the figures: RSS 
 latency p50 / p99 of the first and the last sixth (10 min of an hour), drops, CPU and load.
 """
 import csv
+import math
 import statistics
 import sys
 
@@ -18,7 +19,10 @@ W, H_PANEL, M_LEFT, M_RIGHT, M_TOP, GAP = 760, 170, 70, 20, 40, 60
 
 def load(path):
     with open(path, newline="") as f:
-        rows = [{k: float(v) for k, v in r.items()} for r in csv.DictReader(f)]
+        # An empty field (a CSV rebuilt from the log, which lacks frames, max latency and load)
+        # is NaN and left out of the figures that need it.
+        rows = [{k: float(v) if v != "" else math.nan for k, v in r.items()}
+                for r in csv.DictReader(f)]
     if not rows:
         sys.exit(f"{path}: no rows (the run wrote none)")
     return rows
@@ -105,6 +109,7 @@ def figures(rows):
     last = [r for r in rows if r["wall_s"] > end - end / 6] or rows[-1:]
     med = lambda rs, k: statistics.median(r[k] for r in rs)  # noqa: E731
     after = [r["rss_mib"] for r in warm]
+    loads = [r["load1"] for r in rows if not math.isnan(r["load1"])]
     lines = [
         f"rows: {len(rows)} over {end:.0f} s of wall time, {rows[-1]['data_s']:.0f} s of data",
         f"RSS after warm-up ({warm[0]['wall_s']:.0f} s): {warm[0]['rss_mib']:.1f} MiB; at the end: "
@@ -117,8 +122,9 @@ def figures(rows):
         f"scans: {sum(r['scans'] for r in rows):.0f} delivered, {statistics.fmean(r['scan_rate_hz'] for r in rows):.2f} /s; "
         f"drops (all stages): {rows[-1]['drops_total']:.0f}",
         f"process CPU {statistics.fmean(r['cpu_percent'] for r in rows):.0f} % (100 = one core); "
-        f"machine load (1 min) mean {statistics.fmean(r['load1'] for r in rows):.2f}, "
-        f"max {max(r['load1'] for r in rows):.2f}",
+        + (f"machine load (1 min) mean {statistics.fmean(loads):.2f}, max {max(loads):.2f}"
+           + (f" ({len(loads)} of {len(rows)} rows)" if len(loads) < len(rows) else "")
+           if loads else "machine load not recorded"),
     ]
     return "\n".join(lines)
 
