@@ -27,7 +27,7 @@ namespace {
 config::PipelineConfig demo_config(const DemoOptions& o) {
   config::PipelineConfig cfg;
   if (!o.config.empty()) {
-    cfg = config::load_pipeline_config(o.config);
+    cfg = load_config_option(o.config);
   } else {
     // A few clouds and images as examples; the metrics cover every frame.
     cfg.output.clouds_every = 10;
@@ -119,9 +119,11 @@ std::string comparison_md(
 void run_demo(const DemoOptions& o) {
   const auto t0 = std::chrono::steady_clock::now();
   const Taxonomy tax = io::default_taxonomy();
-  cv::setNumThreads(1);
   const fs::path out(o.out);
   config::PipelineConfig base = demo_config(o);
+  // Before the scene is built: a bad --out fails at once.
+  pipeline::OutputFolder folder = open_output_folder(o.out, o.overwrite, "semfuse demo");
+  cv::setNumThreads(1);
   // The viewer serves from the start and shows the first run (simulated perception with
   // --perception both).
   const auto live = maybe_live_view(o.view, tax, base.map.voxel_size_m, out, "semfuse demo");
@@ -158,6 +160,7 @@ void run_demo(const DemoOptions& o) {
             "real ones).\n\n"
           : "";
   pipeline::write_report(out, main_run, tax, "semfuse demo", note + extra);
+  folder.complete();
   const double total = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   for (const auto& [name, r] : runs) {
     fmt::print("== {} ==\n{}\n", name, r.report.to_text());
@@ -175,7 +178,11 @@ void add_demo_command(CLI::App& app) {
       "demo",
       "Simulate the default scene, run the full pipeline, evaluate against ground truth and "
       "write clouds, images, the map, metrics.json and report.md");
-  cmd->add_option("--out", opt->out, "Output folder")->capture_default_str();
+  cmd->add_option("--out", opt->out,
+                  "Output folder (an earlier run's outputs need --overwrite; INCOMPLETE in it "
+                  "until the demo ends)")
+      ->capture_default_str();
+  cmd->add_flag("--overwrite", opt->overwrite, "Replace the outputs of an earlier run in --out");
   cmd->add_option("--seconds", opt->seconds, "Length of the simulated flight (s)")
       ->check(CLI::Range(1.0, 600.0))
       ->capture_default_str();

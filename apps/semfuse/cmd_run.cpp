@@ -15,6 +15,7 @@
 #include "semfuse/io/sources.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
 #include "semfuse/pipeline/models.hpp"
+#include "semfuse/pipeline/monitor.hpp"
 #include "semfuse/pipeline/pipeline.hpp"
 
 namespace semfuse::app {
@@ -35,6 +36,11 @@ struct RunOptions {
   int max_scans = -1;
   bool no_progress = false;
   ViewOptions view;
+  int loop = 1;
+  double duration_s = 0.0;
+  std::string monitor;
+  double monitor_interval_s = 60.0;
+  bool overwrite = false;
 };
 
 /// The networks named by the shipped configs/default.yaml (used when no --config is given).
@@ -89,9 +95,23 @@ std::string import_if_nuscenes(const RunOptions& o, const std::string& format,
   return io_opt.out.string();
 }
 
+/// The data folder's source; with --loop / --duration, replayed pass after pass.
+std::unique_ptr<data::Source> open_run_source(const RunOptions& o, const std::string& data,
+                                              const std::string& format, const Taxonomy& tax) {
+  const auto open = [&o, data, format, &tax] {
+    return io::open_source(data, format, tax, o.semantic_kitti_yaml);
+  };
+  if (o.loop == 1 && o.duration_s <= 0) return open();
+  io::LoopOptions lo;
+  lo.passes = o.duration_s > 0 && o.loop == 1 ? 0 : o.loop;
+  lo.duration_s = o.duration_s;
+  if (lo.passes == 0 && lo.duration_s <= 0) throw UsageError("--loop 0 needs --duration");
+  return io::make_looping_source(open, lo);
+}
+
 void run_run(const RunOptions& o) {
   config::PipelineConfig cfg;
-  if (!o.config.empty()) cfg = config::load_pipeline_config(o.config);
+  if (!o.config.empty()) cfg = load_config_option(o.config);
   if (o.config.empty()) cfg.models = shipped_default_models();
   if (!o.format.empty()) cfg.format = o.format;
   if (!o.modules.empty()) {
@@ -111,11 +131,12 @@ void run_run(const RunOptions& o) {
   if (o.max_scans >= 0) cfg.runtime.max_scans = o.max_scans;
   const Taxonomy taxonomy =
       cfg.taxonomy.empty() ? io::default_taxonomy() : io::load_taxonomy(cfg.taxonomy);
+  pipeline::OutputFolder out = open_output_folder(o.out, o.overwrite, "semfuse run");
   // OpenCV's thread pool is process-wide: the front-end sets it once.
   cv::setNumThreads(cfg.models.threads);
 
   const std::string data = import_if_nuscenes(o, cfg.format, taxonomy);
-  auto source = io::open_source(data, cfg.format, taxonomy, o.semantic_kitti_yaml);
+  auto source = open_run_source(o, data, cfg.format, taxonomy);
   spdlog::info("data: {}", source->description());
   choose_perception(o, *source, cfg);
   auto models = make_perception_models(cfg, taxonomy, 0);
@@ -126,10 +147,16 @@ void run_run(const RunOptions& o) {
   pipeline::RunOptions ro;
   ro.progress = !o.no_progress;
   if (live) live->attach(ro);
+  std::optional<pipeline::RunMonitor> monitor;
+  if (!o.monitor.empty()) {
+    monitor.emplace(pipeline::MonitorOptions{o.monitor, o.monitor_interval_s, true});
+    ro.extra_sinks.push_back(&*monitor);
+  }
   const pipeline::RunSummary s = p.run(*source, o.out, ro);
   if (cfg.output.report) {
     pipeline::write_report(o.out, s, taxonomy, "semfuse run");
   }
+  out.complete();
   fmt::print("{}\nOutputs in {} (report.md, metrics.json, clouds/, images/)\n", s.report.to_text(),
              o.out);
   // A run whose every input was damaged or dropped wrote a report of nothing: that is a failure
@@ -155,7 +182,11 @@ void add_run_command(CLI::App& app) {
                   "Pipeline config YAML (configs/default.yaml documents every field)")
       ->check(CLI::ExistingFile);
   cmd->add_option("--data", opt->data, "Data folder")->required()->check(CLI::ExistingDirectory);
-  cmd->add_option("--out", opt->out, "Output folder (created)")->required();
+  cmd->add_option("--out", opt->out,
+                  "Output folder (created; an earlier run's outputs need --overwrite; INCOMPLETE "
+                  "in it until the run ends)")
+      ->required();
+  cmd->add_flag("--overwrite", opt->overwrite, "Replace the outputs of an earlier run in --out");
   cmd->add_option("--format", opt->format, "Data format (default: detected from the folder)")
       ->check(
           CLI::IsMember({"semfuse", "plain", "kitti-object", "kitti-odometry", "semantic-kitti"}));
@@ -181,6 +212,19 @@ void add_run_command(CLI::App& app) {
       ->check(CLI::NonNegativeNumber);
   cmd->add_flag("--no-progress", opt->no_progress, "No progress output");
   add_view_options(*cmd, opt->view, true);
+  cmd->add_option("--loop", opt->loop,
+                  "Replay the data this many times, stamps continuing forward (0: until "
+                  "--duration); a soak from a short recording")
+      ->check(CLI::Range(0, 100000));
+  cmd->add_option("--duration", opt->duration_s,
+                  "Stop after this many seconds of data (looping the data as often as needed)")
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--monitor", opt->monitor,
+                  "CSV of scan-to-cloud latency p50/p99, scan rate, drops, RSS and CPU per "
+                  "--monitor-interval, rewritten atomically after every row");
+  cmd->add_option("--monitor-interval", opt->monitor_interval_s,
+                  "Seconds of wall time per --monitor row")
+      ->check(CLI::Range(0.1, 86400.0));
   cmd->callback([opt] { run_run(*opt); });
 }
 

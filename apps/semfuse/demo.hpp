@@ -22,6 +22,7 @@ struct DemoOptions {
   int render_threads = 1;
   bool realtime = false;
   bool no_progress = false;
+  bool overwrite = false;
   ViewOptions view;
 };
 

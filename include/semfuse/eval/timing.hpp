@@ -35,11 +35,13 @@ struct EndToEndTiming {
 /// The q-quantile (0–1) of `values` with linear interpolation; 0 for an empty list.
 [[nodiscard]] double quantile(std::vector<double> values, double q);
 
-/// Builds a StageTiming from raw measurements.
+/// Builds a StageTiming from raw measurements: `latencies_ms` holds every processed input's
+/// latency or a uniform sample of them (`processed` counts them all).
 [[nodiscard]] StageTiming summarize_stage(const std::string& name,
                                           const std::vector<double>& latencies_ms,
-                                          std::uint64_t drops, std::uint64_t failures,
-                                          double cpu_seconds, double wall_seconds);
+                                          std::uint64_t processed, std::uint64_t drops,
+                                          std::uint64_t failures, double cpu_seconds,
+                                          double wall_seconds);
 
 /// Builds an EndToEndTiming from the latency of every delivered cloud and the wall times (s) of
 /// the first and the last delivery.

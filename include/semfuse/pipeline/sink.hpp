@@ -39,7 +39,8 @@ struct FusedScan {
   const SemanticCloud* image_overlay = nullptr;
   const PointCloud* points_W = nullptr;  ///< points in the world frame (null when not computed)
   const Trajectory* trajectory = nullptr;
-  /// Wall time from Runtime::push of the scan to this delivery (ms).
+  /// Wall time from Runtime::push of the scan to this delivery: the scan-to-cloud latency
+  /// (perception, fusion, map, queues).
   double latency_ms = 0.0;
   /// The share of the segmented cameras' view that a camera informed (null when not counted).
   const fusion::CameraCoverage* coverage = nullptr;

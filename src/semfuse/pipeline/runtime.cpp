@@ -31,6 +31,8 @@ namespace fs = std::filesystem;
 namespace {
 
 constexpr Stamp kMinStamp = std::numeric_limits<Stamp>::min();
+/// Extra room of the sinks' queue in real-time mode (one scan and the frames around it).
+constexpr std::size_t kSinkBurst = 8;
 
 /// One camera frame moving through the pipeline.
 struct Frame {
@@ -132,7 +134,7 @@ struct Runtime::Impl {
       st_therm{"thermal_detection"}, st_cloud{"cloud_fusion"}, st_ifuse{"image_fusion"},
       st_map{"map"}, st_sink{"evaluation_output"};
   // Scan push → fused cloud at the sinks (sink thread only).
-  std::vector<double> e2e_latency_ms;
+  StageStats st_e2e{"scan_to_cloud"};  ///< latency only (bounded sample for hours-long runs)
   double e2e_first_s = 0.0, e2e_last_s = 0.0;
   fusion::CameraCoverage coverage_total;
 
@@ -249,8 +251,12 @@ struct Runtime::Impl {
     q_therm = std::make_unique<BoundedQueue<FramePtr>>(qcap);
     q_cloud = std::make_unique<BoundedQueue<ScanPtr>>(realtime ? qcap : unbounded);
     q_ifuse = std::make_unique<BoundedQueue<FramePtr>>(realtime ? qcap : unbounded);
-    q_map = std::make_unique<BoundedQueue<CloudPtr>>(unbounded);
-    q_sink = std::make_unique<BoundedQueue<SinkItem>>(unbounded);
+    // Real time: every queue is bounded, the map's and the sinks' too, so a stage that falls
+    // behind drops (counted) instead of growing a backlog of latency and memory without end (the
+    // soak test found the map queue growing by 350 MiB a minute on an overloaded machine). The
+    // sinks get a few items more: results arrive in bursts (a scan and several frames at once).
+    q_map = std::make_unique<BoundedQueue<CloudPtr>>(realtime ? qcap : unbounded);
+    q_sink = std::make_unique<BoundedQueue<SinkItem>>(realtime ? qcap + kSinkBurst : unbounded);
   }
 
   [[nodiscard]] bool lidar_on() const { return cfg.modules.lidar_segmentation && models.lidar; }
@@ -390,10 +396,11 @@ struct Runtime::Impl {
   }
   void on_drop(ScanPtr, StageStats& stats) { stats.add_drop(); }
   void on_drop(CloudPtr, StageStats& stats) { stats.add_drop(); }
+  void on_drop(SinkItem, StageStats& stats) { stats.add_drop(); }
 
   void to_sink(SinkItem item) {
     if (threaded) {
-      q_sink->push_blocking(std::move(item));
+      push(*q_sink, std::move(item), st_sink);
     } else {
       sink(item);
     }
@@ -493,7 +500,7 @@ struct Runtime::Impl {
       c.update_labels();
     }
     if (threaded) {
-      q_map->push_blocking(outp);
+      push(*q_map, outp, st_map);
     } else {
       process_map(outp);
     }
@@ -694,9 +701,9 @@ struct Runtime::Impl {
     const double latency_ms =
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - o.scan->pushed)
             .count();
-    if (e2e_latency_ms.empty()) e2e_first_s = now_s;
+    if (st_e2e.processed() == 0) e2e_first_s = now_s;
     e2e_last_s = now_s;
-    e2e_latency_ms.push_back(latency_ms);
+    st_e2e.record(latency_ms, 0.0);
     coverage_total += o.coverage;
     FusedScan fs;
     fs.seq = o.scan->seq;
@@ -948,7 +955,11 @@ struct Runtime::Impl {
       }
     }
     r.stages = end.stats.stages;
-    r.scan_to_cloud = eval::summarize_end_to_end(e2e_latency_ms, e2e_first_s, e2e_last_s);
+    r.scan_to_cloud = eval::summarize_end_to_end(st_e2e.latency_sample(), e2e_first_s, e2e_last_s);
+    r.scan_to_cloud.clouds = st_e2e.processed();  // the sample may be a subset
+    if (r.scan_to_cloud.clouds >= 2 && e2e_last_s > e2e_first_s)
+      r.scan_to_cloud.rate_hz =
+          static_cast<double>(r.scan_to_cloud.clouds - 1) / (e2e_last_s - e2e_first_s);
     r.camera_coverage = coverage_total;
     r.coverage_counted = !coverage_cams.empty();
     r.scans = scans_seen;
