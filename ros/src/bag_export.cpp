@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 #include <rosbag/bag.h>
 #include <tf2_msgs/TFMessage.h>
+#include <algorithm>
 
 #include <boost/make_shared.hpp>
 #include <limits>
@@ -43,16 +44,20 @@ class BagFile {
 
   template <typename M>
   void write(const std::string& topic, Stamp stamp, const M& msg) {
-    bag_.write(topic, to_ros_time(stamp), msg);
+    bag_.write(topic, record_time(stamp), msg);
   }
   /// A latched topic (rosbag play re-publishes it latched, as /tf_static must be).
   template <typename M>
   void write_latched(const std::string& topic, Stamp stamp, const M& msg) {
     // A connection header given to rosbag replaces the one it would make: it needs the type.
     namespace mt = ros::message_traits;
-    bag_.write(topic, to_ros_time(stamp), msg,
+    bag_.write(topic, record_time(stamp), msg,
                latched_header(mt::datatype<M>(), mt::md5sum<M>(), mt::definition<M>()));
   }
+  /// A bag's record times must be >= ros::TIME_MIN (1 ns): data without clock times (KITTI object
+  /// frames, a times.txt starting at 0) has its first record at 1 ns; message stamps stay as given.
+  static ros::Time record_time(Stamp stamp) { return to_ros_time(std::max<Stamp>(stamp, 1)); }
+
   void commit() {
     bag_.close();
     fs::rename(tmp_, out_);

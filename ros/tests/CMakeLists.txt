@@ -17,3 +17,9 @@ add_test(NAME ros_node_integration
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/node_integration.sh ${CMAKE_BINARY_DIR}
           ${CMAKE_CURRENT_BINARY_DIR}/integration)
 set_tests_properties(ros_node_integration PROPERTIES LABELS ros TIMEOUT 480)
+
+# semfuse export-bag on the KITTI object samples and a SemanticKITTI scan (../shared/data).
+add_test(NAME ros_export_kitti
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/export_kitti.sh $<TARGET_FILE:semfuse>
+          ${CMAKE_CURRENT_BINARY_DIR}/export_kitti)
+set_tests_properties(ros_export_kitti PROPERTIES LABELS ros SKIP_RETURN_CODE 77 TIMEOUT 300)
