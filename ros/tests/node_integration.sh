@@ -85,7 +85,13 @@ end_node() {
   stop "$NODE_PID" TERM
   sleep 0.5
   stop "$REC_PID" INT
-  [ -f "$1.bag" ] || fail "the recorder wrote no $1.bag: $(cat "rec_$1.log")"
+  # `rosbag record` is a script whose `record` child closes the bag (NAME.bag.active → NAME.bag)
+  # after the script itself has exited: wait for the rename.
+  local deadline=$((SECONDS + 20))
+  until [ -f "$1.bag" ] && [ ! -f "$1.bag.active" ]; do
+    [ $SECONDS -lt $deadline ] || fail "the recorder wrote no $1.bag: $(cat "rec_$1.log")"
+    sleep 0.2
+  done
   if grep -q "FATAL\|terminate called" "$1.log"; then fail "$1 failed: $(cat "$1.log")"; fi
 }
 
