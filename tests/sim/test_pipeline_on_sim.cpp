@@ -205,7 +205,7 @@ TEST_F(PipelineOnSim, RealtimeModeDropsOldestWhenBehindAndCompletes) {
 TEST_F(PipelineOnSim, RealtimeRunWithoutCameraInputSaysSoInWarningsAndMetrics) {
   config::PipelineConfig c = config(2);
   c.runtime.realtime = true;
-  c.runtime.realtime_speed = 4.0;
+  c.runtime.realtime_speed = 1.0;  // paced as recorded: a loaded CI machine still keeps most scans
   // No camera sends anything: every cloud is LiDAR-only in the RGB cameras' view.
   const RunSummary s =
       run(c, {}, replay([](const data::SourceMessage& m) { return m.image == nullptr; }));
