@@ -34,13 +34,13 @@ TEST(Timing, SummaryGivesRateAndCpuLoad) {
 TEST(Timing, EndToEndRateCountsIntervalsBetweenFirstAndLastCloud) {
   std::vector<double> lat(101, 40.0);
   lat[0] = lat[1] = 400.0;  // two slow clouds move p99, not the median
-  const EndToEndTiming t = summarize_end_to_end(lat, 2.0, 12.0);
+  const EndToEndTiming t = summarize_end_to_end(lat, lat.size(), 2.0, 12.0);
   EXPECT_EQ(t.clouds, 101u);
   EXPECT_DOUBLE_EQ(t.rate_hz, 10.0);  // 100 intervals in 10 s
   EXPECT_DOUBLE_EQ(t.latency_ms_median, 40.0);
   EXPECT_GT(t.latency_ms_p99, 40.0);
-  EXPECT_DOUBLE_EQ(summarize_end_to_end({5.0}, 1.0, 1.0).rate_hz, 0.0);
-  EXPECT_EQ(summarize_end_to_end({}, 0.0, 0.0).clouds, 0u);
+  EXPECT_DOUBLE_EQ(summarize_end_to_end({5.0}, 1, 1.0, 1.0).rate_hz, 0.0);
+  EXPECT_EQ(summarize_end_to_end({}, 0, 0.0, 0.0).clouds, 0u);
 }
 
 TEST(Report, JsonRoundTripsThroughAParser) {

@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "input_error_of.hpp"
 #include "semfuse/core/error.hpp"
 #include "semfuse/io/kitti.hpp"
 #include "semfuse/io/nuscenes.hpp"
@@ -27,14 +28,7 @@ std::vector<float> four_nuscenes_points() {
   return {1, 2, 3, 255, 7, -4, 5, 0.5f, 12, 31, 10, -1, -2, 0, 0, 0.5f, 0.5f, 0.5f, 100, 16};
 }
 
-std::string error_of(const auto& f) {
-  try {
-    f();
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  return "(no InputError)";
-}
+std::string error_of(const auto& f) { return testing::input_error_of(f); }
 
 TEST(NuScenes, LidarFileIsReadIntoOurAxes) {
   const fs::path p = write_floats("semfuse_nu.pcd.bin", four_nuscenes_points());

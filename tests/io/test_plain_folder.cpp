@@ -9,6 +9,7 @@
 
 #include <opencv2/imgcodecs.hpp>
 
+#include "input_error_of.hpp"
 #include "semfuse/core/error.hpp"
 #include "semfuse/io/plain_folder.hpp"
 #include "semfuse/io/sources.hpp"
@@ -26,14 +27,7 @@ fs::path tmp_dir(const std::string& name) {
 
 void write_text(const fs::path& p, const std::string& text) { std::ofstream(p) << text; }
 
-std::string error_of(const auto& f) {
-  try {
-    f();
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  return "(no InputError)";
-}
+std::string error_of(const auto& f) { return testing::input_error_of(f); }
 
 const char* kRig = R"(lidar:
   beam_elevation_deg: [10, 0, -10]

@@ -43,10 +43,11 @@ struct EndToEndTiming {
                                           std::uint64_t failures, double cpu_seconds,
                                           double wall_seconds);
 
-/// Builds an EndToEndTiming from the latency of every delivered cloud and the wall times (s) of
-/// the first and the last delivery.
+/// Builds an EndToEndTiming for `clouds` delivered clouds from their latencies (all of them, or a
+/// uniform sample) and the wall times (s) of the first and the last delivery.
 [[nodiscard]] EndToEndTiming summarize_end_to_end(const std::vector<double>& latencies_ms,
-                                                  double first_delivery_s, double last_delivery_s);
+                                                  std::uint64_t clouds, double first_delivery_s,
+                                                  double last_delivery_s);
 
 /// A plain-text table (fixed-width columns) of the stages, for the terminal.
 [[nodiscard]] std::string timing_table_text(const std::vector<StageTiming>& stages);

@@ -35,10 +35,10 @@ StageTiming summarize_stage(const std::string& name, const std::vector<double>& 
   return t;
 }
 
-EndToEndTiming summarize_end_to_end(const std::vector<double>& latencies_ms,
+EndToEndTiming summarize_end_to_end(const std::vector<double>& latencies_ms, std::uint64_t clouds,
                                     double first_delivery_s, double last_delivery_s) {
   EndToEndTiming t;
-  t.clouds = latencies_ms.size();
+  t.clouds = clouds;
   t.latency_ms_median = quantile(latencies_ms, 0.5);
   t.latency_ms_p95 = quantile(latencies_ms, 0.95);
   t.latency_ms_p99 = quantile(latencies_ms, 0.99);

@@ -955,11 +955,8 @@ struct Runtime::Impl {
       }
     }
     r.stages = end.stats.stages;
-    r.scan_to_cloud = eval::summarize_end_to_end(st_e2e.latency_sample(), e2e_first_s, e2e_last_s);
-    r.scan_to_cloud.clouds = st_e2e.processed();  // the sample may be a subset
-    if (r.scan_to_cloud.clouds >= 2 && e2e_last_s > e2e_first_s)
-      r.scan_to_cloud.rate_hz =
-          static_cast<double>(r.scan_to_cloud.clouds - 1) / (e2e_last_s - e2e_first_s);
+    r.scan_to_cloud = eval::summarize_end_to_end(st_e2e.latency_sample(), st_e2e.processed(),
+                                                 e2e_first_s, e2e_last_s);
     r.camera_coverage = coverage_total;
     r.coverage_counted = !coverage_cams.empty();
     r.scans = scans_seen;
