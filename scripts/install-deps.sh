@@ -16,6 +16,7 @@ PACKAGES=(
   ros-std-msgs ros-geometry-msgs ros-sensor-msgs                 # .msg files (rosbag play, rostopic)
   python3-sensor-msgs python3-geometry-msgs python3-tf2-msgs     # rostopic in the ROS tests
   python3-nav-msgs python3-visualization-msgs python3-diagnostic-msgs
+  python3-yaml rviz xvfb  # the ROS tests load ros/rviz/semfuse.rviz in RViz on an Xvfb display
   libcpp-httplib-dev  # the browser viewer's HTTP server (web/server; cmake SEMFUSE_VIEWER)
   libjs-three         # three.js for the viewer page, served from /usr/share/javascript/three
   chromium            # headless browser of the viewer's browser tests (ctest -L web)

@@ -2,7 +2,8 @@
 /// Writes a data::Source (semfuse sequence, plain folder, KITTI, SemanticKITTI) as a rosbag with
 /// the topics a real UAV records (topics.hpp): the LiDAR PointCloud2 (x y z intensity t ring
 /// column [label]), Image + CameraInfo per camera, aligned depth, thermal (8-bit and raw), tf
-/// odom→base_link at every trajectory pose and the static extrinsics on /tf_static.
+/// odom→base_link and nav_msgs/Odometry on /odom at every trajectory pose and the static extrinsics
+/// on /tf_static.
 
 #include <cstddef>
 #include <filesystem>

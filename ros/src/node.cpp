@@ -288,7 +288,7 @@ void SemfuseNode::report_dropped(const Released& r) {
     tf_buffer_.canTransform(params_.world_frame, params_.base_frame, to_ros_time(r.first_uncovered),
                             &why);
     ROS_ERROR_THROTTLE(kThrottleS,
-                       "semfuse: no transform %s → %s at %s (%s); tf knows the frames: %s. "
+                       "semfuse: no transform %s -> %s at %s (%s); tf knows the frames: %s. "
                        "%zu message(s) waited %.1f s for it and were dropped",
                        params_.world_frame.c_str(), params_.base_frame.c_str(),
                        seconds(r.first_uncovered).c_str(), why.empty() ? "no data" : why.c_str(),

@@ -116,7 +116,7 @@ std::vector<std::string> describe(const NodeParams& p) {
                                 t.labels_gt.empty() ? "" : ", GT labels " + t.labels_gt));
   }
   lines.push_back(p.odom_topic.empty()
-                      ? fmt::format("trajectory: tf {} → {}", p.world_frame, p.base_frame)
+                      ? fmt::format("trajectory: tf {} -> {}", p.world_frame, p.base_frame)
                       : fmt::format("trajectory: nav_msgs/Odometry on {}", p.odom_topic));
   lines.push_back(fmt::format("modules: {}; {} mode", p.pipeline.modules.names(),
                               p.pipeline.runtime.realtime ? "real-time" : "offline-equivalent"));

@@ -8,6 +8,8 @@
 namespace semfuse::ros1 {
 
 inline const std::string kLidarTopic = "/lidar/points";
+/// The trajectory as nav_msgs/Odometry (the same poses as tf odom→base_link).
+inline const std::string kOdomTopic = "/odom";
 inline const std::string kWorldFrame = "odom";
 inline const std::string kBaseFrame = "base_link";
 inline const std::string kLidarFrame = "lidar";

@@ -18,6 +18,12 @@ add_test(NAME ros_node_integration
           ${CMAKE_CURRENT_BINARY_DIR}/integration)
 set_tests_properties(ros_node_integration PROPERTIES LABELS ros TIMEOUT 480)
 
+# Odometry input, the tf error, the launch file and the RViz config (ros/tests/node_trajectory.sh).
+add_test(NAME ros_node_trajectory
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/node_trajectory.sh ${CMAKE_BINARY_DIR}
+          ${CMAKE_CURRENT_BINARY_DIR}/trajectory)
+set_tests_properties(ros_node_trajectory PROPERTIES LABELS ros TIMEOUT 480)
+
 # semfuse export-bag on the KITTI object samples and a SemanticKITTI scan (../shared/data).
 add_test(NAME ros_export_kitti
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/export_kitti.sh $<TARGET_FILE:semfuse>

@@ -14,86 +14,9 @@ ROOT=$(cd "$(dirname "$0")/../.." && pwd)
 rm -rf "$WORK" && mkdir -p "$WORK"
 cd "$WORK"
 
-fail() { echo "FAIL: $*" >&2; exit 1; }
-for tool in rosmaster rosbag rostopic; do
-  command -v "$tool" >/dev/null || fail "$tool is missing (scripts/install-deps.sh installs ROS)"
-done
-
-# ROS keeps its logs and state here, not in ~/.ros; a port nobody uses, never 11311.
-export ROS_HOME=$WORK/ros_home ROS_LOG_DIR=$WORK/ros_log ROS_IP=127.0.0.1
-PORT=$(/usr/bin/python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1])')
-export ROS_MASTER_URI=http://127.0.0.1:$PORT
-
-PIDS=()
-cleanup() {
-  local pid
-  for pid in "${PIDS[@]}"; do kill -TERM "$pid" 2>/dev/null || true; done
-  for pid in "${PIDS[@]}"; do wait "$pid" 2>/dev/null || true; done
-}
-trap cleanup EXIT
-# start NAME CMD...: runs CMD in the background with SIGINT restored (a non-interactive shell's
-# background jobs ignore it, and rosbag record only closes its bag cleanly on SIGINT).
-start() {
-  local name=$1; shift
-  /usr/bin/python3 -c 'import os, signal, sys
-signal.signal(signal.SIGINT, signal.SIG_DFL)
-os.execvp(sys.argv[1], sys.argv[1:])' "$@" >"$name.log" 2>&1 &
-  PIDS+=($!)
-  LAST_PID=$!
-}
-stop() {  # stop PID SIGNAL
-  kill "-$2" "$1" 2>/dev/null || true
-  wait "$1" 2>/dev/null || true
-}
-wait_for() {  # wait_for SECONDS WHAT CMD...
-  local deadline=$((SECONDS + $1)) what=$2; shift 2
-  until "$@" >/dev/null 2>&1; do
-    [ $SECONDS -lt $deadline ] || fail "timed out waiting for $what"
-    sleep 0.2
-  done
-}
-
-start master rosmaster --core -p "$PORT"
-MASTER_PID=$LAST_PID
-
-# The data, the offline reference and the bag (while the master starts).
-cat >config.yaml <<'EOF'
-perception: simulated
-modules: {rgb_detection: false, thermal_detection: false}   # no GT boxes travel in a bag
-runtime: {threads: 2}
-output: {images: false, map: false}
-EOF
-"$BUILD/semfuse" -q sim --seconds 3 --out seq --no-progress
-"$BUILD/semfuse" -q run --config config.yaml --data seq --out offline --no-progress >run.txt
-"$BUILD/semfuse" export-bag seq in.bag | tee export.txt
-SCANS=$(ls seq/lidar/*.scan | wc -l)
-wait_for 20 "rosmaster on port $PORT" rostopic list
-
-# run_node NAME: the node and a recorder of its clouds, once both are connected.
-run_node() {
-  start "$1" "$BUILD/semfuse_node" "__name:=$1" "_config:=$WORK/config.yaml" \
-    "_calibration:=$WORK/seq"
-  NODE_PID=$LAST_PID
-  start "rec_$1" rosbag record -O "$1.bag" "/$1/semantic_cloud" "__name:=rec_$1"
-  REC_PID=$LAST_PID
-  wait_for 30 "$1 to subscribe" bash -c "rostopic info /lidar/points | grep -q '/$1 '"
-  wait_for 15 "the recorder of $1" bash -c "rostopic info /$1/semantic_cloud | grep -q rec_$1"
-}
-# end_node NAME: stops the node (it publishes its last clouds), then the recorder.
-end_node() {
-  sleep 1
-  stop "$NODE_PID" TERM
-  sleep 0.5
-  stop "$REC_PID" INT
-  # `rosbag record` is a script whose `record` child closes the bag (NAME.bag.active → NAME.bag)
-  # after the script itself has exited: wait for the rename.
-  local deadline=$((SECONDS + 20))
-  until [ -f "$1.bag" ] && [ ! -f "$1.bag.active" ]; do
-    [ $SECONDS -lt $deadline ] || fail "the recorder wrote no $1.bag: $(cat "rec_$1.log")"
-    sleep 0.2
-  done
-  if grep -q "FATAL\|terminate called" "$1.log"; then fail "$1 failed: $(cat "$1.log")"; fi
-}
+# shellcheck source=ros_test_lib.sh
+source "$ROOT/ros/tests/ros_test_lib.sh"
+make_bag 3
 
 # 1. The whole bag, offline-equivalent: the clouds of `semfuse run`.
 run_node full
@@ -106,8 +29,7 @@ end_node full
   fail "the node's clouds differ from the offline run's (node log: $WORK/full.log)"
 
 # 2. The cameras stop after 1 s: clouds keep coming, and the node says why they are LiDAR-only.
-CAMERA_TOPICS=$(rosbag info --yaml --key=topics in.bag | sed -n 's/^ *- topic: *//p' |
-  grep -v -e '^/lidar/' -e '^/tf')
+CAMERA_TOPICS=$(bag_topics in.bag | grep -v -e '^/lidar/' -e '^/tf' -e '^/odom')
 run_node degraded
 rosbag play -q -d 1 in.bag --topics /lidar/points /tf /tf_static >play_lidar.log 2>&1 &
 PLAY_PID=$!
