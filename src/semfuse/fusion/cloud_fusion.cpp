@@ -19,6 +19,7 @@
 #include <tuple>
 
 #include "semfuse/core/error.hpp"
+#include "semfuse/core/fork_join_edges.hpp"
 #include "semfuse/core/scan_poses.hpp"
 #include "semfuse/fusion/depth_cluster.hpp"
 #include "semfuse/fusion/detection_weight.hpp"
@@ -220,10 +221,17 @@ void CloudFusion::parallel_for(std::size_t n, std::size_t grain, F&& f) {
     f(std::size_t{0}, n);
     return;
   }
+  ForkJoinEdges edges;
+  edges.fork();
   arena_->arena.execute([&] {
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, grain),
-                      [&](const tbb::blocked_range<std::size_t>& r) { f(r.begin(), r.end()); });
+                      [&](const tbb::blocked_range<std::size_t>& r) {
+                        edges.enter();
+                        f(r.begin(), r.end());
+                        edges.leave();
+                      });
   });
+  edges.join();
 }
 
 CloudFusionResult CloudFusion::fuse(const PointCloud& points_L,

@@ -9,6 +9,7 @@
 #include <limits>
 
 #include "semfuse/core/error.hpp"
+#include "semfuse/core/fork_join_edges.hpp"
 #include "semfuse/fusion/detection_weight.hpp"
 #include "semfuse/fusion/simd/image_kernels.hpp"
 
@@ -556,18 +557,23 @@ void ImageFusion::Impl::fuse_rows(const FramePlan& f, ImageFusionResult* result)
   if (blocks <= 1) {
     fuse_row_block(0, 0, H, f, p, result);
   } else {
+    ForkJoinEdges edges;
+    edges.fork();
     arena->execute([&] {
       tbb::parallel_for(
           tbb::blocked_range<int>(0, blocks, 1),
           [&](const tbb::blocked_range<int>& r) {
+            edges.enter();
             for (int b = r.begin(); b < r.end(); ++b) {
               fuse_row_block(b, static_cast<int>(static_cast<long>(H) * b / blocks),
                              static_cast<int>(static_cast<long>(H) * (b + 1) / blocks), f, p,
                              result);
             }
+            edges.leave();
           },
           tbb::simple_partitioner());
     });
+    edges.join();
   }
   ImageFusionCounters& c = result->counters;
   c.pixels = f.n;

@@ -8,6 +8,7 @@
 #include <limits>
 
 #include "semfuse/core/error.hpp"
+#include "semfuse/core/fork_join_edges.hpp"
 #include "semfuse/map/detail/map_store.hpp"
 #include "semfuse/map/simd/kernels.hpp"
 
@@ -705,15 +706,20 @@ void order_blocks_by_shard(MapStore& s) {
 void update_shards(MapStore& s, std::uint32_t seq,
                    std::array<detail::ShardStats, detail::kShards>& stats) {
   if (s.arena) {
+    ForkJoinEdges edges;
+    edges.fork();
     s.arena->execute([&] {
       tbb::parallel_for(tbb::blocked_range<int>(0, detail::kShards, 1),
                         [&](const tbb::blocked_range<int>& r) {
+                          edges.enter();
                           for (int sh = r.begin(); sh < r.end(); ++sh) {
                             s.update_blocks(s.shard_order.data(), s.shard_begin[sh],
                                             s.shard_begin[sh + 1], seq, stats[sh]);
                           }
+                          edges.leave();
                         });
     });
+    edges.join();
   } else {
     // One thread: in the order the blocks were first seen (scratch memory stays sequential).
     s.update_blocks(nullptr, 0, static_cast<std::uint32_t>(s.scan_blocks.size()), seq, stats[0]);

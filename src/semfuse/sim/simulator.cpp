@@ -12,6 +12,7 @@
 #include <numbers>
 
 #include "semfuse/core/error.hpp"
+#include "semfuse/core/fork_join_edges.hpp"
 #include "semfuse/sim/detail/shading.hpp"
 #include "semfuse/sim/random.hpp"
 
@@ -193,12 +194,17 @@ Simulator::Simulator(SimConfig config, Taxonomy taxonomy)
     auto tab = std::make_unique<CameraTables>();
     const int w = cal.camera.width(), h = cal.camera.height();
     tab->xy.resize(static_cast<std::size_t>(w) * h);
+    ForkJoinEdges edges;
+    edges.fork();
     tbb::parallel_for(0, h, [&](int v) {
+      edges.enter();
       for (int u = 0; u < w; ++u) {
         const Eigen::Vector2d xn = cal.camera.undistort_normalized(Eigen::Vector2d(u, v));
         tab->xy[static_cast<std::size_t>(v) * w + u] = xn.cast<float>();
       }
+      edges.leave();
     });
+    edges.join();
     tables_.push_back(std::move(tab));
   }
   box_class_of_label_.assign(256, -1);
@@ -711,10 +717,13 @@ GenerateResult generate_sequence(const Simulator& sim, SequenceSink& sink,
   const int threads =
       options.threads > 0 ? options.threads : tbb::this_task_arena::max_concurrency();
   tbb::task_arena arena(threads);
+  ForkJoinEdges edges;
+  edges.fork();
   arena.execute([&] {
     tbb::parallel_for(
         tbb::blocked_range<std::size_t>(0, jobs.size(), 1),
         [&](const tbb::blocked_range<std::size_t>& range) {
+          edges.enter();
           for (std::size_t j = range.begin(); j != range.end(); ++j) {
             const Job& job = jobs[j];
             if (job.camera < 0) {
@@ -733,9 +742,11 @@ GenerateResult generate_sequence(const Simulator& sim, SequenceSink& sink,
                    std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()});
             }
           }
+          edges.leave();
         },
         tbb::simple_partitioner());
   });
+  edges.join();
   GenerateResult result;
   result.scans = sim.num_scans();
   result.images = jobs.size() - sim.num_scans();
