@@ -8,14 +8,8 @@
 #      node reports the time jump and its fresh run publishes the clouds again.
 # Everything it starts is stopped on exit. Usage: node_integration.sh BUILD_DIR WORK_DIR
 set -euo pipefail
-BUILD=$(cd "$1" && pwd)
-WORK=$2
-ROOT=$(cd "$(dirname "$0")/../.." && pwd)
-rm -rf "$WORK" && mkdir -p "$WORK"
-cd "$WORK"
-
 # shellcheck source=ros_test_lib.sh
-source "$ROOT/ros/tests/ros_test_lib.sh"
+source "$(dirname "$0")/ros_test_lib.sh" "$@"  # BUILD_DIR WORK_DIR; now in WORK_DIR
 make_bag 3
 
 # 1. The whole bag, offline-equivalent: the clouds of `semfuse run`.

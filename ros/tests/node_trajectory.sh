@@ -12,14 +12,8 @@
 #      the node advertises on it, and logs no error.
 # Everything it starts is stopped on exit. Usage: node_trajectory.sh BUILD_DIR WORK_DIR
 set -euo pipefail
-BUILD=$(cd "$1" && pwd)
-WORK=$2
-ROOT=$(cd "$(dirname "$0")/../.." && pwd)
-rm -rf "$WORK" && mkdir -p "$WORK"
-cd "$WORK"
-
 # shellcheck source=ros_test_lib.sh
-source "$ROOT/ros/tests/ros_test_lib.sh"
+source "$(dirname "$0")/ros_test_lib.sh" "$@"  # BUILD_DIR WORK_DIR; now in WORK_DIR
 for tool in roslaunch rviz Xvfb; do
   command -v "$tool" >/dev/null || fail "$tool is missing (scripts/install-deps.sh installs it)"
 done

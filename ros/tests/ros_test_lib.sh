@@ -1,7 +1,12 @@
-# Shared by the ROS integration tests (sourced, not run): a private rosmaster on a free loopback
-# port with ROS_HOME / ROS_LOG_DIR in the test folder, background processes that are all stopped
-# on exit, and a node + recorder pair. Before sourcing: BUILD (the build folder), WORK (the test
-# folder, the current directory).
+# Shared by the ROS integration tests, sourced with their arguments BUILD_DIR WORK_DIR: sets
+# BUILD, WORK (emptied, then the current directory) and ROOT (the source tree); a private
+# rosmaster on a free loopback port with ROS_HOME / ROS_LOG_DIR in the test folder, background
+# processes that are all stopped on exit, and a node + recorder pair.
+BUILD=$(cd "$1" && pwd)
+WORK=$2
+ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
+rm -rf "$WORK" && mkdir -p "$WORK"
+cd "$WORK"
 
 fail() { echo "FAIL: $*" >&2; exit 1; }
 for tool in rosmaster rosbag rostopic; do
