@@ -115,20 +115,15 @@ std::size_t write_trajectory(BagFile& bag, const Trajectory& trajectory, Stamp f
     const bool before = i + 1 < poses.size() && poses[i + 1].stamp < first;
     const bool after = i > 0 && poses[i - 1].stamp > last;
     if (before || after || poses[i].stamp <= 0) continue;
-    const geometry_msgs::TransformStamped T =
-        stamped(poses[i].T_W_B, kWorldFrame, kBaseFrame, poses[i].stamp);
     tf2_msgs::TFMessage tf;
-    tf.transforms.push_back(T);
+    tf.transforms.push_back(stamped(poses[i].T_W_B, kWorldFrame, kBaseFrame, poses[i].stamp));
     bag.write("/tf", poses[i].stamp, tf);
     // The same pose as nav_msgs/Odometry, as odometry drivers and SLAM publish it (the node's
     // ~odom_topic); no twist or covariance is known here.
     nav_msgs::Odometry odom;
-    odom.header = T.header;
-    odom.child_frame_id = T.child_frame_id;
-    odom.pose.pose.position.x = T.transform.translation.x;
-    odom.pose.pose.position.y = T.transform.translation.y;
-    odom.pose.pose.position.z = T.transform.translation.z;
-    odom.pose.pose.orientation = T.transform.rotation;
+    odom.header = tf.transforms[0].header;
+    odom.child_frame_id = kBaseFrame;
+    odom.pose.pose = to_pose_msg(poses[i].T_W_B);
     bag.write(kOdomTopic, poses[i].stamp, odom);
     ++n;
   }

@@ -381,4 +381,23 @@ Pose from_transform(const geometry_msgs::Transform& t) {
   return {q, Eigen::Vector3d(t.translation.x, t.translation.y, t.translation.z)};
 }
 
+geometry_msgs::Pose to_pose_msg(const Pose& pose) {
+  const geometry_msgs::Transform t = to_transform(pose);
+  geometry_msgs::Pose p;
+  p.position.x = t.translation.x;
+  p.position.y = t.translation.y;
+  p.position.z = t.translation.z;
+  p.orientation = t.rotation;
+  return p;
+}
+
+Pose from_pose_msg(const geometry_msgs::Pose& p) {
+  geometry_msgs::Transform t;
+  t.translation.x = p.position.x;
+  t.translation.y = p.position.y;
+  t.translation.z = p.position.z;
+  t.rotation = p.orientation;
+  return from_transform(t);
+}
+
 }  // namespace semfuse::ros1

@@ -3,6 +3,7 @@
 /// only place where a ROS message type meets a semfuse type; the node and the bag writer use it.
 /// Bad messages are InputErrors naming the topic and the field.
 
+#include <geometry_msgs/Pose.h>
 #include <geometry_msgs/Transform.h>
 #include <sensor_msgs/CameraInfo.h>
 #include <sensor_msgs/Image.h>
@@ -70,5 +71,8 @@ struct CloudReadOptions {
 
 [[nodiscard]] geometry_msgs::Transform to_transform(const Pose& pose);
 [[nodiscard]] Pose from_transform(const geometry_msgs::Transform& transform);
+/// The same pose as a geometry_msgs/Pose (nav_msgs/Odometry); a zero quaternion is an InputError.
+[[nodiscard]] geometry_msgs::Pose to_pose_msg(const Pose& pose);
+[[nodiscard]] Pose from_pose_msg(const geometry_msgs::Pose& pose);
 
 }  // namespace semfuse::ros1

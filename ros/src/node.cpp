@@ -172,10 +172,13 @@ void SemfuseNode::on_tf(const tf2_msgs::TFMessage::ConstPtr& msg) {
 }
 
 void SemfuseNode::on_odometry(const nav_msgs::Odometry::ConstPtr& msg) {
-  const auto& p = msg->pose.pose;
-  const Eigen::Quaterniond q(p.orientation.w, p.orientation.x, p.orientation.y, p.orientation.z);
-  queue_pose(from_ros_time(msg->header.stamp),
-             Pose(q, Eigen::Vector3d(p.position.x, p.position.y, p.position.z)));
+  try {
+    queue_pose(from_ros_time(msg->header.stamp), from_pose_msg(msg->pose.pose));
+  } catch (const std::exception& e) {
+    ROS_ERROR_THROTTLE(kThrottleS, "semfuse: Odometry on %s at %s skipped: %s",
+                       params_.odom_topic.c_str(),
+                       seconds(from_ros_time(msg->header.stamp)).c_str(), e.what());
+  }
 }
 
 void SemfuseNode::queue(const std::string& stream, data::SourceMessage message, Stamp needs) {

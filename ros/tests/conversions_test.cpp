@@ -225,5 +225,15 @@ TEST(Conversions, CameraInfoRoundTripAndMismatch) {
   EXPECT_NE(camera_info_mismatch(info, other).find("fx"), std::string::npos);
 }
 
+TEST(Conversions, PoseMessagesRoundTripAndAZeroQuaternionIsRefused) {
+  const Pose T(Eigen::Quaterniond(Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized())),
+               Eigen::Vector3d(4.0, -5.0, 6.5));
+  const Pose back = from_pose_msg(to_pose_msg(T));
+  EXPECT_LT((back.translation() - T.translation()).norm(), 1e-12);
+  EXPECT_LT(back.rotation().angularDistance(T.rotation()), 1e-12);
+  geometry_msgs::Pose zero;  // all zero, as a driver that never set the orientation sends it
+  EXPECT_THROW((void)from_pose_msg(zero), InputError);
+}
+
 }  // namespace
 }  // namespace semfuse::ros1
