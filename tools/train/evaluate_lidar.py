@@ -58,8 +58,8 @@ projection:                # OS0-128, one row per beam, full turn (column 0 behi
 segmenter:
   outputs: logits
   back_projection: {bp}
-  knn_k: 5
-  knn_window: 5
+  knn_k: {knn_k}
+  knn_window: {knn_window}
   knn_cutoff_m: 1.0
 classes:
   mapping:
@@ -78,6 +78,8 @@ def main():
     ap.add_argument("--name", default="rangeds-os0-128")
     ap.add_argument("--models", default=os.path.join(ROOT, "models"))
     ap.add_argument("--back-projection", default="knn", choices=["knn", "nearest"])
+    ap.add_argument("--knn-k", type=int, default=5)
+    ap.add_argument("--knn-window", type=int, default=5)
     ap.add_argument("--cpp-check", type=int, default=0)
     ap.add_argument("--scan-stride", type=int, default=1)
     ap.add_argument("--out", default=None, help="eval JSON (default: next to the checkpoint)")
@@ -89,20 +91,22 @@ def main():
     model.load_state_dict(ck["model"])
     model.eval()
     mean, std = np.asarray(ck["mean"], np.float32), np.asarray(ck["std"], np.float32)
+    W = 1024 // ck.get("width_stride", 1)   # range-image width the model was trained at
 
     # ONNX + manifest
     mdir = os.path.join(args.models, args.name)
     os.makedirs(mdir, exist_ok=True)
     onnx_path = os.path.join(mdir, args.name + ".onnx")
-    size = export_onnx(model, (1, 5, 128, 1024), onnx_path)
+    size = export_onnx(model, (1, 5, 128, W), onnx_path)
     train_seeds = ck.get("train_seeds", [])
     f = lambda v: ", ".join(f"{x:.4f}" for x in v)
     mapping = "\n".join(f"      {n}: {n}" for n in sd.LIDAR_CLASSES)
     man = MANIFEST.format(
-        name=args.name, desc="Range-image segmenter for the Ouster OS0-128, 128x1024, trained on "
+        name=args.name, desc=f"Range-image segmenter for the Ouster OS0-128, 128x{W}, trained on "
         "the semfuse simulator (RangeDSNet)", seeds=" ".join(map(str, train_seeds)) or "see card",
-        licence="same as the semfuse repository (trained from scratch here on simulated data, no third-party data or weights)", h=128, w=1024,
-        mean=f(mean), std=f(std), stride=1, bp=args.back_projection,
+        licence="same as the semfuse repository (trained from scratch here on simulated data, no third-party data or weights)", h=128, w=W,
+        mean=f(mean), std=f(std), stride=1, bp=args.back_projection, knn_k=args.knn_k,
+        knn_window=args.knn_window,
         native=", ".join(sd.LIDAR_CLASSES), mapping=mapping)
     # In the model's own folder: models/*.yaml are loaded against the shared-data models root by
     # the manifest test and `semfuse bench`, where this file does not exist.
@@ -114,7 +118,7 @@ def main():
     # Per-point evaluation on the held-out seed
     z = np.load(os.path.join(args.data, f"lidar_seed{args.test_seed}.npz"))
     pts, plabel, offs = z["pts"], z["plabel"], z["offsets"]
-    proj = sd.RangeProjection(z["beams"], 128, 1024, 0.3, 50.0)
+    proj = sd.RangeProjection(z["beams"], 128, W, 0.3, 50.0)
     C = len(sd.CLASSES)
     conf_knn = np.zeros((C, C), np.int64)
     conf_near = np.zeros((C, C), np.int64)
@@ -129,10 +133,11 @@ def main():
         xn = (img - mean[:, None, None]) / std[:, None, None] * filled
         with torch.no_grad():
             prob = torch.softmax(model(torch.from_numpy(xn[None].astype(np.float32))), 1)[0].numpy()
-        pk = lc.knn_back_project(prob, img[0], row, col, rng)
+        pk = lc.knn_back_project(prob, img[0], row, col, rng, k=args.knn_k,
+                                 window=args.knn_window)
         pred_k = lc.TO_TAX[pk.argmax(1)]
         inside = row >= 0
-        own = np.where(inside, row * 1024 + col, 0)
+        own = np.where(inside, row * W + col, 0)
         pred_n = lc.TO_TAX[prob.reshape(nc, -1)[:, own].argmax(0)]
         # outside the window / range: uniform probabilities -> argmax is class 0 in C++
         pred_k[~inside] = 0
@@ -142,7 +147,8 @@ def main():
         py_labels[s] = pred_k if args.back_projection == "knn" else pred_n
     iou_k, miou_k, acc_k = lc.iou_from_confusion(conf_knn)
     iou_n, miou_n, acc_n = lc.iou_from_confusion(conf_near)
-    res = {"ckpt": args.ckpt, "test_seed": args.test_seed, "scans": len(scans),
+    res = {"ckpt": args.ckpt, "test_seed": args.test_seed, "scans": len(scans), "width": W,
+           "knn_k": args.knn_k, "knn_window": args.knn_window,
            "scan_stride": args.scan_stride, "scans_in_sequence": int(len(offs) - 1),
            "points": int(conf_knn.sum()), "knn": {"miou": miou_k, "accuracy": acc_k, "iou": iou_k},
            "nearest": {"miou": miou_n, "accuracy": acc_n, "iou": iou_n},

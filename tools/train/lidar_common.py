@@ -19,7 +19,25 @@ def seed_of(path):
     return int(os.path.basename(path)[len("lidar_seed"):-4])
 
 
-def load_lidar(data_dir, seeds=None, exclude=(11,), keep_points=False, skip=(), concat=True):
+def downsample_columns(proj, label, stride):
+    """Range images at 1/stride of the columns, as RangeProjection builds them at that width:
+    columns c*stride .. c*stride+stride-1 become column c and the closest filled pixel of them
+    keeps it (col = floor(azimuth * W) makes the narrow image's column floor(c_wide / stride)).
+    proj N x 5 x H x W (range 0 = empty), label N x H x W."""
+    if stride == 1:
+        return proj, label
+    N, C, H, W = proj.shape
+    assert W % stride == 0, f"width {W} is not a multiple of the column stride {stride}"
+    r = proj[:, 0].astype(np.float32).reshape(N, H, W // stride, stride)
+    pick = np.where(r > 0, r, np.inf).argmin(-1)[..., None]          # N x H x W/s x 1
+    p5 = proj.reshape(N, C, H, W // stride, stride)
+    out = np.take_along_axis(p5, pick[:, None], -1)[..., 0]
+    lab = np.take_along_axis(label.reshape(N, H, W // stride, stride), pick, -1)[..., 0]
+    return np.ascontiguousarray(out), np.ascontiguousarray(lab)
+
+
+def load_lidar(data_dir, seeds=None, exclude=(11,), keep_points=False, skip=(), concat=True,
+               width_stride=1):
     files = sorted(glob.glob(os.path.join(data_dir, "lidar_seed*.npz")))
     P, L, meta = [], [], []
     for f in files:
@@ -29,8 +47,9 @@ def load_lidar(data_dir, seeds=None, exclude=(11,), keep_points=False, skip=(), 
         if seed in skip:
             continue
         z = np.load(f)
-        P.append(z["proj"])
-        L.append(LUT[z["label"]])
+        proj, lab = downsample_columns(z["proj"], LUT[z["label"]], width_stride)
+        P.append(proj)
+        L.append(lab)
         m = {"seed": seed, "scans": len(z["proj"])}
         if keep_points and "pts" in z:
             m.update(pts=z["pts"], plabel=z["plabel"], offsets=z["offsets"], beams=z["beams"])

@@ -45,8 +45,9 @@ def main():
     manifest = os.path.join(args.models, args.name, args.name + ".yaml")
     cpu = run(["sh", "-c", "grep -m1 'model name' /proc/cpuinfo | cut -d: -f2"])
     la0 = load_avg()
+    W = ev.get("width", 1024)   # range-image width (1024, or 512 for --width-stride 2)
     if args.kind == "lidar":
-        fwd = run([os.path.join(ROOT, "build", "time_onnx"), onnx, "1", "5", "128", "1024",
+        fwd = run([os.path.join(ROOT, "build", "time_onnx"), onnx, "1", "5", "128", str(W),
                    str(args.repeats)])
         scans = sorted(f for f in os.listdir("/tmp/semfuse-eval-bins") if f.endswith(".bin"))[:5]
         stage = run([os.path.join(ROOT, "build", "time_stage"), manifest, args.models, "10"]
@@ -88,13 +89,16 @@ def main():
         w(f"# {args.name}: range-image LiDAR segmenter for the Ouster OS0-128 (simulated)\n")
         w("Compact range-image network (`RangeDSNet` in `tools/train/models.py`) for one CPU core "
           "in OpenCV 4.6 DNN, trained only on data of semfuse's built-in simulator. Contract of "
-          "`perception::LidarSegmenter`: input 1x5x128x1024 (range, x, y, z, intensity, each "
+          f"`perception::LidarSegmenter`: input 1x5x128x{W} (range, x, y, z, intensity, each "
           "`(v - mean) / std` with the manifest's training-set statistics, empty pixels 0), "
-          "output 1x13x128x1024 logits; classes = uav15 without sky and unlabeled.\n")
+          f"output 1x13x128x{W} logits; classes = uav15 without sky and unlabeled." +
+          (f" At {W} columns each pixel covers {1024 // W} of the sensor's 1024 columns: the "
+           "closest of their points keeps it, the others take the kNN vote of the pixels around "
+           "them at their own range." if W != 1024 else "") + "\n")
         w("## Architecture\n")
         w(f"Dense 3x3 stride-2 stem (1/2) and 3x3 stride-2 conv (1/4), depthwise-separable "
           f"residual blocks at 1/4, 1/8 and 1/16, 1x1 decoder with skips up to 1/2, classifier at "
-          f"1/2, logits bilinearly upsampled to 128x1024 (no full-resolution convolution; the kNN "
+          f"1/2, logits bilinearly upsampled to 128x{W} (no full-resolution convolution; the kNN "
           f"back-projection uses full-resolution ranges). Arch kwargs {stats['arch']}, "
           f"{stats['params']} parameters, ONNX {size_mb:.2f} MB.\n")
         w("## Data\n")
@@ -111,8 +115,8 @@ def main():
           f"(`configs/sim/default.yaml`), 20 s: {ev['scans']} scans (every "
           f"{ev.get('scan_stride', 1)}. of {ev.get('scans_in_sequence', ev['scans'])}), "
           f"{ev['points']} labelled points.\n")
-        w("- Augmentation: random azimuth crops (256 columns), mirror, intensity gain / offset / "
-          "noise, range jitter, random point and beam dropout.\n")
+        w(f"- Augmentation: random azimuth crops ({stats['args']['crop_width']} columns), mirror, "
+          "intensity gain / offset / noise, range jitter, random point and beam dropout.\n")
         w(f"- Input statistics (training scans): mean {[round(v, 4) for v in stats['mean']]}, "
           f"std {[round(v, 4) for v in stats['std']]}.\n")
         w("## Training\n")
@@ -128,7 +132,8 @@ def main():
         w(f"## Accuracy on the held-out seed {ev['test_seed']} (per point, whole scan)\n")
         w("Every point of each evaluated scan; IoU per class over all points (classes absent from the "
           "ground truth are not scored, unlabeled ignored: as `eval/confusion.cpp`).\n")
-        w("| class | IoU kNN (shipped) | IoU nearest |\n|---|---:|---:|")
+        w(f"| class | IoU kNN {ev.get('knn_window', 5)}x{ev.get('knn_window', 5)}, k "
+          f"{ev.get('knn_k', 5)} (shipped) | IoU nearest |\n|---|---:|---:|")
         for n, v in ev["knn"]["iou"].items():
             w(f"| {n} | {v:.1f} | {ev['nearest']['iou'].get(n, float('nan')):.1f} |")
         w(f"| **mIoU** | **{ev['knn']['miou']:.1f}** | {ev['nearest']['miou']:.1f} |")

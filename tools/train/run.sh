@@ -3,6 +3,7 @@
 # held-out seed 11, export ONNX + manifest into models/, measure speed, write the model card.
 #
 #   tools/train/run.sh lidar [MINUTES]     # models/rangeds-os0-128/  (default 65 + 25 min)
+#   tools/train/run.sh lidar512 [MINUTES]  # models/rangeds-os0-128x512/ (default 50 + 20 min)
 #   tools/train/run.sh rgb [MINUTES]       # models/imageds-sim-224x128/      (default 50 min)
 #   tools/train/run.sh det [MINUTES]       # models/tinydet-sim-224x128/      (default 35 min)
 #   tools/train/run.sh data                # only the dataset export (tools/train/data/)
@@ -11,7 +12,7 @@
 #   nohup tools/train/run.sh lidar > /tmp/train-lidar.log 2>&1 &
 set -e
 cd "$(dirname "$0")/../.."
-KIND=${1:?usage: tools/train/run.sh lidar|rgb|det|data [MINUTES]}
+KIND=${1:?usage: tools/train/run.sh lidar|lidar512|rgb|det|data [MINUTES]}
 PY="nice -n 19 /usr/bin/python3"
 DATA=tools/train/data
 TRAIN_SEEDS="1 2 3 4 5 6 7 8 9 10 12 13 14 15 16 17 18 19 21 22 23 24 25 26"
@@ -49,6 +50,24 @@ case "$KIND" in
       --name rangeds-os0-128 --command "$CMD1
 $CMD2"
     ;;
+  lidar512)
+    # The same network on range images of half the columns (128x512: the closest of each pair
+    # of OS0-128 columns keeps the pixel), kNN over 3x3: the whole stage in <= 20 ms on one core.
+    MIN=${2:-50}
+    ARCH='{"n3": 3, "n4": 3}'
+    OPT="--width-stride 2 --crop-width 128"
+    R=tools/train/runs
+    CMD1="nice -n 19 /usr/bin/python3 tools/train/train_lidar.py --out $R/lidar512 --minutes $MIN --arch '$ARCH' $OPT"
+    CMD2="nice -n 19 /usr/bin/python3 tools/train/train_lidar.py --init $R/lidar512/last.pt --out $R/lidar512_ft --minutes 20 --lr 1e-3 --warmup 20 --rare-crop 0.6 --eval-every-min 8 --arch '$ARCH' $OPT"
+    $PY tools/train/train_lidar.py --out $R/lidar512 --minutes "$MIN" --arch "$ARCH" $OPT
+    $PY tools/train/train_lidar.py --init $R/lidar512/last.pt --out $R/lidar512_ft --minutes 20 \
+      --lr 1e-3 --warmup 20 --rare-crop 0.6 --eval-every-min 8 --arch "$ARCH" $OPT
+    $PY tools/train/evaluate_lidar.py --ckpt $R/lidar512_ft/last.pt --name rangeds-os0-128x512 \
+      --models models --scan-stride 2 --cpp-check 20 --knn-window 3
+    $PY tools/train/make_card.py lidar --run $R/lidar512_ft --phases $R/lidar512 \
+      --name rangeds-os0-128x512 --command "$CMD1
+$CMD2"
+    ;;
   rgb)
     MIN=${2:-50}
     CMD="nice -n 19 /usr/bin/python3 tools/train/train_rgb.py --out tools/train/runs/rgb --minutes $MIN"
@@ -69,5 +88,5 @@ $CMD2"
       --models models --cpp-seq $SEQ --cpp-frames 10
     $PY tools/train/make_card.py det --run tools/train/runs/det --name tinydet-sim-224x128 --command "$CMD"
     ;;
-  *) echo "unknown kind $KIND (lidar | rgb | det | data)" >&2; exit 2 ;;
+  *) echo "unknown kind $KIND (lidar | lidar512 | rgb | det | data)" >&2; exit 2 ;;
 esac

@@ -138,6 +138,8 @@ def main():
                             arch_help="JSON kwargs of RangeDSNet")
     ap.add_argument("--crop-width", type=int, default=256)
     ap.add_argument("--lovasz", type=float, default=1.0)
+    ap.add_argument("--width-stride", type=int, default=1,
+                    help="train on range images with 1/N of the columns (1024 / N wide)")
     ap.add_argument("--rare-crop", type=float, default=0.0,
                     help="share of crops centred on a rare-class pixel")
     args = ap.parse_args()
@@ -146,14 +148,16 @@ def main():
     # Training seeds: every lidar_seed*.npz but the test and validation seeds; files that appear
     # while training runs (the export still going) are added every few minutes.
     excl = (args.test_seed, args.val_seed)
-    P, L, meta = lc.load_lidar(args.data, exclude=excl, concat=False)
+    ws = args.width_stride
+    P, L, meta = lc.load_lidar(args.data, exclude=excl, concat=False, width_stride=ws)
     if not P:
         raise SystemExit("no training data")
-    Pe, Le, _ = lc.load_lidar(args.data, seeds=[args.val_seed])
+    Pe, Le, _ = lc.load_lidar(args.data, seeds=[args.val_seed], width_stride=ws)
     Pe, Le = Pe[::4], Le[::4]   # 1 in 4 validation scans for the periodic check
     mean, std = lc.channel_stats(np.concatenate([p[::4] for p in P]))
     if args.init:   # keep the normalisation the model was trained with
         ck0 = torch.load(args.init)
+        assert ck0.get("width_stride", 1) == ws, "--width-stride differs from the checkpoint's"
         mean, std = np.asarray(ck0["mean"]), np.asarray(ck0["std"])
     mean, std = mean.astype(np.float32), std.astype(np.float32)
     Ls = np.concatenate([l[::8] for l in L])
@@ -188,7 +192,7 @@ def main():
         if el >= next_reload:
             next_reload += 180
             P2, L2, m2 = lc.load_lidar(args.data, exclude=excl, concat=False,
-                                       skip=[m["seed"] for m in meta])
+                                       skip=[m["seed"] for m in meta], width_stride=ws)
             if m2:
                 P += P2
                 L += L2
@@ -222,14 +226,14 @@ def main():
             print(f"EVAL it {it} t {el / 60:.1f} min pixel mIoU(val seed {args.val_seed})"
                   f" {miou:.2f} {per}", flush=True)
             torch.save({"model": model.state_dict(), "arch": arch, "mean": mean, "std": std,
-                        "it": it, "train_seeds": [m["seed"] for m in meta]}, os.path.join(args.out, "last.pt"))
+                        "it": it, "train_seeds": [m["seed"] for m in meta], "width_stride": ws}, os.path.join(args.out, "last.pt"))
             if miou > best:
                 best = miou
                 torch.save({"model": model.state_dict(), "arch": arch, "mean": mean, "std": std,
-                            "it": it, "train_seeds": [m["seed"] for m in meta]}, os.path.join(args.out, "best.pt"))
+                            "it": it, "train_seeds": [m["seed"] for m in meta], "width_stride": ws}, os.path.join(args.out, "best.pt"))
     miou, per = evaluate_pixels(model, Pe, Le, mean, std)
     print(f"EVAL final it {it} pixel mIoU {miou:.2f} {per}", flush=True)
-    torch.save({"model": model.state_dict(), "arch": arch, "mean": mean, "std": std, "it": it, "train_seeds": [m["seed"] for m in meta]},
+    torch.save({"model": model.state_dict(), "arch": arch, "mean": mean, "std": std, "it": it, "train_seeds": [m["seed"] for m in meta], "width_stride": ws},
                os.path.join(args.out, "last.pt"))
     stats.update(train_seeds=[m["seed"] for m in meta],
                  train_scans=int(sum(len(p) for p in P)), iterations=it,
