@@ -191,6 +191,29 @@ TEST_F(PipelineOnSim, ThermalDropoutDegradesWithAWarningAndDoesNotStall) {
   EXPECT_GT(s.report.cloud.fused.evaluated, 0u);
 }
 
+TEST_F(PipelineOnSim, ACameraGapIsWarnedWithItsLengthInSerialAndPipelinedRuns) {
+  // rgb0 sends nothing from 0.3 s to 1.1 s of the data (which starts 0.5 s into the
+  // trajectory). The silence is measured from its last frame before each scan, not from whatever
+  // the reader has emitted since (a reader already past the gap used to hide it), and the same in
+  // serial and pipelined runs.
+  const Stamp t0 = sim_->trajectory().start() + from_seconds(0.5);
+  const auto gap = [&](const data::SourceMessage& m) {
+    return !(m.image && m.image->camera == "rgb0" && m.stamp > t0 + from_seconds(0.3) &&
+             m.stamp < t0 + from_seconds(1.1));
+  };
+  for (const int threads : {1, 2}) {
+    config::PipelineConfig c = config(threads);
+    c.runtime.sensor_timeout_s = 0.3;
+    const RunSummary s = run(c, {}, replay(gap));
+    std::string warning;
+    for (const auto& w : s.report.warnings) {
+      if (w.find("camera 'rgb0' sent nothing for 0.") != std::string::npos) warning = w;
+    }
+    EXPECT_NE(warning.find("fusing without it"), std::string::npos) << threads << " threads";
+    EXPECT_EQ(s.report.counts.scans, 16u) << threads << " threads";
+  }
+}
+
 TEST_F(PipelineOnSim, RealtimeModeDropsOldestWhenBehindAndCompletes) {
   config::PipelineConfig c = config(2);
   c.runtime.realtime = true;

@@ -95,8 +95,20 @@ struct CameraState {
   std::deque<FramePtr> done;  ///< completed frames, stamp order
   std::size_t emitted = 0, completed = 0;
   Stamp completed_until = kMinStamp;
-  Stamp last_emitted = kMinStamp;
+  /// Stamps of the emitted frames (pruned with `done`): how long the camera was silent before a
+  /// scan is measured from the last frame at or before the scan, whatever the source has
+  /// emitted since (the reader may be past the end of a gap before the scan is fused).
+  std::deque<Stamp> emitted_stamps;
   bool dropout_warned = false;
+
+  /// The newest emitted stamp at or before t; kMinStamp when none is known.
+  [[nodiscard]] Stamp last_emitted_until(Stamp t) const {
+    Stamp best = kMinStamp;
+    for (const Stamp s : emitted_stamps) {
+      if (s <= t) best = std::max(best, s);
+    }
+    return best;
+  }
 };
 
 }  // namespace
@@ -136,6 +148,7 @@ struct Runtime::Impl {
   // Scan push → fused cloud at the sinks (sink thread only).
   StageStats st_e2e{"scan_to_cloud"};  ///< latency only (bounded sample for hours-long runs)
   double e2e_first_s = 0.0, e2e_last_s = 0.0;
+  Stamp first_scan_mid = kMinStamp;  ///< the first fused scan's mid-time (cloud stage only)
   fusion::CameraCoverage coverage_total;
 
   // Queues (threaded mode).
@@ -353,6 +366,10 @@ struct Runtime::Impl {
     for (auto& cs : cam_state) {
       // Keep at least the newest frame so a scan just behind still finds it.
       while (cs.done.size() > 1 && cs.done.front()->image->stamp < horizon) cs.done.pop_front();
+      // The newest stamp before the horizon stays: it measures a silence that starts there.
+      while (cs.emitted_stamps.size() > 1 && cs.emitted_stamps[1] < horizon) {
+        cs.emitted_stamps.pop_front();
+      }
     }
   }
 
@@ -433,22 +450,23 @@ struct Runtime::Impl {
     outp->scan = s;
     {
       std::lock_guard lock(store_mutex);
+      if (first_scan_mid == kMinStamp) first_scan_mid = s->t_mid;
       for (const auto k : cams) {
         FramePtr f = nearest_locked(k, s->t_mid);
         CameraState& cs = cam_state[k];
         const auto& cc = s->calib->cameras[k];
         if (!f) {
-          const double silent =
-              cs.last_emitted == kMinStamp ? 1e9 : to_seconds(s->t_mid - cs.last_emitted);
+          const Stamp last = cs.last_emitted_until(s->t_mid);
+          const double silent = to_seconds(s->t_mid - (last == kMinStamp ? first_scan_mid : last));
           if (!cs.dropout_warned && silent > cfg.runtime.sensor_timeout_s) {
             cs.dropout_warned = true;
-            warn(
-                fmt::format("camera '{}' sent nothing for {} around scan {}: fusing without it "
-                            "(LiDAR-only where no other camera sees{})",
-                            cc.name,
-                            cs.last_emitted == kMinStamp ? std::string("the whole run so far")
-                                                         : fmt::format("{:.1f} s", silent),
-                            s->id, cc.kind == SensorKind::kThermal ? ", no thermal boxes" : ""));
+            warn(fmt::format(
+                "camera '{}' sent nothing for {} around scan {}: fusing without it "
+                "(LiDAR-only where no other camera sees{})",
+                cc.name,
+                last == kMinStamp ? fmt::format("the whole run so far ({:.1f} s)", silent)
+                                  : fmt::format("{:.1f} s", silent),
+                s->id, cc.kind == SensorKind::kThermal ? ", no thermal boxes" : ""));
           }
           continue;
         }
@@ -853,7 +871,7 @@ struct Runtime::Impl {
         std::lock_guard lock(store_mutex);
         CameraState& cs = cam_state[*k];
         ++cs.emitted;
-        cs.last_emitted = std::max(cs.last_emitted, m.image->stamp);
+        cs.emitted_stamps.push_back(m.image->stamp);
       }
       if (threaded) {
         if (seg) push(*q_seg, f, st_seg);
@@ -919,6 +937,22 @@ struct Runtime::Impl {
     if (!threaded) drain_serial(false);
   }
 
+  /// A camera of the rig that sent no frame at all while scans were fused is said once at the
+  /// end (a run shorter than sensor_timeout_s never reaches the warning of process_scan).
+  void warn_cameras_never_seen() {
+    std::lock_guard lock(store_mutex);
+    if (first_scan_mid == kMinStamp || !calib0) return;
+    for (const auto k : cams) {
+      const CameraState& cs = cam_state[k];
+      if (cs.emitted > 0 || cs.dropout_warned) continue;
+      const auto& cc = calib0->cameras[k];
+      warn(
+          fmt::format("camera '{}' sent nothing for the whole run: fused without it (LiDAR-only "
+                      "where no other camera sees{})",
+                      cc.name, cc.kind == SensorKind::kThermal ? ", no thermal boxes" : ""));
+    }
+  }
+
   RuntimeTotals finish() {
     ensure<Error>(started, "Runtime::finish before start()");
     {
@@ -931,6 +965,7 @@ struct Runtime::Impl {
     } else {
       drain_serial(true);
     }
+    warn_cameras_never_seen();
     RuntimeTotals r;
     r.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - run_start).count();
     r.process_cpu_percent =
