@@ -6,6 +6,9 @@
 #   bash scripts/sanitizers.sh              both presets
 #   bash scripts/sanitizers.sh tsan         one of them (asan-ubsan | tsan)
 # Environment: JOBS (build and test jobs, default nproc), CTEST_ARGS (e.g. "-L faults").
+# Tests labelled wall-clock (ros_node_trajectory: a bag replayed in real time against the
+# launched node and RViz, checked for what arrives when) are left out: a sanitizer's 3-10x
+# slowdown on two cores breaks their timing, not the code (its ASan run left no report).
 # Exit status: 0 when every test passed under every preset asked for, 1 otherwise.
 # Fits CI's 90 minutes on a 2-core machine (see README "Sanitizers" for measured times); the
 # per-commit CI (.ci/run) runs the release suite only.
@@ -38,7 +41,7 @@ for p in "${PRESETS[@]}"; do
   step "$p configure" cmake --preset "$p" >/dev/null || { status=1; continue; }
   step "$p build" cmake --build --preset "$p" -j "$JOBS" || { status=1; continue; }
   # shellcheck disable=SC2086
-  step "$p tests" ctest --preset "$p" -j "$JOBS" ${CTEST_ARGS:-} || status=1
+  step "$p tests" ctest --preset "$p" -j "$JOBS" -LE wall-clock ${CTEST_ARGS:-} || status=1
 done
 echo "sanitizers.sh: $([ $status -eq 0 ] && echo 'all passed' || echo 'FAILURES') (log: $LOG)"
 exit $status

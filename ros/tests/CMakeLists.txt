@@ -22,7 +22,9 @@ set_tests_properties(ros_node_integration PROPERTIES LABELS ros TIMEOUT 480)
 add_test(NAME ros_node_trajectory
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/node_trajectory.sh ${CMAKE_BINARY_DIR}
           ${CMAKE_CURRENT_BINARY_DIR}/trajectory)
-set_tests_properties(ros_node_trajectory PROPERTIES LABELS ros TIMEOUT 480)
+# Label wall-clock: it replays a bag in real time against the launched node and RViz and
+# checks what arrives when; the sanitizer runs (scripts/sanitizers.sh) leave it out.
+set_tests_properties(ros_node_trajectory PROPERTIES LABELS "ros;wall-clock" TIMEOUT 480)
 
 # semfuse export-bag on the KITTI object samples and a SemanticKITTI scan (../shared/data).
 add_test(NAME ros_export_kitti
