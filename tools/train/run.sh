@@ -52,7 +52,7 @@ $CMD2"
     ;;
   lidar512)
     # The same network on range images of half the columns (128x512: the closest of each pair
-    # of OS0-128 columns keeps the pixel), kNN over 3x3: the whole stage in <= 20 ms on one core.
+    # of OS0-128 columns keeps the pixel), kNN of 3 over 3x3: the whole stage in <= 20 ms on one core.
     MIN=${2:-50}
     ARCH='{"n3": 3, "n4": 3}'
     OPT="--width-stride 2 --crop-width 128"
@@ -63,7 +63,7 @@ $CMD2"
     $PY tools/train/train_lidar.py --init $R/lidar512/last.pt --out $R/lidar512_ft --minutes 20 \
       --lr 1e-3 --warmup 20 --rare-crop 0.6 --eval-every-min 8 --arch "$ARCH" $OPT
     $PY tools/train/evaluate_lidar.py --ckpt $R/lidar512_ft/last.pt --name rangeds-os0-128x512 \
-      --models models --scan-stride 2 --cpp-check 20 --knn-window 3
+      --models models --scan-stride 2 --cpp-check 20 --knn-window 3 --knn-k 3
     $PY tools/train/make_card.py lidar --run $R/lidar512_ft --phases $R/lidar512 \
       --name rangeds-os0-128x512 --command "$CMD1
 $CMD2"
