@@ -1,21 +1,28 @@
 # semfuse pipeline configuration: every field with its default. `semfuse run --config FILE` reads
-# a file like this one; any field may be left out (the default below applies). Unknown keys, wrong
-# types and out-of-range values are errors that name the file, line and key.
+# a file like this one; any field may be left out (the default below applies), except that a file
+# without `perception` gets `simulated` and one without `models` names no network: write them
+# out. `semfuse demo` and `semfuse run` without --config on simulator data run the networks named
+# here.
+# Unknown keys, wrong types and out-of-range values are errors that name the file, line and key.
 # Paths are relative to this file's folder (model manifests also to the repository root).
 
 taxonomy: ""            # taxonomy YAML; "" = built-in configs/taxonomy/uav15.yaml
 format: ""              # dataset format: semfuse | kitti-object | kitti-odometry | semantic-kitti;
                         # "" = detected from the folder layout (or --format)
-perception: simulated   # simulated: the simulator's error models on the data's ground truth
-                        #   (sequences written by `semfuse sim` only); models: the real networks
+perception: models      # models: the networks below; simulated: the simulator's error models on
+                        #   the data's ground truth (an ablation; sequences of `semfuse sim` only)
 sim_perception: ""      # YAML with the simulated perception's parameters; "" = simulator defaults
 
-models:                 # real networks (perception: models); "" = that model is not used
+models:                 # the networks (perception: models); "" = that model is not used. These are
+                        # the compact networks trained on the simulator for the built-in scene's
+                        # sensors (OS0-128, 848x480 RGB, 640x512 thermal; models/NAME/MODEL_CARD.md).
+                        # `semfuse run` without --config on data from other sensors uses
+                        # configs/real-networks.yaml instead.
   models_root: ""       # where model files live; "" = --models-root, $SEMFUSE_MODELS_ROOT,
                         #   else ../shared/data next to the repository
-  lidar_segmenter: ""   # manifest of a range-image LiDAR network (models/*.yaml)
-  image_segmenter: models/enet-cityscapes.yaml
-  rgb_detector: models/yolo-fastest-1.1.yaml
+  lidar_segmenter: models/rangeds-os0-128x512/rangeds-os0-128x512.yaml  # range-image network
+  image_segmenter: models/imageds-sim-224x128/imageds-sim-224x128.yaml
+  rgb_detector: models/tinydet-sim-224x128/tinydet-sim-224x128.yaml
   thermal_detector: ""  # "" = the RGB detector also runs on thermal images
   threads: 1            # inference threads per network (OpenCV DNN), 1..64
 

@@ -11,10 +11,8 @@
 #include "commands.hpp"
 #include "demo.hpp"
 #include "perception_setup.hpp"
-#include "semfuse/config/model_manifest.hpp"
 #include "semfuse/config/pipeline_config.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
-#include "semfuse/pipeline/models.hpp"
 #include "semfuse/pipeline/pipeline.hpp"
 #include "semfuse/sim/simulator.hpp"
 #include "semfuse/sim/simulator_source.hpp"
@@ -46,28 +44,19 @@ config::PipelineConfig demo_config(const DemoOptions& o) {
   return cfg;
 }
 
-/// `--perception models` without a config: the networks trained on this simulator for its
-/// sensors (models/NAME/), and the real-data thermal detector when its weights are present.
-config::PipelineConfig with_models(config::PipelineConfig cfg, const Taxonomy& tax) {
+/// `--perception models`: the config's networks, and where it names none those of the shipped
+/// configs/default.yaml (trained on this simulator for its sensors, models/NAME/).
+config::PipelineConfig with_models(config::PipelineConfig cfg) {
   cfg.perception = config::PerceptionKind::kModels;
-  const fs::path models = io::config_dir().parent_path() / "models";
-  const auto fill = [&](std::string& field, const std::string& name) {
-    if (field.empty()) field = (models / name / (name + ".yaml")).string();
+  const config::ModelsConfig shipped =
+      config::load_pipeline_config((io::config_dir() / "default.yaml").string()).models;
+  const auto fill = [](std::string& field, const std::string& value) {
+    if (field.empty()) field = value;
   };
-  fill(cfg.models.lidar_segmenter, "rangeds-os0-128");
-  fill(cfg.models.image_segmenter, "imageds-sim-224x128");
-  fill(cfg.models.rgb_detector, "tinydet-sim-224x128");
-  const fs::path thermal = models / "yolo-fastest-1.1-xl-thermal.yaml";
-  if (cfg.models.thermal_detector.empty() && cfg.modules.thermal_detection) {
-    try {  // its weights come from ../shared/data: without them no thermal boxes
-      (void)config::load_model_manifest(thermal, io::resolve_models_root(cfg.models.models_root),
-                                        tax);
-      cfg.models.thermal_detector = thermal.string();
-    } catch (const InputError& e) {
-      spdlog::warn("thermal detection off (no thermal network): {}", e.what());
-      cfg.modules.thermal_detection = false;
-    }
-  }
+  fill(cfg.models.lidar_segmenter, shipped.lidar_segmenter);
+  fill(cfg.models.image_segmenter, shipped.image_segmenter);
+  fill(cfg.models.rgb_detector, shipped.rgb_detector);
+  fill(cfg.models.thermal_detector, shipped.thermal_detector);
   return cfg;
 }
 
@@ -141,7 +130,7 @@ void run_demo(const DemoOptions& o) {
   }
   if (o.perception == "models" || o.perception == "both") {
     const fs::path mout = o.perception == "both" ? out / "models" : out;
-    runs.emplace_back("real networks", run_one(simulator, with_models(base, tax), tax, o, mout,
+    runs.emplace_back("real networks", run_one(simulator, with_models(base), tax, o, mout,
                                                runs.empty() ? live.get() : nullptr));
     if (o.perception == "both") {
       pipeline::write_report(mout, runs.back().second, tax, "semfuse demo — real networks");
@@ -188,9 +177,10 @@ void add_demo_command(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--seed", opt->seed, "Scene / flight / noise seed")->capture_default_str();
   cmd->add_option("--perception", opt->perception,
-                  "simulated (the simulator's error models), models (networks: by default the "
-                  "ones trained on this simulator, models/rangeds-os0-128, imageds-sim-224x128, "
-                  "tinydet-sim-224x128; --config picks others) or both (one comparison table)")
+                  "models (networks: by default those of configs/default.yaml, trained on this "
+                  "simulator: models/rangeds-os0-128x512, imageds-sim-224x128, "
+                  "tinydet-sim-224x128; --config picks others), simulated (the simulator's error "
+                  "models applied to ground truth: an ablation) or both (one comparison table)")
       ->check(CLI::IsMember({"simulated", "models", "both"}))
       ->capture_default_str();
   cmd->add_option("--config", opt->config, "Pipeline config YAML (default: built-in defaults)")

@@ -43,29 +43,30 @@ struct RunOptions {
   bool overwrite = false;
 };
 
-/// The networks named by the shipped configs/default.yaml (used when no --config is given).
-config::ModelsConfig shipped_default_models() {
-  const std::filesystem::path file = io::config_dir() / "default.yaml";
-  return config::load_pipeline_config(file.string()).models;
-}
-
-/// Simulated perception applies the simulator's error models to its ground truth: on any other
-/// data it would label nothing. Without --perception and --config the data decides.
+/// Without --config the data decides. The simulator's sensors get configs/default.yaml's
+/// networks (trained on the simulator), data from other sensors those of
+/// configs/real-networks.yaml; --perception and --models-root still apply. Simulated perception
+/// applies the simulator's error models to its ground truth: on any other data it would label
+/// nothing.
 void choose_perception(const RunOptions& o, const data::Source& source,
                        config::PipelineConfig& cfg) {
-  if (o.perception.empty() && o.config.empty()) {
-    cfg.perception =
-        source.simulated() ? config::PerceptionKind::kSimulated : config::PerceptionKind::kModels;
-    spdlog::info("perception: {} (the data is {})", source.simulated() ? "simulated" : "models",
-                 source.simulated() ? "from the simulator" : "not from the simulator");
-  }
-  if (cfg.perception == config::PerceptionKind::kModels && o.config.empty()) {
+  if (o.config.empty()) {
+    const std::filesystem::path file =
+        io::config_dir() / (source.simulated() ? "default.yaml" : "real-networks.yaml");
+    const std::string root = cfg.models.models_root;  // --models-root
+    cfg.models = config::load_pipeline_config(file.string()).models;
+    if (!root.empty()) cfg.models.models_root = root;
+    if (o.perception.empty()) cfg.perception = config::PerceptionKind::kModels;
     const auto& m = cfg.models;
-    spdlog::info("models: no --config, so the shipped defaults of {} (image: {}, boxes: {}, {})",
-                 (io::config_dir() / "default.yaml").string(),
-                 m.image_segmenter.empty() ? "none" : m.image_segmenter,
-                 m.rgb_detector.empty() ? "none" : m.rgb_detector,
-                 m.lidar_segmenter.empty() ? "no LiDAR network" : "lidar: " + m.lidar_segmenter);
+    const auto name = [](const std::string& manifest) {
+      return manifest.empty() ? std::string("none") : manifest;
+    };
+    spdlog::info(
+        "perception: {} (the data is {} the simulator; no --config, so the networks of {}: "
+        "lidar {}, image {}, boxes {})",
+        cfg.perception == config::PerceptionKind::kModels ? "models" : "simulated",
+        source.simulated() ? "from" : "not from", file.string(), name(m.lidar_segmenter),
+        name(m.image_segmenter), name(m.rgb_detector));
   }
   if (cfg.perception == config::PerceptionKind::kSimulated && !source.simulated()) {
     throw UsageError(fmt::format(
@@ -112,7 +113,6 @@ std::unique_ptr<data::Source> open_run_source(const RunOptions& o, const std::st
 void run_run(const RunOptions& o) {
   config::PipelineConfig cfg;
   if (!o.config.empty()) cfg = load_config_option(o.config);
-  if (o.config.empty()) cfg.models = shipped_default_models();
   if (!o.format.empty()) cfg.format = o.format;
   if (!o.modules.empty()) {
     try {
@@ -132,13 +132,13 @@ void run_run(const RunOptions& o) {
   const Taxonomy taxonomy =
       cfg.taxonomy.empty() ? io::default_taxonomy() : io::load_taxonomy(cfg.taxonomy);
   pipeline::OutputFolder out = open_output_folder(o.out, o.overwrite, "semfuse run");
-  // OpenCV's thread pool is process-wide: the front-end sets it once.
-  cv::setNumThreads(cfg.models.threads);
 
   const std::string data = import_if_nuscenes(o, cfg.format, taxonomy);
   auto source = open_run_source(o, data, cfg.format, taxonomy);
   spdlog::info("data: {}", source->description());
   choose_perception(o, *source, cfg);
+  // OpenCV's thread pool is process-wide: the front-end sets it once.
+  cv::setNumThreads(cfg.models.threads);
   auto models = make_perception_models(cfg, taxonomy, 0);
   spdlog::info("perception: {}", models.description);
   const auto live =
@@ -194,9 +194,10 @@ void add_run_command(CLI::App& app) {
                   "Enabled modules, comma-separated: lidar,image,detect,thermal,cloud,imagefusion,"
                   "map (or all)");
   cmd->add_option("--perception", opt->perception,
-                  "simulated (the simulator's error models; simulator data only) or models (real "
-                  "networks from the manifests; without --config those of configs/default.yaml). "
-                  "Default: simulated on simulator data, models otherwise")
+                  "models (the networks of the config; without --config those of "
+                  "configs/default.yaml on simulator data, of configs/real-networks.yaml "
+                  "otherwise) or simulated (the simulator's error models: an ablation, simulator "
+                  "data only). Default: models")
       ->check(CLI::IsMember({"simulated", "models"}));
   cmd->add_option(
       "--models-root", opt->models_root,

@@ -14,7 +14,7 @@ struct DemoOptions {
   // 15 s of flight: ≈ 150 scans and 600 camera frames, about a minute of CPU on 2 cores.
   double seconds = 15.0;
   std::uint64_t seed = 7;
-  std::string perception = "simulated";
+  std::string perception = "models";
   std::string config;
   std::string models_root;
   std::string modules;

@@ -110,7 +110,7 @@ case "$CASE" in
     expect 0 "$SEMFUSE" run --data seq --out r --no-progress
     grep -q "data layout: semfuse (detected from the folder)" err.txt ||
       fail "the detected layout is not said: $(cat err.txt)"
-    grep -q "perception: simulated (the data is from the simulator)" err.txt ||
+    grep -q "perception: models (the data is from the simulator; no --config, so the networks of .*configs/default.yaml" err.txt ||
       fail "the perception choice is not said: $(cat err.txt)"
     need_file r/metrics.json
     need_file r/report.md
@@ -216,7 +216,8 @@ PY
       fail "width 833: $(cat err.txt)"
     ;;
   demo_outputs)
-    expect 0 "$SEMFUSE" demo --seconds 1.5 --out d --no-progress
+    # The simulated-perception ablation writes every output too, labelled as such.
+    expect 0 "$SEMFUSE" demo --perception simulated --seconds 1.5 --out d --no-progress
     for f in metrics.json report.md timing.png map_topdown.png map.ply map.semfuse-map; do
       need_file "d/$f"
     done
@@ -224,11 +225,16 @@ PY
     ls d/images/rgb0/*_labels.png >/dev/null 2>&1 || fail "no label images"
     json_has d/metrics.json timing.stages.cloud_fusion.latency_ms_median
     grep -q "SIMULATED" d/metrics.json || fail "simulated perception is not labelled"
+    grep -q "Perception in this run is simulated" d/report.md || fail "report does not say simulated"
     ;;
   demo_networks)
-    # The project's own networks (models/NAME/, no shared data needed) on the built-in scene.
-    expect 0 "$SEMFUSE" demo --perception models --seconds 1.5 --out d --no-progress
-    grep -q "rangeds-os0-128" d/metrics.json || fail "the LiDAR network did not run"
+    # The default: the project's own networks (models/NAME/, no shared data needed) on the
+    # built-in scene, those of configs/default.yaml.
+    expect 0 "$SEMFUSE" demo --seconds 1.5 --out d --no-progress
+    for f in metrics.json report.md timing.png map_topdown.png map.ply map.semfuse-map; do
+      need_file "d/$f"
+    done
+    grep -q "rangeds-os0-128x512" d/metrics.json || fail "the LiDAR network did not run"
     grep -q "imageds-sim-224x128" d/metrics.json || fail "the RGB network did not run"
     json_has d/metrics.json cloud.lidar_only.miou
     json_has d/metrics.json cloud.fused_fov.miou
@@ -282,7 +288,8 @@ sys.exit('SIMULATED' in p)" || fail "network perception is labelled simulated"
     cp -r seq2 nopose && rm nopose/poses_gt.csv && sed -i 's/poses: true/poses: false/' nopose/sequence.yaml
     expect 0 "$SEMFUSE" run --data nopose --out onp --modules cloud,map --perception models \
       --no-progress
-    grep -q "shipped defaults of .*default.yaml" err.txt || fail "default networks not named"
+    grep -q "not from the simulator; no --config, so the networks of .*real-networks.yaml" err.txt ||
+      fail "default networks not named: $(cat err.txt)"
     grep -q "no poses (poses_gt.csv): a static sensor is assumed" err.txt ||
       fail "no poses: $(cat err.txt)"
     need_file onp/clouds/000000.ply
@@ -297,7 +304,7 @@ sys.exit('SIMULATED' in p)" || fail "network perception is labelled simulated"
     expect 0 "$SEMFUSE" import nuscenes --root nu --out seq
     expect 0 "$SEMFUSE" run --data seq --out o --no-progress
     grep -q "perception: models" err.txt || fail "the choice of perception is not said"
-    grep -q "shipped defaults" err.txt || fail "the default networks are not named"
+    grep -q "the networks of .*real-networks.yaml" err.txt || fail "the default networks are not named"
     [ "$(ls o/clouds/*.ply | wc -l)" -eq 2 ] || fail "not one cloud per LiDAR key frame"
     bits=$(ply_sources o/clouds/*.ply) || fail "clouds unreadable"
     [ $((bits & 126)) -eq 126 ] || fail "not all six cameras contributed (sources bits $bits)"
