@@ -1,8 +1,8 @@
 # semfuse pipeline configuration: every field with its default. `semfuse run --config FILE` reads
 # a file like this one; any field may be left out (the default below applies), except that a file
-# without `perception` gets `simulated` and one without `models` names no network: write them
-# out. `semfuse demo` and `semfuse run` without --config on simulator data run the networks named
-# here.
+# without `perception` gets `simulated`, one without `models` names no network, and
+# cloud_fusion.w_img / fuse_detections default to the paper's 0.5 / true: write them out.
+# `semfuse demo` and `semfuse run` without --config on simulator data use this file.
 # Unknown keys, wrong types and out-of-range values are errors that name the file, line and key.
 # Paths are relative to this file's folder (model manifests also to the repository root).
 
@@ -51,9 +51,11 @@ runtime:
   max_scans: 0          # stop after this many LiDAR scans (0 = all)
 
 cloud_fusion:           # paper eq. 1-3 (see docs/cloud-fusion.md)
-  w_img: 0.5            # eq. 2 image weight (0..1)
+  w_img: 0.3            # eq. 2 image weight (0..1); the paper's 0.5 is the built-in default
+                        #   (0.3 chosen for the default networks on the validation seed 20)
   camera_combination: mean   # mean | sequential: several cameras seeing one point
-  fuse_detections: true      # eq. 3
+  fuse_detections: false     # eq. 3; built-in default true. Off for the default networks:
+                             #   tinydet's boxes cost 7 fused-FoV mIoU on the validation seed 20
   foreground_clustering: true  # only the foreground depth cluster of a box takes the detection
   foreground_quantile: 0.25    # depth quantile whose cluster is the foreground
   depth_gap_m: 0.5             # depth gap that splits clusters

@@ -22,11 +22,15 @@ namespace fs = std::filesystem;
 
 namespace {
 
-config::PipelineConfig demo_config(const DemoOptions& o) {
+/// The demo's config: --config, else configs/default.yaml for the networks and the built-in
+/// defaults (the paper's fusion weights: w_img 0.5, boxes fused) for the simulated perception,
+/// whose error models were made for them (default.yaml's are tuned for the networks).
+config::PipelineConfig demo_config(const DemoOptions& o, bool networks) {
   config::PipelineConfig cfg;
   if (!o.config.empty()) {
     cfg = load_config_option(o.config);
   } else {
+    if (networks) cfg = config::load_pipeline_config((io::config_dir() / "default.yaml").string());
     // A few clouds and images as examples; the metrics cover every frame.
     cfg.output.clouds_every = 10;
     cfg.output.images_every = 15;
@@ -109,7 +113,7 @@ void run_demo(const DemoOptions& o) {
   const auto t0 = std::chrono::steady_clock::now();
   const Taxonomy tax = io::default_taxonomy();
   const fs::path out(o.out);
-  config::PipelineConfig base = demo_config(o);
+  const config::PipelineConfig base = demo_config(o, o.perception != "simulated");
   // Before the scene is built: a bad --out fails at once.
   pipeline::OutputFolder folder = open_output_folder(o.out, o.overwrite, "semfuse demo");
   cv::setNumThreads(1);
@@ -124,14 +128,14 @@ void run_demo(const DemoOptions& o) {
 
   std::vector<std::pair<std::string, pipeline::RunSummary>> runs;
   if (o.perception == "simulated" || o.perception == "both") {
-    config::PipelineConfig cfg = base;
+    config::PipelineConfig cfg = demo_config(o, false);
     cfg.perception = config::PerceptionKind::kSimulated;
     runs.emplace_back("simulated perception", run_one(simulator, cfg, tax, o, out, live.get()));
   }
   if (o.perception == "models" || o.perception == "both") {
     const fs::path mout = o.perception == "both" ? out / "models" : out;
-    runs.emplace_back("real networks", run_one(simulator, with_models(base), tax, o, mout,
-                                               runs.empty() ? live.get() : nullptr));
+    runs.emplace_back("real networks", run_one(simulator, with_models(demo_config(o, true)), tax, o,
+                                               mout, runs.empty() ? live.get() : nullptr));
     if (o.perception == "both") {
       pipeline::write_report(mout, runs.back().second, tax, "semfuse demo — real networks");
     }

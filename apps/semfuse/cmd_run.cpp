@@ -43,19 +43,40 @@ struct RunOptions {
   bool overwrite = false;
 };
 
-/// Without --config the data decides. The simulator's sensors get configs/default.yaml's
-/// networks (trained on the simulator), data from other sensors those of
-/// configs/real-networks.yaml; --perception and --models-root still apply. Simulated perception
+/// The command line's overrides of the config.
+void apply_options(const RunOptions& o, config::PipelineConfig& cfg) {
+  if (!o.format.empty()) cfg.format = o.format;
+  if (!o.modules.empty()) {
+    try {
+      cfg.modules = config::parse_modules(o.modules);
+    } catch (const InputError& e) {
+      throw UsageError(std::string("--modules: ") + e.what());
+    }
+  }
+  if (!o.perception.empty()) {
+    cfg.perception = o.perception == "models" ? config::PerceptionKind::kModels
+                                              : config::PerceptionKind::kSimulated;
+  }
+  if (!o.models_root.empty()) cfg.models.models_root = o.models_root;
+  if (o.realtime) cfg.runtime.realtime = true;
+  if (o.threads > 0) cfg.runtime.threads = o.threads;
+  if (o.max_scans >= 0) cfg.runtime.max_scans = o.max_scans;
+}
+
+/// Without --config the data decides. The simulator's sensors get configs/default.yaml (its
+/// networks are trained on the simulator), data from other sensors configs/real-networks.yaml;
+/// the command line's options apply to either. Simulated perception
 /// applies the simulator's error models to its ground truth: on any other data it would label
 /// nothing.
 void choose_perception(const RunOptions& o, const data::Source& source,
                        config::PipelineConfig& cfg) {
-  if (o.config.empty()) {
+  // (--perception simulated keeps the built-in defaults: the paper's fusion weights, which the
+  // simulated perception's error models were made for.)
+  if (o.config.empty() && o.perception != "simulated") {
     const std::filesystem::path file =
         io::config_dir() / (source.simulated() ? "default.yaml" : "real-networks.yaml");
-    const std::string root = cfg.models.models_root;  // --models-root
-    cfg.models = config::load_pipeline_config(file.string()).models;
-    if (!root.empty()) cfg.models.models_root = root;
+    cfg = config::load_pipeline_config(file.string());
+    apply_options(o, cfg);
     if (o.perception.empty()) cfg.perception = config::PerceptionKind::kModels;
     const auto& m = cfg.models;
     const auto name = [](const std::string& manifest) {
@@ -113,22 +134,7 @@ std::unique_ptr<data::Source> open_run_source(const RunOptions& o, const std::st
 void run_run(const RunOptions& o) {
   config::PipelineConfig cfg;
   if (!o.config.empty()) cfg = load_config_option(o.config);
-  if (!o.format.empty()) cfg.format = o.format;
-  if (!o.modules.empty()) {
-    try {
-      cfg.modules = config::parse_modules(o.modules);
-    } catch (const InputError& e) {
-      throw UsageError(std::string("--modules: ") + e.what());
-    }
-  }
-  if (!o.perception.empty()) {
-    cfg.perception = o.perception == "models" ? config::PerceptionKind::kModels
-                                              : config::PerceptionKind::kSimulated;
-  }
-  if (!o.models_root.empty()) cfg.models.models_root = o.models_root;
-  if (o.realtime) cfg.runtime.realtime = true;
-  if (o.threads > 0) cfg.runtime.threads = o.threads;
-  if (o.max_scans >= 0) cfg.runtime.max_scans = o.max_scans;
+  apply_options(o, cfg);
   const Taxonomy taxonomy =
       cfg.taxonomy.empty() ? io::default_taxonomy() : io::load_taxonomy(cfg.taxonomy);
   pipeline::OutputFolder out = open_output_folder(o.out, o.overwrite, "semfuse run");
