@@ -89,16 +89,19 @@ OutputFolder::OutputFolder(fs::path dir, bool overwrite, const std::string& comm
   if (const std::size_t n = remove_temporary_files(dir_); n > 0) {
     spdlog::info("removed {} temporary file(s) of interrupted writes from {}", n, dir_.string());
   }
-  for (const fs::path& p : e.outputs) {
-    fs::remove_all(p, ec);
-    ensure<InputError>(!ec, "--overwrite: cannot remove '{}': {}", p.string(), ec.message());
-  }
+  // The marker first: a run killed while it removes the earlier outputs leaves a folder that
+  // says it is incomplete, never one without metrics.json and without the marker.
   io::write_file_atomic(
       dir_ / kIncompleteMarker,
       fmt::format("{} (pid {}) started writing this folder at {}. Until the run ends this file "
                   "stays: the folder is incomplete. The run removes it after its last output "
                   "(metrics.json).\n",
                   command, ::getpid(), utc_now()));
+  for (const fs::path& p : e.outputs) {
+    if (p.filename() == kIncompleteMarker) continue;
+    fs::remove_all(p, ec);
+    ensure<InputError>(!ec, "--overwrite: cannot remove '{}': {}", p.string(), ec.message());
+  }
 }
 
 void OutputFolder::complete() {
