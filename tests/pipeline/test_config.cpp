@@ -2,6 +2,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include <cctype>
+#include <filesystem>
 #include <functional>
 #include <set>
 
@@ -10,6 +11,8 @@
 
 namespace semfuse::config {
 namespace {
+
+namespace fs = std::filesystem;
 
 std::string error_of(const std::string& yaml) {
   try {
@@ -92,6 +95,22 @@ std::vector<std::string> wrong_values(const std::string& key, const YAML::Node& 
   }
   if (paths.count(key) != 0) return {"[1, 2]", "{a: 1}"};
   return {"[1, 2]", "{a: 1}", "nonsense"};
+}
+
+TEST(PipelineConfig, ACopyOfTheDefaultYamlElsewhereFindsTheShippedModels) {
+  // A user copies configs/default.yaml into their own folder and names it bare: the manifests
+  // (models/...) resolve against the repository, as they do for the shipped file.
+  const fs::path dir = fs::temp_directory_path() / "semfuse-config-copy";
+  fs::create_directories(dir);
+  fs::copy_file(std::string(SEMFUSE_SOURCE_DIR) + "/configs/default.yaml", dir / "mine.yaml",
+                fs::copy_options::overwrite_existing);
+  const fs::path cwd = fs::current_path();
+  fs::current_path(dir);
+  const PipelineConfig c = load_pipeline_config("mine.yaml");
+  fs::current_path(cwd);
+  EXPECT_TRUE(fs::is_regular_file(c.models.lidar_segmenter)) << c.models.lidar_segmenter;
+  EXPECT_TRUE(fs::is_regular_file(c.models.image_segmenter)) << c.models.image_segmenter;
+  fs::remove_all(dir);
 }
 
 TEST(PipelineConfig, EveryFieldOfTheDefaultYamlSetWrongIsRefusedNamingLineAndKey) {

@@ -339,7 +339,10 @@ PipelineConfig parse_pipeline_config(const std::string& text, const std::string&
 
 PipelineConfig load_pipeline_config(const fs::path& path) {
   const std::string text = read_text_file(path);
-  return parse_pipeline_config(text, path.string(), path.parent_path());
+  // A bare file name ("my.yaml") lives in the working folder: its paths resolve like those of any
+  // other file (an empty base would leave them unresolved, without the repository fallback).
+  const fs::path dir = path.parent_path().empty() ? fs::path(".") : path.parent_path();
+  return parse_pipeline_config(text, path.string(), dir);
 }
 
 }  // namespace semfuse::config
