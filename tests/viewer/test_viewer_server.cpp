@@ -73,7 +73,10 @@ Reply request(int port, const std::string& target, const std::string& headers = 
 class ViewerServerTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    root_ = fs::temp_directory_path() / "semfuse_viewer_server";
+    // One folder per test: ctest runs the cases of this fixture in parallel processes.
+    root_ = fs::temp_directory_path() /
+            ("semfuse_viewer_server_" +
+             std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
     fs::remove_all(root_);
     io::write_file_atomic(root_ / "page" / "index.html", "<html>viewer</html>");
     io::write_file_atomic(root_ / "page" / "viewer.js", "// js");
@@ -86,6 +89,10 @@ class ViewerServerTest : public ::testing::Test {
     options_.three_dir = root_ / "three";
     options_.data_dir = root_ / "out";
     options_.timeout_s = 1;
+  }
+  void TearDown() override {
+    std::error_code ec;
+    fs::remove_all(root_, ec);
   }
   fs::path root_;
   ServerOptions options_;
