@@ -22,19 +22,33 @@ namespace fs = std::filesystem;
 
 namespace {
 
-/// The demo's config: --config, else configs/default.yaml for the networks and the built-in
-/// defaults (the paper's fusion weights: w_img 0.5, boxes fused) for the simulated perception,
-/// whose error models were made for them (default.yaml's are tuned for the networks).
+/// Fills the model fields `models` leaves empty from `shipped`.
+void fill_models(config::ModelsConfig& models, const config::ModelsConfig& shipped) {
+  for (auto [field, value] : {std::pair{&models.lidar_segmenter, &shipped.lidar_segmenter},
+                              std::pair{&models.image_segmenter, &shipped.image_segmenter},
+                              std::pair{&models.rgb_detector, &shipped.rgb_detector},
+                              std::pair{&models.thermal_detector, &shipped.thermal_detector}}) {
+    if (field->empty()) *field = *value;
+  }
+}
+
+/// The demo's config for the networks (`networks`) or the simulated perception: --config (its
+/// empty model fields filled from configs/default.yaml), else configs/default.yaml for the
+/// networks and the built-in defaults (the paper's fusion weights: w_img 0.5, boxes fused) for the
+/// simulated perception, whose error models were made for them (default.yaml's are tuned for the
+/// networks).
 config::PipelineConfig demo_config(const DemoOptions& o, bool networks) {
   config::PipelineConfig cfg;
   if (!o.config.empty()) {
     cfg = load_config_option(o.config);
+    if (networks) fill_models(cfg.models, shipped_config("default.yaml").models);
   } else {
-    if (networks) cfg = config::load_pipeline_config((io::config_dir() / "default.yaml").string());
+    if (networks) cfg = shipped_config("default.yaml");
     // A few clouds and images as examples; the metrics cover every frame.
     cfg.output.clouds_every = 10;
     cfg.output.images_every = 15;
   }
+  cfg.perception = networks ? config::PerceptionKind::kModels : config::PerceptionKind::kSimulated;
   if (!o.modules.empty()) {
     try {
       cfg.modules = config::parse_modules(o.modules);
@@ -45,22 +59,6 @@ config::PipelineConfig demo_config(const DemoOptions& o, bool networks) {
   cfg.runtime.threads = o.threads;
   if (o.realtime) cfg.runtime.realtime = true;
   if (!o.models_root.empty()) cfg.models.models_root = o.models_root;
-  return cfg;
-}
-
-/// `--perception models`: the config's networks, and where it names none those of the shipped
-/// configs/default.yaml (trained on this simulator for its sensors, models/NAME/).
-config::PipelineConfig with_models(config::PipelineConfig cfg) {
-  cfg.perception = config::PerceptionKind::kModels;
-  const config::ModelsConfig shipped =
-      config::load_pipeline_config((io::config_dir() / "default.yaml").string()).models;
-  const auto fill = [](std::string& field, const std::string& value) {
-    if (field.empty()) field = value;
-  };
-  fill(cfg.models.lidar_segmenter, shipped.lidar_segmenter);
-  fill(cfg.models.image_segmenter, shipped.image_segmenter);
-  fill(cfg.models.rgb_detector, shipped.rgb_detector);
-  fill(cfg.models.thermal_detector, shipped.thermal_detector);
   return cfg;
 }
 
@@ -128,14 +126,13 @@ void run_demo(const DemoOptions& o) {
 
   std::vector<std::pair<std::string, pipeline::RunSummary>> runs;
   if (o.perception == "simulated" || o.perception == "both") {
-    config::PipelineConfig cfg = demo_config(o, false);
-    cfg.perception = config::PerceptionKind::kSimulated;
-    runs.emplace_back("simulated perception", run_one(simulator, cfg, tax, o, out, live.get()));
+    runs.emplace_back("simulated perception",
+                      run_one(simulator, demo_config(o, false), tax, o, out, live.get()));
   }
   if (o.perception == "models" || o.perception == "both") {
     const fs::path mout = o.perception == "both" ? out / "models" : out;
-    runs.emplace_back("real networks", run_one(simulator, with_models(demo_config(o, true)), tax, o,
-                                               mout, runs.empty() ? live.get() : nullptr));
+    runs.emplace_back("real networks", run_one(simulator, demo_config(o, true), tax, o, mout,
+                                               runs.empty() ? live.get() : nullptr));
     if (o.perception == "both") {
       pipeline::write_report(mout, runs.back().second, tax, "semfuse demo — real networks");
     }

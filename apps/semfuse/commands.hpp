@@ -7,6 +7,7 @@
 
 #include "semfuse/config/pipeline_config.hpp"
 #include "semfuse/core/error.hpp"
+#include "semfuse/io/taxonomy_yaml.hpp"
 #include "semfuse/pipeline/output_folder.hpp"
 
 namespace semfuse::app {
@@ -36,6 +37,11 @@ inline config::PipelineConfig load_config_option(const std::string& file) {
   } catch (const InputError& e) {
     throw UsageError(e.what());
   }
+}
+
+/// A config shipped in configs/ (e.g. "default.yaml"): the front-ends' defaults.
+inline config::PipelineConfig shipped_config(const std::string& name) {
+  return config::load_pipeline_config((io::config_dir() / name).string());
 }
 
 void add_taxonomy_command(CLI::App& app);

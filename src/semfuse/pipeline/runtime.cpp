@@ -460,13 +460,12 @@ struct Runtime::Impl {
           const double silent = to_seconds(s->t_mid - (last == kMinStamp ? first_scan_mid : last));
           if (!cs.dropout_warned && silent > cfg.runtime.sensor_timeout_s) {
             cs.dropout_warned = true;
-            warn(fmt::format(
-                "camera '{}' sent nothing for {} around scan {}: fusing without it "
-                "(LiDAR-only where no other camera sees{})",
-                cc.name,
-                last == kMinStamp ? fmt::format("the whole run so far ({:.1f} s)", silent)
-                                  : fmt::format("{:.1f} s", silent),
-                s->id, cc.kind == SensorKind::kThermal ? ", no thermal boxes" : ""));
+            warn_camera_silent(
+                cc, fmt::format("{} around scan {}: fusing without it",
+                                last == kMinStamp
+                                    ? fmt::format("the whole run so far ({:.1f} s)", silent)
+                                    : fmt::format("{:.1f} s", silent),
+                                s->id));
           }
           continue;
         }
@@ -937,6 +936,12 @@ struct Runtime::Impl {
     if (!threaded) drain_serial(false);
   }
 
+  /// "camera 'NAME' sent nothing for WHAT (LiDAR-only where no other camera sees…)".
+  void warn_camera_silent(const data::CameraCalibration& cc, const std::string& what) {
+    warn(fmt::format("camera '{}' sent nothing for {} (LiDAR-only where no other camera sees{})",
+                     cc.name, what, cc.kind == SensorKind::kThermal ? ", no thermal boxes" : ""));
+  }
+
   /// A camera of the rig that sent no frame at all while scans were fused is said once at the
   /// end (a run shorter than sensor_timeout_s never reaches the warning of process_scan).
   void warn_cameras_never_seen() {
@@ -946,10 +951,7 @@ struct Runtime::Impl {
       const CameraState& cs = cam_state[k];
       if (cs.emitted > 0 || cs.dropout_warned) continue;
       const auto& cc = calib0->cameras[k];
-      warn(
-          fmt::format("camera '{}' sent nothing for the whole run: fused without it (LiDAR-only "
-                      "where no other camera sees{})",
-                      cc.name, cc.kind == SensorKind::kThermal ? ", no thermal boxes" : ""));
+      warn_camera_silent(cc, "the whole run: fused without it");
     }
   }
 
