@@ -49,12 +49,12 @@ input:
   mean: [{mean}]
   std: [{std}]
   intensity_scale: 1.0     # simulator / Ouster remission 0..1
-projection:                # OS0-128, one row per beam, full turn (column 0 behind the sensor)
+projection:                # {sensor}, one row per beam, full turn (column 0 behind the sensor)
   row_mode: beam_table
-  lidar: os0-128
+  lidar: {lidar}
   ring_stride: {stride}
-  min_range_m: 0.3
-  max_range_m: 50
+  min_range_m: {rmin}
+  max_range_m: {rmax}
 segmenter:
   outputs: logits
   back_projection: {bp}
@@ -70,6 +70,11 @@ classes:
 """
 
 
+# preset -> (name in the description, projection min / max range of the training export)
+SENSORS = {"os0-128": ("Ouster OS0-128", 0.3, 50.0),
+           "velodyne-hdl64": ("Velodyne HDL-64E", 0.9, 120.0)}
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--ckpt", required=True)
@@ -83,6 +88,8 @@ def main():
     ap.add_argument("--cpp-check", type=int, default=0)
     ap.add_argument("--scan-stride", type=int, default=1)
     ap.add_argument("--out", default=None, help="eval JSON (default: next to the checkpoint)")
+    ap.add_argument("--lidar", default="os0-128", choices=list(SENSORS),
+                    help="the sensor preset of the training data (manifest projection)")
     args = ap.parse_args()
     torch.set_num_threads(1)
     ck = torch.load(args.ckpt)
@@ -91,20 +98,24 @@ def main():
     model.load_state_dict(ck["model"])
     model.eval()
     mean, std = np.asarray(ck["mean"], np.float32), np.asarray(ck["std"], np.float32)
-    W = 1024 // ck.get("width_stride", 1)   # range-image width the model was trained at
+    z = np.load(os.path.join(args.data, f"lidar_seed{args.test_seed}.npz"))
+    H = len(z["beams"])                                   # one row per beam
+    W = z["proj"].shape[-1] // ck.get("width_stride", 1)  # range-image width the model was trained at
+    sensor, rmin, rmax = SENSORS[args.lidar]
 
     # ONNX + manifest
     mdir = os.path.join(args.models, args.name)
     os.makedirs(mdir, exist_ok=True)
     onnx_path = os.path.join(mdir, args.name + ".onnx")
-    size = export_onnx(model, (1, 5, 128, W), onnx_path)
+    size = export_onnx(model, (1, 5, H, W), onnx_path)
     train_seeds = ck.get("train_seeds", [])
     f = lambda v: ", ".join(f"{x:.4f}" for x in v)
     mapping = "\n".join(f"      {n}: {n}" for n in sd.LIDAR_CLASSES)
     man = MANIFEST.format(
-        name=args.name, desc=f"Range-image segmenter for the Ouster OS0-128, 128x{W}, trained on "
+        name=args.name, desc=f"Range-image segmenter for the {sensor}, {H}x{W}, trained on "
         "the semfuse simulator (RangeDSNet)", seeds=" ".join(map(str, train_seeds)) or "see card",
-        licence="same as the semfuse repository (trained from scratch here on simulated data, no third-party data or weights)", h=128, w=W,
+        licence="same as the semfuse repository (trained from scratch here on simulated data, no third-party data or weights)", h=H, w=W,
+        sensor=sensor, lidar=args.lidar, rmin=rmin, rmax=rmax,
         mean=f(mean), std=f(std), stride=1, bp=args.back_projection, knn_k=args.knn_k,
         knn_window=args.knn_window,
         native=", ".join(sd.LIDAR_CLASSES), mapping=mapping)
@@ -116,9 +127,8 @@ def main():
     print(f"wrote {onnx_path} ({size / 1e6:.2f} MB) and {man_path}", flush=True)
 
     # Per-point evaluation on the held-out seed
-    z = np.load(os.path.join(args.data, f"lidar_seed{args.test_seed}.npz"))
     pts, plabel, offs = z["pts"], z["plabel"], z["offsets"]
-    proj = sd.RangeProjection(z["beams"], 128, W, 0.3, 50.0)
+    proj = sd.RangeProjection(z["beams"], H, W, rmin, rmax)
     C = len(sd.CLASSES)
     conf_knn = np.zeros((C, C), np.int64)
     conf_near = np.zeros((C, C), np.int64)
@@ -148,6 +158,7 @@ def main():
     iou_k, miou_k, acc_k = lc.iou_from_confusion(conf_knn)
     iou_n, miou_n, acc_n = lc.iou_from_confusion(conf_near)
     res = {"ckpt": args.ckpt, "test_seed": args.test_seed, "scans": len(scans), "width": W,
+           "height": H, "lidar": args.lidar,
            "knn_k": args.knn_k, "knn_window": args.knn_window,
            "scan_stride": args.scan_stride, "scans_in_sequence": int(len(offs) - 1),
            "points": int(conf_knn.sum()), "knn": {"miou": miou_k, "accuracy": acc_k, "iou": iou_k},
@@ -159,7 +170,7 @@ def main():
         print(f"  {n:<14} kNN {iou_k[n]:6.2f}   nearest {iou_n[n]:6.2f}")
 
     if args.cpp_check > 0:
-        tmp = "/tmp/semfuse-eval-bins"
+        tmp = os.path.join("/tmp/semfuse-eval-bins", args.name)   # make_card.py times these
         os.makedirs(tmp, exist_ok=True)
         bins = []
         for s in list(scans)[: args.cpp_check]:

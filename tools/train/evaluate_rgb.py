@@ -52,7 +52,7 @@ input:
   resize: stretch
 segmenter:
   outputs: logits
-  output_width_px: {ow}   # probabilities at 424x240 (network output 112x64, bilinear)
+  output_width_px: {ow}   # probabilities at 424x240 (network output {nw}x{nh}, bilinear)
 classes:
   mapping:
     name: {name}-classes
@@ -85,16 +85,17 @@ def main():
     model.load_state_dict(ck["model"])
     model.eval()
     mean, std = ck["mean"], ck["std"]
+    in_w, in_h = ck.get("input", [tr.IN_W, tr.IN_H])
     mdir = os.path.join(args.models, args.name)
     os.makedirs(mdir, exist_ok=True)
     onnx_path = os.path.join(mdir, args.name + ".onnx")
-    size = export_onnx(model, (1, 3, tr.IN_H, tr.IN_W), onnx_path)
+    size = export_onnx(model, (1, 3, in_h, in_w), onnx_path)
     f = lambda v: ", ".join(f"{x:.4f}" for x in v.flatten().tolist())
     man = MANIFEST.format(
-        name=args.name, desc=f"RGB segmenter, {tr.IN_W}x{tr.IN_H} input, trained on the semfuse "
+        name=args.name, desc=f"RGB segmenter, {in_w}x{in_h} input, trained on the semfuse "
         "simulator (ImageDSNet)", seeds=" ".join(map(str, ck.get("train_seeds", []))),
-        licence="same as the semfuse repository (trained from scratch here on simulated data, no third-party data or weights)", w=tr.IN_W, h=tr.IN_H,
-        mean=f(mean), std=f(std), ow=424, native=", ".join(tr.RGB_CLASSES),
+        licence="same as the semfuse repository (trained from scratch here on simulated data, no third-party data or weights)", w=in_w, h=in_h,
+        mean=f(mean), std=f(std), ow=424, nw=in_w // 2, nh=in_h // 2, native=", ".join(tr.RGB_CLASSES),
         mapping="\n".join(f"      {n}: {n}" for n in tr.RGB_CLASSES))
     # In the model's own folder: models/*.yaml are loaded against the shared-data models root by
     # the manifest test and `semfuse bench`, where this file does not exist.
@@ -105,11 +106,12 @@ def main():
 
     I, L, _ = tr.load(args.data, seeds=[args.test_seed])
     t0 = time.time()
-    miou, per, conf = tr.evaluate(model, I, L, mean, std)
+    miou, per, conf = tr.evaluate(model, I, L, mean, std, net=(in_w, in_h))
+    lres = f"{I.shape[2]}x{I.shape[1]}"
     res = {"ckpt": args.ckpt, "test_seed": args.test_seed, "frames": int(len(I)),
-           "resolution": "212x120 (labels nearest-downscaled)", "miou": miou, "iou": per,
+           "resolution": f"{lres} (labels nearest-downscaled)", "input": [in_w, in_h], "miou": miou, "iou": per,
            "onnx_bytes": size, "logit_adjust_alpha": ck.get("logit_adjust_alpha"), "eval_seconds": time.time() - t0}
-    print(f"seed {args.test_seed}: {len(I)} frames (rgb0+rgb1) at 212x120: mIoU {miou:.2f}")
+    print(f"seed {args.test_seed}: {len(I)} frames (rgb0+rgb1) at {lres}: mIoU {miou:.2f}")
     for n, v in per.items():
         print(f"  {n:<14} {v:6.1f}")
     if args.cpp_seq:

@@ -61,6 +61,21 @@ def randomised_config(seed):
     }
 
 
+def kitti_like_config(seed):
+    """randomised_config with KITTI's sensor: a Velodyne HDL-64E at a car's roof height (about
+    1.7 m above the road, KITTI's mount is 1.73 m) instead of the UAV's OS0-128 (cameras at a
+    token rate: only the LiDAR is exported for this geometry)."""
+    cfg = randomised_config(seed)
+    r = np.random.default_rng(2000 + seed)
+    h = float(np.round(r.uniform(1.55, 1.95), 3))
+    cfg["lidar"].update(preset="velodyne-hdl64", mount_xyz_m=[0, 0, 0])
+    cfg["trajectory"] = {"altitude_min_m": h, "altitude_max_m": h + 0.05, "lateral_max_m": 1.0,
+                         "yaw_sway_deg": 10, "vibration_deg": 0.05,
+                         "speed_min_mps": 2.0, "speed_max_mps": 8.0}
+    cfg["cameras"] = [{"name": c, "rate_hz": 0.5} for c in ("rgb0", "rgb1", "thermal")]
+    return cfg
+
+
 def save_npz(path, **arrays):
     """np.savez_compressed to a temporary name + rename: a reader (training that picks up new
     seeds while the export runs) never sees half a file."""
@@ -70,9 +85,11 @@ def save_npz(path, **arrays):
     os.replace(tmp, path)
 
 
-def export_lidar(seq, out_path, keep_points, stride=1):
+def export_lidar(seq, out_path, keep_points, stride=1, width=1024):
+    """Range images with one row per beam of the sequence's LiDAR and `width` columns."""
     calib = sd.read_yaml(os.path.join(seq, "calibration.yaml"))
-    proj = sd.lidar_projection_from_calibration(calib)
+    beams = len(calib["lidar"]["beam_elevation_rad"])
+    proj = sd.lidar_projection_from_calibration(calib, height=beams, width=width)
     files = sorted(f for f in os.listdir(os.path.join(seq, "lidar")) if f.endswith(".scan"))
     files = files[::stride]
     S = len(files)
@@ -97,13 +114,14 @@ def export_lidar(seq, out_path, keep_points, stride=1):
     return S
 
 
-def export_cams(seq, out_path, frame_stride=1):
+def export_cams(seq, out_path, frame_stride=1, cam_size=None):
     calib = sd.read_yaml(os.path.join(seq, "calibration.yaml"))
+    cam_size = cam_size or CAM_SIZE
     pack = os.path.join(ROOT, "build", "img_pack")
     arrays = {}
     for cam in calib["cameras"]:
         name, kind = cam["name"], cam["kind"]
-        w, h = CAM_SIZE["thermal" if kind == "thermal" else "rgb"]
+        w, h = cam_size["thermal" if kind == "thermal" else "rgb"]
         imgs = sorted(os.listdir(os.path.join(seq, name, "image")))[::frame_stride]
         frames = [int(f.split(".")[0]) for f in imgs]
         for part, interp, key in (("image", "area", "img"), ("labels", "nearest", "lab")):
@@ -141,6 +159,15 @@ def main():
         p.add_argument("--frame-stride", type=int, default=1, help="keep every k-th camera frame")
         p.add_argument("--semfuse", default=os.path.join(ROOT, "build", "release", "semfuse"))
         p.add_argument("--threads", type=int, default=1)
+        p.add_argument("--rgb-size", type=int, nargs=2, metavar=("W", "H"),
+                       default=CAM_SIZE["rgb"], help="downscaled RGB frames (default 212 120)")
+        p.add_argument("--cams-only", action="store_true",
+                       help="write only cams_seedN.npz (e.g. a second resolution in another --data)")
+        p.add_argument("--lidar-only", action="store_true", help="write only lidar_seedN.npz")
+        p.add_argument("--lidar-width", type=int, default=1024, help="range-image columns")
+        p.add_argument("--scan-stride", type=int, default=1, help="keep every k-th scan")
+    a.add_argument("--kitti-like", action="store_true",
+                   help="with --randomise: HDL-64E at 1.55-1.95 m (kitti_like_config)")
     args = ap.parse_args()
     os.makedirs(args.data, exist_ok=True)
     jobs = []
@@ -157,12 +184,19 @@ def main():
             if args.randomise:
                 cfg_path = os.path.join(args.data, f"sim_seed{seed}.yaml")
                 with open(cfg_path, "w") as f:
-                    yaml.safe_dump(randomised_config(seed), f, sort_keys=False)
+                    cfg = kitti_like_config(seed) if args.kitti_like else randomised_config(seed)
+                    yaml.safe_dump(cfg, f, sort_keys=False)
                 cmd += ["--config", cfg_path]
             subprocess.run(cmd, check=True)
         t1 = time.time()
-        n = export_lidar(seq, os.path.join(args.data, f"lidar_seed{seed}.npz"), args.keep_points)
-        export_cams(seq, os.path.join(args.data, f"cams_seed{seed}.npz"), args.frame_stride)
+        n = 0
+        if not args.cams_only:
+            n = export_lidar(seq, os.path.join(args.data, f"lidar_seed{seed}.npz"),
+                             args.keep_points, args.scan_stride, args.lidar_width)
+        if not args.lidar_only:
+            size = dict(CAM_SIZE, rgb=tuple(args.rgb_size))
+            export_cams(seq, os.path.join(args.data, f"cams_seed{seed}.npz"), args.frame_stride,
+                        size)
         if made:
             shutil.rmtree(seq)
         print(f"seed {seed}: {n} scans, sim {t1 - t0:.0f} s, export {time.time() - t1:.0f} s",

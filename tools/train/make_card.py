@@ -46,14 +46,18 @@ def main():
     cpu = run(["sh", "-c", "grep -m1 'model name' /proc/cpuinfo | cut -d: -f2"])
     la0 = load_avg()
     W = ev.get("width", 1024)   # range-image width (1024, or 512 for --width-stride 2)
+    H = ev.get("height", 128)   # one row per beam
+    hdl = ev.get("lidar", "os0-128") == "velodyne-hdl64"
     if args.kind == "lidar":
-        fwd = run([os.path.join(ROOT, "build", "time_onnx"), onnx, "1", "5", "128", str(W),
+        fwd = run([os.path.join(ROOT, "build", "time_onnx"), onnx, "1", "5", str(H), str(W),
                    str(args.repeats)])
-        scans = sorted(f for f in os.listdir("/tmp/semfuse-eval-bins") if f.endswith(".bin"))[:5]
+        bins = os.path.join("/tmp/semfuse-eval-bins", args.name)   # evaluate_lidar --cpp-check
+        scans = sorted(f for f in os.listdir(bins) if f.endswith(".bin"))[:5]
         stage = run([os.path.join(ROOT, "build", "time_stage"), manifest, args.models, "10"]
-                    + [os.path.join("/tmp/semfuse-eval-bins", s) for s in scans])
-    else:   # rgb / det: 224x128 input; stage on 848x480 frames of the seed-11 sequence
-        fwd = run([os.path.join(ROOT, "build", "time_onnx"), onnx, "1", "3", "128", "224",
+                    + [os.path.join(bins, s) for s in scans])
+    else:   # rgb / det: the network input; stage on 848x480 frames of the seed-11 sequence
+        in_w, in_h = stats.get("input", [224, 128])
+        fwd = run([os.path.join(ROOT, "build", "time_onnx"), onnx, "1", "3", str(in_h), str(in_w),
                    str(args.repeats)])
         d = os.path.join(args.seq, "rgb0", "image")
         imgs = [os.path.join(d, f) for f in sorted(os.listdir(d))[::10][:5]]
@@ -86,33 +90,43 @@ def main():
     L = []
     w = L.append
     if args.kind == "lidar":
-        w(f"# {args.name}: range-image LiDAR segmenter for the Ouster OS0-128 (simulated)\n")
+        sensor = "Velodyne HDL-64E" if hdl else "Ouster OS0-128"
+        cols = 2048 if hdl else 1024
+        w(f"# {args.name}: range-image LiDAR segmenter for the {sensor} (simulated)\n")
         w("Compact range-image network (`RangeDSNet` in `tools/train/models.py`) for one CPU core "
           "in OpenCV 4.6 DNN, trained only on data of semfuse's built-in simulator. Contract of "
-          f"`perception::LidarSegmenter`: input 1x5x128x{W} (range, x, y, z, intensity, each "
+          f"`perception::LidarSegmenter`: input 1x5x{H}x{W} (range, x, y, z, intensity, each "
           "`(v - mean) / std` with the manifest's training-set statistics, empty pixels 0), "
-          f"output 1x13x128x{W} logits; classes = uav15 without sky and unlabeled." +
-          (f" At {W} columns each pixel covers {1024 // W} of the sensor's 1024 columns: the "
+          f"output 1x13x{H}x{W} logits; classes = uav15 without sky and unlabeled." +
+          (f" At {W} columns each pixel covers {cols // W} of the sensor's {cols} columns: the "
            "closest of their points keeps it, the others take the kNN vote of the pixels around "
-           "them at their own range." if W != 1024 else "") + "\n")
+           "them at their own range." if W != cols else "") + "\n")
         w("## Architecture\n")
         w(f"Dense 3x3 stride-2 stem (1/2) and 3x3 stride-2 conv (1/4), depthwise-separable "
           f"residual blocks at 1/4, 1/8 and 1/16, 1x1 decoder with skips up to 1/2, classifier at "
-          f"1/2, logits bilinearly upsampled to 128x{W} (no full-resolution convolution; the kNN "
+          f"1/2, logits bilinearly upsampled to {H}x{W} (no full-resolution convolution; the kNN "
           f"back-projection uses full-resolution ranges). Arch kwargs {stats['arch']}, "
           f"{stats['params']} parameters, ONNX {size_mb:.2f} MB.\n")
         w("## Data\n")
-        w(f"- Sensor geometry: OS0-128 preset (128 beams uniform over +45..-45 deg, 1024 columns, "
-          f"0.3-50 m), one row per beam (`projection: beam_table, ring_stride 1`), column 0 "
-          f"behind the sensor, as the simulator and `perception::RangeProjection` define it.\n")
+        if hdl:
+            w("- Sensor geometry: velodyne-hdl64 preset (KITTI's HDL-64E: 64 beams, +2..-24.3 deg, "
+              "2048 columns, 0.9-120 m) mounted 1.55-1.95 m above the road (KITTI: 1.73 m), "
+              "driving the town's streets at 2-8 m/s (`export.py kitti_like_config`), one row per "
+              "beam (`projection: beam_table, ring_stride 1`), column 0 behind the sensor.\n")
+        else:
+            w(f"- Sensor geometry: OS0-128 preset (128 beams uniform over +45..-45 deg, 1024 columns, "
+              f"0.3-50 m), one row per beam (`projection: beam_table, ring_stride 1`), column 0 "
+              f"behind the sensor, as the simulator and `perception::RangeProjection` define it.\n")
+        cfg = "the same randomised KITTI-like config family" if hdl else "default config"
         w(f"- Training: `semfuse sim` seeds {sorted(stats['train_seeds'])}, 10 s each "
           f"({stats['train_scans']} scans), each with a randomised scene / lighting / LiDAR "
           f"noise config (`export.py randomised_config`: town size, object counts, sun, range "
           f"noise 1-3 cm, dropout 0.5-3 %, intensity noise 0.01-0.05).\n")
-        w(f"- Validation (periodic check only): seed {stats['val_seed']}, default config, 10 s.\n")
+        w(f"- Validation (periodic check only): seed {stats['val_seed']}, {cfg}, 10 s.\n")
         w(f"- Test (held out, never used in training or selection; the shipped model is the "
-          f"last checkpoint): seed {ev['test_seed']}, default config "
-          f"(`configs/sim/default.yaml`), 20 s: {ev['scans']} scans (every "
+          f"last checkpoint): seed {ev['test_seed']}, " +
+          ("the same randomised KITTI-like config family, 10 s" if hdl else
+           "default config (`configs/sim/default.yaml`), 20 s") + f": {ev['scans']} scans (every "
           f"{ev.get('scan_stride', 1)}. of {ev.get('scans_in_sequence', ev['scans'])}), "
           f"{ev['points']} labelled points.\n")
         w(f"- Augmentation: random azimuth crops ({stats['args']['crop_width']} columns), mirror, "
@@ -121,7 +135,7 @@ def main():
           f"std {[round(v, 4) for v in stats['std']]}.\n")
         w("## Training\n")
         w(f"CPU only, one thread (`torch.set_num_threads(1)`, `nice -n 19`, on a shared 2-core "
-          f"machine), batch {stats['args']['batch']} crops of 128x{stats['args']['crop_width']}, "
+          f"machine), batch {stats['args']['batch']} crops of {H}x{stats['args']['crop_width']}, "
           f"AdamW lr {stats['args']['lr']} with a cosine over the wall-time budget, class-weighted "
           f"cross entropy + Lovasz-softmax: {stats['iterations']} iterations in "
           f"{stats['minutes']:.1f} min (last phase).{phase_text()}" +
@@ -180,15 +194,18 @@ def main():
                         for k, v in c["per_class"].items()) + ".\n")
     else:
         w(f"# {args.name}: compact RGB segmenter (simulated)\n")
+        lw, lh = stats.get("label_size", [212, 120])
         w("`ImageDSNet` (`tools/train/models.py`): dense stride-2 stem, depthwise-separable "
-          "encoder to 1/16, 1x1 decoder with skips, logits at 1/2 of the 224x128 input "
-          f"(112x64); `perception::ImageSegmenter` resizes the probabilities to 424x240. "
+          f"encoder to 1/16, 1x1 decoder with skips, logits at 1/2 of the {in_w}x{in_h} input "
+          f"({in_w // 2}x{in_h // 2}); `perception::ImageSegmenter` resizes the probabilities to 424x240. "
           f"{stats['params']} parameters, ONNX {size_mb:.2f} MB. Classes: uav15 without "
           f"unlabeled (14).\n")
         w("## Data\n")
         w(f"- Training: rgb0 + rgb1 frames of `semfuse sim` seeds {sorted(stats['train_seeds'])} "
           f"(10 s each, cameras at 3 Hz, randomised scene / lighting per seed), {stats['frames']} "
-          f"frames, area-downscaled 848x480 -> 212x120, labels nearest.\n")
+          f"frames, area-downscaled 848x480 -> {lw}x{lh}, labels nearest" +
+          (f"; trained on {stats['crop'][0]}x{stats['crop'][1]} crops at the network scale"
+           if stats.get("crop") else "") + ".\n")
         w(f"- Test (held out): seed {ev['test_seed']}, default config, every 3rd frame of 20 s, "
           f"{ev['frames']} frames (rgb0 + rgb1).\n")
         w("- Augmentation: scale / crop, mirror, saturation, white balance, contrast, brightness, "

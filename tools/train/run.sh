@@ -6,13 +6,15 @@
 #   tools/train/run.sh lidar512 [MINUTES]  # models/rangeds-os0-128x512/ (default 50 + 20 min)
 #   tools/train/run.sh rgb [MINUTES]       # models/imageds-sim-224x128/      (default 50 min)
 #   tools/train/run.sh det [MINUTES]       # models/tinydet-sim-224x128/      (default 35 min)
+#   tools/train/run.sh rgb384 [MINUTES]    # models/imageds-sim-384x224/      (default 65 min)
+#   tools/train/run.sh hdl64 [MINUTES]     # models/rangeds-hdl64-64x1024/    (default 55 min)
 #   tools/train/run.sh data                # only the dataset export (tools/train/data/)
 #
 # Everything runs at nice 19 on one thread per process (CPU only). Run it in the background:
 #   nohup tools/train/run.sh lidar > /tmp/train-lidar.log 2>&1 &
 set -e
 cd "$(dirname "$0")/../.."
-KIND=${1:?usage: tools/train/run.sh lidar|lidar512|rgb|det|data [MINUTES]}
+KIND=${1:?usage: tools/train/run.sh lidar|lidar512|rgb|det|rgb384|hdl64|data [MINUTES]}
 PY="nice -n 19 /usr/bin/python3"
 DATA=tools/train/data
 TRAIN_SEEDS="1 2 3 4 5 6 7 8 9 10 12 13 14 15 16 17 18 19 21 22 23 24 25 26"
@@ -25,15 +27,64 @@ fi
 [ -x build/time_stage ] || nice -n 10 tools/train/build_tools.sh
 
 # Data: 24 randomised training seeds (10 s), validation seed 20 and test seed 11 (default config).
-missing=""
-for s in $TRAIN_SEEDS; do [ -f $DATA/lidar_seed$s.npz ] || missing="$missing $s"; done
-[ -z "$missing" ] || $PY tools/train/export.py sim --seeds $missing --seconds 10 --randomise --threads 2
-[ -f $DATA/lidar_seed20.npz ] || $PY tools/train/export.py sim --seeds 20 --seconds 10 --threads 2
-[ -f $DATA/lidar_seed11.npz ] || $PY tools/train/export.py sim --seeds 11 --seconds 20 --threads 2 \
-  --keep-points --frame-stride 3
+# (rgb384 and hdl64 export their own data below.)
+case "$KIND" in rgb384|hdl64) ;; *)
+  missing=""
+  for s in $TRAIN_SEEDS; do [ -f $DATA/lidar_seed$s.npz ] || missing="$missing $s"; done
+  [ -z "$missing" ] || $PY tools/train/export.py sim --seeds $missing --seconds 10 --randomise --threads 2
+  [ -f $DATA/lidar_seed20.npz ] || $PY tools/train/export.py sim --seeds 20 --seconds 10 --threads 2
+  [ -f $DATA/lidar_seed11.npz ] || $PY tools/train/export.py sim --seeds 11 --seconds 20 --threads 2 \
+    --keep-points --frame-stride 3
+  ;;
+esac
+
+SEQ11=/tmp/semfuse-seed11-3s
+seq11() {
+  [ -f $SEQ11/sequence.yaml ] || nice -n 19 build/release/semfuse sim --seed 11 --seconds 3 --out $SEQ11 --no-progress
+}
 
 case "$KIND" in
   data) ;;
+  rgb384)
+    # The RGB segmenter at 384x224 (1.7x the linear resolution of imageds-sim-224x128), trained
+    # on 224x128 crops at the network scale of frames exported at 424x240 (tools/train/data424).
+    MIN=${2:-65}
+    D=tools/train/data424
+    E="--cams-only --rgb-size 424 240 --data $D --tmp /tmp/seq424 --threads 2"
+    missing=""
+    for s in $TRAIN_SEEDS; do [ -f $D/cams_seed$s.npz ] || missing="$missing $s"; done
+    [ -z "$missing" ] || $PY tools/train/export.py sim --seeds $missing --seconds 10 --randomise $E
+    [ -f $D/cams_seed20.npz ] || $PY tools/train/export.py sim --seeds 20 --seconds 10 $E
+    [ -f $D/cams_seed11.npz ] || $PY tools/train/export.py sim --seeds 11 --seconds 20 --frame-stride 3 $E
+    CMD="nice -n 19 /usr/bin/python3 tools/train/train_rgb.py --data $D --out tools/train/runs/rgb384 --minutes $MIN --input 384 224 --crop 224 128 --rare-zoom 0.4"
+    $PY tools/train/train_rgb.py --data $D --out tools/train/runs/rgb384 --minutes "$MIN" \
+      --input 384 224 --crop 224 128 --rare-zoom 0.4
+    seq11
+    $PY tools/train/evaluate_rgb.py --ckpt tools/train/runs/rgb384/last.pt --data $D \
+      --name imageds-sim-384x224 --models models --cpp-seq $SEQ11 --cpp-frames 10
+    $PY tools/train/make_card.py rgb --run tools/train/runs/rgb384 --name imageds-sim-384x224 --command "$CMD"
+    ;;
+  hdl64)
+    # KITTI's sensor: the same network for the simulated HDL-64E at a car's roof height
+    # (export.py kitti_like_config), 64x1024, then the sim-to-real check on real KITTI scans.
+    MIN=${2:-55}
+    D=tools/train/data_hdl64
+    E="--randomise --kitti-like --lidar-only --threads 2 --data $D --tmp /tmp/seqhdl"
+    [ -f $D/lidar_seed20.npz ] || $PY tools/train/export.py sim --seeds 20 --seconds 10 $E
+    [ -f $D/lidar_seed11.npz ] || $PY tools/train/export.py sim --seeds 11 --seconds 10 $E --keep-points --scan-stride 2
+    missing=""
+    for s in $TRAIN_SEEDS; do [ -f $D/lidar_seed$s.npz ] || missing="$missing $s"; done
+    [ -z "$missing" ] || $PY tools/train/export.py sim --seeds $missing --seconds 10 $E
+    ARCH='{"n3": 3, "n4": 3}'
+    R=tools/train/runs/hdl64
+    CMD="nice -n 19 /usr/bin/python3 tools/train/train_lidar.py --data $D --out $R --minutes $MIN --arch '$ARCH' --crop-width 256 --rare-crop 0.3"
+    $PY tools/train/train_lidar.py --data $D --out $R --minutes "$MIN" --arch "$ARCH" --crop-width 256 --rare-crop 0.3
+    $PY tools/train/evaluate_lidar.py --ckpt $R/last.pt --data $D --lidar velodyne-hdl64 \
+      --name rangeds-hdl64-64x1024 --models models --cpp-check 20 --knn-window 3 --knn-k 3
+    $PY tools/train/evaluate_kitti.py --manifest models/rangeds-hdl64-64x1024/rangeds-hdl64-64x1024.yaml \
+      --out $R/eval_kitti.json
+    $PY tools/train/make_card.py lidar --run $R --name rangeds-hdl64-64x1024 --command "$CMD"
+    ;;
   lidar)
     MIN=${2:-65}
     ARCH='{"n3": 3, "n4": 3}'
@@ -88,5 +139,5 @@ $CMD2"
       --models models --cpp-seq $SEQ --cpp-frames 10
     $PY tools/train/make_card.py det --run tools/train/runs/det --name tinydet-sim-224x128 --command "$CMD"
     ;;
-  *) echo "unknown kind $KIND (lidar | lidar512 | rgb | det | data)" >&2; exit 2 ;;
+  *) echo "unknown kind $KIND (lidar | lidar512 | rgb | det | rgb384 | hdl64 | data)" >&2; exit 2 ;;
 esac

@@ -60,14 +60,19 @@ RARE = [RGB_CLASSES.index(n) for n in
         ("person", "bicycle", "truck", "object", "traffic-sign", "barrier", "pole")]
 
 
-def augment(x, y, rng, rare_zoom=0.0):
-    """x B,3,h,w in 0..1 (BGR), y B,h,w -> augmented at the network size. With probability
-    rare_zoom a crop is zoomed 1.5-2.5x around a pixel of a rare class present in the frame."""
+def augment(x, y, rng, rare_zoom=0.0, net=(IN_W, IN_H), crop=None):
+    """x B,3,h,w in 0..1 (BGR), y B,h,w -> augmented at the network size `net` (W, H).
+    Whole frames (crop None): zoomed 1-1.5x; with probability rare_zoom a crop is zoomed 1.5-2.5x
+    around a pixel of a rare class present in the frame. With crop (W, H): training crops of that
+    size at the network's scale (frame stretched to `net`), scale 0.8-1.4x, centred on a rare-class
+    pixel with probability rare_zoom (the network is fully convolutional: it runs on whole frames
+    at `net` after training)."""
     B = x.shape[0]
+    out_w, out_h = crop or net
     outx, outy = [], []
     for b in range(B):
         xi, yi = x[b:b + 1], y[b:b + 1, None].float()
-        s = rng.uniform(1.0, 1.5)
+        s = rng.uniform(1.0, 1.5) if crop is None else rng.uniform(0.8, 1.4)
         h, w = xi.shape[2:]
         centre = None
         if rare_zoom > 0 and rng.random() < rare_zoom:
@@ -77,16 +82,19 @@ def augment(x, y, rng, rare_zoom=0.0):
                 vv, uu = np.nonzero(yb == rng.choice(present))
                 j = rng.integers(0, len(vv))
                 centre = (vv[j], uu[j])
-                s = rng.uniform(1.5, 2.5)
-        ch, cw = int(h / s), int(w / s)
+                if crop is None:
+                    s = rng.uniform(1.5, 2.5)
+        # source pixels of the crop: out size at the network scale, over the zoom
+        ch = min(h, int(out_h * h / net[1] / s))
+        cw = min(w, int(out_w * w / net[0] / s))
         oy, ox = rng.integers(0, h - ch + 1), rng.integers(0, w - cw + 1)
         if centre is not None:
             oy = int(np.clip(centre[0] - ch // 2 + rng.integers(-ch // 4, ch // 4 + 1), 0, h - ch))
             ox = int(np.clip(centre[1] - cw // 2 + rng.integers(-cw // 4, cw // 4 + 1), 0, w - cw))
         xi = xi[:, :, oy:oy + ch, ox:ox + cw]
         yi = yi[:, :, oy:oy + ch, ox:ox + cw]
-        xi = F.interpolate(xi, size=(IN_H, IN_W), mode="bilinear", align_corners=False)
-        yi = F.interpolate(yi, size=(IN_H, IN_W), mode="nearest")
+        xi = F.interpolate(xi, size=(out_h, out_w), mode="bilinear", align_corners=False)
+        yi = F.interpolate(yi, size=(out_h, out_w), mode="nearest")
         if rng.random() < 0.5:
             xi, yi = xi.flip(3), yi.flip(3)
         outx.append(xi)
@@ -110,18 +118,18 @@ def augment(x, y, rng, rare_zoom=0.0):
     return x.clamp(0, 1), y
 
 
-def prep_eval(x):
-    return F.interpolate(x, size=(IN_H, IN_W), mode="bilinear", align_corners=False)
+def prep_eval(x, net=(IN_W, IN_H)):
+    return F.interpolate(x, size=(net[1], net[0]), mode="bilinear", align_corners=False)
 
 
-def evaluate(model, I, L, mean, std, batch=16):
-    """Pixel IoU at the exported label resolution (212x120): logits upsampled bilinearly."""
+def evaluate(model, I, L, mean, std, batch=16, net=(IN_W, IN_H)):
+    """Pixel IoU at the exported label resolution (e.g. 212x120): logits upsampled bilinearly."""
     model.eval()
     conf = np.zeros((NC, NC), np.int64)
     with torch.no_grad():
         for i in range(0, len(I), batch):
             x, y = to_tensor(I[i:i + batch], L[i:i + batch])
-            lg = model((prep_eval(x) - mean) / std)
+            lg = model((prep_eval(x, net) - mean) / std)
             lg = F.interpolate(lg, size=y.shape[1:], mode="bilinear", align_corners=False)
             p = lg.argmax(1).numpy()
             y = y.numpy()
@@ -138,7 +146,13 @@ def evaluate(model, I, L, mean, std, batch=16):
 def main():
     ap = tc.training_parser("rgb", minutes=45, batch=8, fine_tuning=True)
     ap.add_argument("--rare-zoom", type=float, default=0.0)
+    ap.add_argument("--input", type=int, nargs=2, default=[IN_W, IN_H], metavar=("W", "H"),
+                    help="network input (frames stretched to it; multiples of 16)")
+    ap.add_argument("--crop", type=int, nargs=2, default=None, metavar=("W", "H"),
+                    help="train on crops of this size at the network scale (default: whole frames)")
     args = ap.parse_args()
+    net = tuple(args.input)
+    crop = tuple(args.crop) if args.crop else None
     rng = tc.start_training(args)
     I, L, seeds = load(args.data, exclude=(args.test_seed, args.val_seed))
     Iv, Lv, _ = load(args.data, seeds=[args.val_seed])
@@ -161,14 +175,16 @@ def main():
             "test_seed": args.test_seed, "mean_bgr": mean.flatten().tolist(),
             "std_bgr": std.flatten().tolist(), "class_freq": freq.round(5).tolist(),
             "class_weights": w.round(3).tolist(), "classes": RGB_CLASSES, "arch": arch,
-            "params": count_params(model), "input": [IN_W, IN_H], "args": vars(args)}
+            "params": count_params(model), "input": list(net), "crop": args.crop,
+            "label_size": [int(L.shape[2]), int(L.shape[1])], "args": vars(args)}
     print(json.dumps(info), flush=True)
     opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=1e-4)
     wt = torch.tensor(w, dtype=torch.float32)
     budget, t0, it, hist = args.minutes * 60, time.time(), 0, []
     next_eval = args.eval_every_min * 60
     save = lambda name: torch.save({"model": model.state_dict(), "arch": arch, "mean": mean,
-                                    "std": std, "it": it, "train_seeds": seeds},
+                                    "std": std, "it": it, "train_seeds": seeds,
+                                    "input": list(net)},
                                    os.path.join(args.out, name))
     while time.time() - t0 < budget:
         el = time.time() - t0
@@ -177,7 +193,7 @@ def main():
             gr["lr"] = lr
         idx = rng.integers(0, len(I), args.batch)
         x, y = to_tensor(I[idx], L[idx])
-        x, y = augment(x, y, rng, args.rare_zoom)
+        x, y = augment(x, y, rng, args.rare_zoom, net, crop)
         logits = model((x - mean) / std)
         yd = F.interpolate(y[:, None].float(), size=logits.shape[2:], mode="nearest")[:, 0].long()
         loss = F.cross_entropy(logits, yd, weight=wt, ignore_index=sd.IGNORE) + \
@@ -192,10 +208,10 @@ def main():
                   flush=True)
         if el >= next_eval:
             next_eval += args.eval_every_min * 60
-            miou, per, _ = evaluate(model, Iv, Lv, mean, std)
+            miou, per, _ = evaluate(model, Iv, Lv, mean, std, net=net)
             print(f"EVAL it {it} t {el / 60:.1f} min val mIoU {miou:.2f} {per}", flush=True)
             save("last.pt")
-    miou, per, _ = evaluate(model, Iv, Lv, mean, std)
+    miou, per, _ = evaluate(model, Iv, Lv, mean, std, net=net)
     print(f"EVAL final it {it} val mIoU {miou:.2f} {per}", flush=True)
     save("last.pt")
     info.update(iterations=it, minutes=(time.time() - t0) / 60, final_val_miou=miou)
