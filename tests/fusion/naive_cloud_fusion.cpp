@@ -239,6 +239,19 @@ CloudFusionResult naive_cloud_fusion(const CloudFusionConfig& config, std::size_
   cloud.labels.resize(n);
   cloud.sources.resize(n);
   const double w = config.w_img;
+  // Eq. 2 in double: linear, or log-linear (c ∝ c^(1 − w)·img^w, floored at 1e-6, normalised).
+  const auto pool = [&](std::vector<double>& c, const std::vector<double>& img) {
+    double sum = 0;
+    for (std::size_t j = 0; j < C; ++j) {
+      c[j] = config.pooling == Pooling::kLinear
+                 ? (1 - w) * c[j] + w * img[j]
+                 : std::pow(std::max(c[j], 1e-6), 1 - w) * std::pow(std::max(img[j], 1e-6), w);
+      sum += c[j];
+    }
+    if (config.pooling == Pooling::kLogLinear) {
+      for (double& v : c) v /= sum;
+    }
+  };
   for (std::size_t i = 0; i < n; ++i) {
     std::vector<double> c(C, 1.0 / static_cast<double>(C));
     if (lidar_probabilities != nullptr) {
@@ -251,14 +264,17 @@ CloudFusionResult naive_cloud_fusion(const CloudFusionConfig& config, std::size_
         for (const auto& sample : s) {
           for (std::size_t j = 0; j < C; ++j) mean[j] += sample[j] / static_cast<double>(s.size());
         }
-        for (std::size_t j = 0; j < C; ++j) {
-          c[j] = lidar_probabilities != nullptr ? (1 - w) * c[j] + w * mean[j] : mean[j];
+        if (lidar_probabilities != nullptr) {
+          pool(c, mean);
+        } else {
+          c = mean;
         }
       } else {
         for (std::size_t m = 0; m < s.size(); ++m) {
-          for (std::size_t j = 0; j < C; ++j) {
-            c[j] =
-                (m == 0 && lidar_probabilities == nullptr) ? s[m][j] : (1 - w) * c[j] + w * s[m][j];
+          if (m == 0 && lidar_probabilities == nullptr) {
+            c = s[m];
+          } else {
+            pool(c, s[m]);
           }
         }
       }

@@ -237,6 +237,35 @@ TEST(CloudFusion, Eq2LinearCombinationWithLidar) {
   EXPECT_EQ(r.cloud.sources[1], kSourceLidar);
 }
 
+TEST(CloudFusion, Eq2LogLinearPoolingIsTheNormalisedWeightedProduct) {
+  const PointCloud pc = cloud_of({{5.f, 0.f, 0.f}});
+  const ProbabilityImage img = constant_image(640, 480, {0.1f, 0.1f, 0.8f});
+  const ClassProbabilities lidar = rows_of(1, {0.7f, 0.2f, 0.1f});
+  const CameraObservation cams[] = {observation(test_camera(), &img)};
+  CloudFusionConfig config;
+  config.w_img = 0.3f;
+  config.pooling = Pooling::kLogLinear;
+  CloudFusion fusion(config, 3);
+  const CloudFusionResult r = fusion.fuse(pc, &lidar, static_trajectory(), Pose(), cams);
+  const double l[3] = {0.7, 0.2, 0.1}, m[3] = {0.1, 0.1, 0.8};
+  double q[3], sum = 0;
+  for (int c = 0; c < 3; ++c) sum += q[c] = std::pow(l[c], 0.7) * std::pow(m[c], 0.3);
+  for (int c = 0; c < 3; ++c) EXPECT_NEAR(r.cloud.probabilities(0, c), q[c] / sum, 1e-5) << c;
+  // 0.528 / 0.220 / 0.252 where the linear eq. 2 gives 0.52 / 0.17 / 0.31: the class that only
+  // the image backs gains less.
+  EXPECT_NEAR(r.cloud.probabilities(0, 0), 0.5280, 1e-3);
+  EXPECT_NEAR(r.cloud.probabilities(0, 2), 0.2523, 1e-3);
+  EXPECT_EQ(r.cloud.labels[0], 0);
+  // A zero on one side does not veto a class outright (floor 1e-6), and rows stay normalised.
+  const ClassProbabilities hard = rows_of(1, {1.f, 0.f, 0.f});
+  const CloudFusionResult h = fusion.fuse(pc, &hard, static_trajectory(), Pose(), cams);
+  float total = 0.f;
+  for (int c = 0; c < 3; ++c) total += h.cloud.probabilities(0, c);
+  EXPECT_NEAR(total, 1.f, 1e-5f);
+  EXPECT_GT(h.cloud.probabilities(0, 2), 0.f);
+  EXPECT_EQ(h.cloud.labels[0], 0);
+}
+
 TEST(CloudFusion, WithoutLidarTheImageAloneAndUnseenPointsUniform) {
   const PointCloud pc = cloud_of({{5.f, 0.f, 0.f}, {-5.f, 0.f, 0.f}});
   const ProbabilityImage img = constant_image(640, 480, {0.1f, 0.1f, 0.8f});
@@ -792,6 +821,13 @@ std::vector<NaiveCase> naive_cases() {
   cases.push_back({"plain_no_motion", plain});
   CloudFusionConfig compact;
   cases.push_back({"compact_images", compact, true, true, 2, true});
+  CloudFusionConfig log_linear;
+  log_linear.pooling = Pooling::kLogLinear;
+  log_linear.w_img = 0.4f;
+  cases.push_back({"log_linear", log_linear});
+  CloudFusionConfig log_seq = log_linear;
+  log_seq.camera_combination = CameraCombination::kSequential;
+  cases.push_back({"log_linear_sequential", log_seq, true, false, 1});
   CloudFusionConfig threads;
   threads.threads = 2;
   threads.occlusion_cell_px = 5;

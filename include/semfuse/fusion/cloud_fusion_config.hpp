@@ -11,11 +11,20 @@ enum class CameraCombination {
   kSequential,  ///< eq. 2 applied camera after camera, in the order given (later ones weigh more)
 };
 
+/// How eq. 2 pools the LiDAR and the image probabilities of a point.
+enum class Pooling {
+  kLinear,     ///< the paper's eq. 2: (1 − w_img)·c_lidar + w_img·c_img
+  kLogLinear,  ///< c ∝ c_lidar^(1 − w_img) · c_img^w_img, normalised (a weighted product: a class
+               ///< both sources find likely wins over one that only one of them backs)
+};
+
 /// Parameters of CloudFusion.
 struct CloudFusionConfig {
   /// Eq. 2 image weight. 0.5 trusts LiDAR and image segmentation alike, as the paper's linear
   /// combination does without a learnt weight.
   float w_img = 0.5f;
+  /// Eq. 2's pooling (not in the paper: log-linear). Linear by default, as the paper.
+  Pooling pooling = Pooling::kLinear;
   CameraCombination camera_combination = CameraCombination::kMean;
 
   /// Eq. 3: fuse detection boxes into the points that project into them.

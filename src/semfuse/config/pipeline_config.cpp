@@ -186,13 +186,17 @@ void read_runtime(const Reader& r, const YAML::Node& n, RuntimeConfig& t) {
 
 void read_cloud_fusion(const Reader& r, const YAML::Node& n, fusion::CloudFusionConfig& f) {
   r.keys(n,
-         {"w_img", "camera_combination", "fuse_detections", "foreground_clustering",
+         {"w_img", "pooling", "camera_combination", "fuse_detections", "foreground_clustering",
           "foreground_quantile", "depth_gap_m", "ground_test", "ground_margin_m", "occlusion",
           "occlusion_cell_px", "occlusion_tolerance_m", "occlusion_tolerance_fraction",
           "min_range_m", "max_range_m", "min_depth_m", "motion_compensation", "time_bins_per_scan",
           "validate_probabilities"},
          "cloud_fusion");
   r.num(n, "w_img", f.w_img, 0.f, 1.f);
+  r.choice<fusion::Pooling>(
+      n, "pooling",
+      {{"linear", fusion::Pooling::kLinear}, {"log_linear", fusion::Pooling::kLogLinear}},
+      f.pooling);
   r.choice<fusion::CameraCombination>(n, "camera_combination",
                                       {{"mean", fusion::CameraCombination::kMean},
                                        {"sequential", fusion::CameraCombination::kSequential}},

@@ -948,11 +948,36 @@ std::int32_t CloudFusion::new_slot(std::uint32_t p) {
   return s;
 }
 
+namespace {
+
+/// Eq. 2 into `out` (which may be `lidar` or `image`): linear, or its log-linear variant
+/// c ∝ c_lidar^(1 − w)·c_img^w (probabilities floored at 1e-6 so that one zero does not veto a
+/// class outright, then normalised).
+void pool_rows(const float* lidar, const float* image, float w, Pooling pooling, std::size_t C,
+               float* out) {
+  if (pooling == Pooling::kLinear) {
+    for (std::size_t c = 0; c < C; ++c) out[c] = (1.f - w) * lidar[c] + w * image[c];
+    return;
+  }
+  constexpr float kFloor = 1e-6f;
+  float sum = 0.f;
+  for (std::size_t c = 0; c < C; ++c) {
+    out[c] = std::exp((1.f - w) * std::log(std::max(lidar[c], kFloor)) +
+                      w * std::log(std::max(image[c], kFloor)));
+    sum += out[c];
+  }
+  const float inv = 1.f / sum;
+  for (std::size_t c = 0; c < C; ++c) out[c] *= inv;
+}
+
+}  // namespace
+
 void CloudFusion::fuse_camera_rows(const ClassProbabilities* lidar,
                                    std::span<const CameraObservation> cameras) {
-  // Eq. 2: c_fused = (1 − w_img)·c_lidar + w_img·c_img.
+  // Eq. 2: c_fused = (1 − w_img)·c_lidar + w_img·c_img (or log-linear: pool_rows).
   const std::size_t C = classes_;
   const float wi = config_.w_img;
+  const Pooling pooling = config_.pooling;
   const bool mean = config_.camera_combination == CameraCombination::kMean;
   for (std::size_t k = 0; k < cameras.size(); ++k) {
     const CameraWork& w = *work_[k];
@@ -972,9 +997,7 @@ void CloudFusion::fuse_camera_rows(const ClassProbabilities* lidar,
         std::copy_n(c_img, C, row);
       } else {
         const float* prev = fresh ? lidar->row(p) : row;
-        for (std::size_t c = 0; c < C; ++c) {
-          row[c] = (1.f - wi) * prev[c] + wi * c_img[c];  // eq. 2
-        }
+        pool_rows(prev, c_img, wi, pooling, C, row);  // eq. 2
       }
       ++acc_count_[slot];
       acc_bits_[slot] |= bit;
@@ -987,10 +1010,8 @@ void CloudFusion::fuse_camera_rows(const ClassProbabilities* lidar,
       if (lidar == nullptr) {
         for (std::size_t c = 0; c < C; ++c) row[c] *= inv;
       } else {
-        const float* cl = lidar->row(acc_point_[s]);
-        for (std::size_t c = 0; c < C; ++c) {
-          row[c] = (1.f - wi) * cl[c] + wi * (row[c] * inv);  // eq. 2
-        }
+        for (std::size_t c = 0; c < C; ++c) row[c] *= inv;               // mean over the cameras
+        pool_rows(lidar->row(acc_point_[s]), row, wi, pooling, C, row);  // eq. 2
       }
     }
   }
