@@ -7,14 +7,11 @@ KITTI scans from ../shared/data, scored against their labels.
       --out tools/train/runs/hdl64/eval_kitti.json
 
 1. SqueezeSeg samples (KITTI raw 2011_09_26_drive_0001, 4 scans as 64x512 front-90-degree range
-   images with per-pixel car / pedestrian / cyclist labels): every filled pixel is one point; the
-   points go through the C++ stage as a KITTI .bin (the network sees them in its own 360-degree
-   projection) and each point's label is compared. Network -> SqueezeSeg classes: car and truck
-   -> car (SqueezeSeg's car class holds KITTI's cars and vans), person -> pedestrian, bicycle ->
-   cyclist, everything else -> background. IoU per class over the points of all scans.
+   images with per-pixel car / pedestrian / cyclist labels): `semfuse eval --squeezeseg --model`
+   (car IoU: network car vs SqueezeSeg car; car+truck IoU: network car or truck).
 2. KITTI object frames (3 full 360-degree scans with 3D boxes): per labelled box (Car, Van, Truck,
    Pedestrian, Cyclist) the share of the points inside the box (above its bottom 10 cm: no road)
-   that the network gives the box's class.
+   that the network gives the box's class (`semfuse eval --kitti` scores car boxes only).
 """
 import argparse
 import glob
@@ -30,18 +27,13 @@ ROOT = os.path.abspath(os.path.join(HERE, "..", ".."))
 sys.path.insert(0, HERE)
 import semfuse_data as sd  # noqa: E402
 
-SQ_CLASSES = ["background", "car", "pedestrian", "cyclist"]
-# taxonomy label -> SqueezeSeg class
-TO_SQ = np.zeros(256, np.int64)
-for tax, sq in (("car", 1), ("truck", 1), ("person", 2), ("bicycle", 3)):
-    TO_SQ[sd.CLASSES.index(tax)] = sq
 BOX_CLASS = {"Car": "car", "Van": "car", "Truck": "truck", "Pedestrian": "person",
              "Person_sitting": "person", "Cyclist": "bicycle"}
 
 
 def run_stage(manifest, models, bins, tmp):
     """Labels (taxonomy indices) per point of each .bin from the real C++ stage."""
-    out = subprocess.run([os.path.join(ROOT, "build", "time_stage"), manifest, models, "3"] + bins
+    out = subprocess.run([os.path.join(ROOT, "build", "time_stage"), manifest, models, "1"] + bins
                          + ["--labels-out", tmp], capture_output=True, text=True, check=True)
     return [np.fromfile(os.path.join(tmp, os.path.basename(b) + ".labels"), np.uint8)
             for b in bins], out.stdout.strip()
@@ -80,34 +72,12 @@ def main():
     os.makedirs(tmp, exist_ok=True)
     res = {"manifest": os.path.relpath(args.manifest, ROOT)}
 
-    files = sorted(glob.glob(os.path.join(args.squeezeseg, "*.npy")))
-    if not files:
-        raise SystemExit(f"no SqueezeSeg samples (*.npy) in {args.squeezeseg}")
-    bins, gts = [], []
-    for f in files:
-        a = np.load(f)
-        v = a[..., 4] > 0
-        b = os.path.join(tmp, os.path.basename(f)[:-4] + ".bin")
-        sd.write_kitti_bin(b, a[..., 0][v], a[..., 1][v], a[..., 2][v], a[..., 3][v])
-        bins.append(b)
-        gts.append(a[..., 5][v].astype(np.int64))
-    labs, timing = run_stage(args.manifest, args.models, bins, tmp)
-    conf = np.zeros((4, 4), np.int64)
-    for lab, gt in zip(labs, gts):
-        np.add.at(conf, (gt, TO_SQ[lab]), 1)
-    tp = np.diag(conf).astype(float)
-    iou = tp / np.maximum(1, conf.sum(0) + conf.sum(1) - tp)
-    res["squeezeseg"] = {
-        "scans": len(files), "points": int(conf.sum()),
-        "gt_points": {SQ_CLASSES[c]: int(conf[c].sum()) for c in range(4)},
-        "predicted_points": {SQ_CLASSES[c]: int(conf[:, c].sum()) for c in range(4)},
-        "iou": {SQ_CLASSES[c]: round(100 * iou[c], 1) for c in range(4) if conf[c].sum() > 0},
-        "confusion": conf.tolist(), "timing": timing}
-    print(f"SqueezeSeg samples: {len(files)} scans, {conf.sum()} points")
-    for c in range(4):
-        print(f"  {SQ_CLASSES[c]:<11} IoU {100 * iou[c]:5.1f}  (GT {conf[c].sum()} points, "
-              f"predicted {conf[:, c].sum()})")
-
+    sq = os.path.join(tmp, "squeezeseg.json")
+    out = subprocess.run([os.path.join(ROOT, "build", "release", "semfuse"), "eval", "--squeezeseg",
+                          args.squeezeseg, "--model", args.manifest, "--models-root", args.models,
+                          "--json", sq], capture_output=True, text=True, check=True)
+    print(out.stdout.strip())
+    res["squeezeseg"] = json.load(open(sq))
     kdir = args.kitti_object
     frames = sorted(os.path.basename(f)[:-4] for f in glob.glob(os.path.join(kdir, "velodyne", "*.bin")))
     if frames:

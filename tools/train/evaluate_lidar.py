@@ -48,7 +48,7 @@ input:
   # Statistics of the training scans (filled pixels): range, x, y, z, intensity.
   mean: [{mean}]
   std: [{std}]
-  intensity_scale: 1.0     # simulator / Ouster remission 0..1
+  intensity_scale: {iscale}{icomment}
 projection:                # {sensor}, one row per beam, full turn (column 0 behind the sensor)
   row_mode: beam_table
   lidar: {lidar}
@@ -102,6 +102,7 @@ def main():
     H = len(z["beams"])                                   # one row per beam
     W = z["proj"].shape[-1] // ck.get("width_stride", 1)  # range-image width the model was trained at
     sensor, rmin, rmax = SENSORS[args.lidar]
+    no_int = bool(ck.get("no_intensity", False))
 
     # ONNX + manifest
     mdir = os.path.join(args.models, args.name)
@@ -116,6 +117,9 @@ def main():
         "the semfuse simulator (RangeDSNet)", seeds=" ".join(map(str, train_seeds)) or "see card",
         licence="same as the semfuse repository (trained from scratch here on simulated data, no third-party data or weights)", h=H, w=W,
         sensor=sensor, lidar=args.lidar, rmin=rmin, rmax=rmax,
+        iscale="0.0" if no_int else "1.0",
+        icomment=("     # trained without intensity (channel 0): remission differs between "
+                  "sensors" if no_int else "     # simulator / Ouster remission 0..1"),
         mean=f(mean), std=f(std), stride=1, bp=args.back_projection, knn_k=args.knn_k,
         knn_window=args.knn_window,
         native=", ".join(sd.LIDAR_CLASSES), mapping=mapping)
@@ -140,6 +144,8 @@ def main():
         gt = plabel[offs[s]:offs[s + 1]]
         img, _, pidx, row, col, rng = proj.project(p[:, 0], p[:, 1], p[:, 2], p[:, 3])
         filled = img[0] > 0
+        if no_int:
+            img[4] = 0
         xn = (img - mean[:, None, None]) / std[:, None, None] * filled
         with torch.no_grad():
             prob = torch.softmax(model(torch.from_numpy(xn[None].astype(np.float32))), 1)[0].numpy()
@@ -158,7 +164,7 @@ def main():
     iou_k, miou_k, acc_k = lc.iou_from_confusion(conf_knn)
     iou_n, miou_n, acc_n = lc.iou_from_confusion(conf_near)
     res = {"ckpt": args.ckpt, "test_seed": args.test_seed, "scans": len(scans), "width": W,
-           "height": H, "lidar": args.lidar,
+           "height": H, "lidar": args.lidar, "no_intensity": no_int,
            "knn_k": args.knn_k, "knn_window": args.knn_window,
            "scan_stride": args.scan_stride, "scans_in_sequence": int(len(offs) - 1),
            "points": int(conf_knn.sum()), "knn": {"miou": miou_k, "accuracy": acc_k, "iou": iou_k},

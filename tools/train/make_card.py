@@ -129,8 +129,19 @@ def main():
            "default config (`configs/sim/default.yaml`), 20 s") + f": {ev['scans']} scans (every "
           f"{ev.get('scan_stride', 1)}. of {ev.get('scans_in_sequence', ev['scans'])}), "
           f"{ev['points']} labelled points.\n")
-        w(f"- Augmentation: random azimuth crops ({stats['args']['crop_width']} columns), mirror, "
-          "intensity gain / offset / noise, range jitter, random point and beam dropout.\n")
+        a = stats["args"]
+        w(f"- Augmentation: random azimuth crops ({a['crop_width']} columns), mirror, " +
+          ("" if a.get("no_intensity") else
+           f"intensity gain {a.get('intensity_gain', [0.7, 1.3])} / offset / noise, ") +
+          "range jitter, random point and beam dropout" +
+          (f", ring assignment of a real sensor (`row_jitter`: per-beam vertical offsets up to "
+           f"{a['row_jitter']} m and {a.get('row_noise_deg', 0)} deg elevation noise per point, "
+           "points re-assigned to the nearest beam)" if a.get("row_jitter") else "") + ".\n")
+        if a.get("no_intensity"):
+            w("- No intensity: the intensity channel is 0 in training and `intensity_scale: 0` in "
+              "the manifest. The simulator's remission model is not a real sensor's (KITTI's "
+              "reflectance averages 0.28 where the simulated HDL-64E gives 0.15), and a network "
+              "trained with it labelled KITTI cars by it.\n")
         w(f"- Input statistics (training scans): mean {[round(v, 4) for v in stats['mean']]}, "
           f"std {[round(v, 4) for v in stats['std']]}.\n")
         w("## Training\n")
@@ -244,9 +255,33 @@ def main():
     w("Forward: `build/time_onnx` (tools/train/time_onnx.cpp, OpenCV DNN, DNN_BACKEND_OPENCV / "
       "CPU, 3 warm-up calls). Stage: `build/time_stage` (tools/train/time_stage.cpp): " + what +
       ".\n")
+    kitti = os.path.join(args.run, "eval_kitti.json")
+    real = args.kind == "lidar" and os.path.exists(kitti)
+    if real:
+        k = json.load(open(kitti))
+        q = k["squeezeseg"]
+        w("`tools/train/evaluate_kitti.py` scores the C++ stage (this manifest) on real HDL-64E "
+          "scans of `../shared/data`. SqueezeSeg samples (KITTI raw 2011_09_26_drive_0001, "
+          f"{len(q['samples'])} scans, front 90 deg, 113 899 points; `semfuse eval --squeezeseg "
+          "DIR --model MANIFEST`):\n")
+        w("| sample | car IoU | car+truck IoU |\n|---|---:|---:|")
+        for n, v in q["samples"].items():
+            w(f"| {n} | {v['car_iou']:.1f} | {v['car_or_truck_iou']:.1f} |")
+        w(f"| **all** | **{q['car_iou']:.1f}** | **{q['car_or_truck_iou']:.1f}** |")
+        w("\n(The samples hold no pedestrian points; their 72 cyclist points are not scored.) "
+          "KITTI object frames (full 360-degree scans, "
+          "3D boxes; points inside a box above its bottom 10 cm):\n")
+        w("| frame | object | distance | points | labelled as its class |\n|---|---|---:|---:|---:|")
+        for b in k.get("kitti_object_boxes", []):
+            w(f"| {b['frame']} | {b['type']} | {b['distance_m']} m | {b['points']} | "
+              f"{b['share_as_class']} % |")
+        w("\nFor reference, MiniNet3D-tiny (trained on real SemanticKITTI, `models/mininet3d-tiny.yaml`) "
+          "gives car IoU 57.7, car+truck 66.7 on the same SqueezeSeg points (same command).\n")
     w("## Licence and limits\n")
     w("Weights: the semfuse repository's licence; trained here from random initialisation on "
-      "simulated data only (no third-party data or weights). Not evaluated on real data: the simulator's town, materials "
+      "simulated data only (no third-party data or weights). " +
+      ("Real data was used only for the evaluation above. " if real else
+       "Not evaluated on real data: ") + "the simulator's town, materials "
       "and sensor models are the whole training distribution.\n")
     out = os.path.join(args.models, args.name, "MODEL_CARD.md")
     with open(out, "w") as f:

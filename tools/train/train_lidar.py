@@ -13,6 +13,7 @@ entropy + Lovasz-softmax. Writes last.pt (the model that ships: no selection on 
 validation seed, for information), stats.json; evaluate_lidar.py evaluates on the test seed and
 exports ONNX.
 """
+import glob
 import json
 import math
 import os
@@ -61,8 +62,40 @@ RARE = [sd.LIDAR_CLASSES.index(n) for n in
         ("person", "bicycle", "truck", "object", "traffic-sign", "barrier", "pole")]
 
 
-def make_batch(P, L, idx, mean, std, width, rng, augment=True, rare_crop=0.0):
-    """P, L: arrays (S,5,H,W) / (S,H,W), or lists of such arrays with idx = (list, scan) pairs."""
+def row_jitter(x, y, beams, rng, max_offset_m, noise_deg=0.0):
+    """A real multi-beam LiDAR's points do not sit on its nominal beam table: each laser is
+    mounted at its own height on the head, so a point's elevation seen from the sensor origin is
+    off by about offset / range (KITTI's HDL-64E: the lower rows of its range images have 20-45 %
+    holes where the simulator's are full). Per scan, each beam gets a vertical offset in
+    [-max_offset_m, max_offset_m] and each point an elevation error of noise_deg (sigma), both
+    scaled by one factor in [0.3, 1.5] per scan; every point moves to the beam nearest its
+    apparent elevation, the closest point keeps a pixel, as RangeProjection does. With 0.03 m and
+    0.1 deg the simulated scans' rows fill like KITTI's (lower half: 10 / 50 / 90 % quantiles of
+    the row fill 0.54-0.69 / 0.82-0.93 / 0.98, KITTI 0.38-0.41 / 0.74-0.86 / 0.92-1.0).
+    x 5,H,W (unnormalised), y H,W."""
+    H, W = y.shape
+    k = rng.uniform(0.3, 1.5)
+    off = rng.uniform(-max_offset_m, max_offset_m, H) * k
+    bi, ci = np.nonzero(x[0] > 0)
+    rr = x[0, bi, ci]
+    el = beams[bi] + off[bi] / np.maximum(rr, 0.5) + \
+        rng.normal(0, np.radians(noise_deg) * k, len(bi))
+    asc = beams[::-1]                                   # beams run top (row 0) to bottom
+    k = np.clip(np.searchsorted(asc, el), 1, H - 1)
+    k -= (el - asc[k - 1]) < (asc[k] - el)              # the nearer of the two neighbours
+    row = H - 1 - k
+    order = np.argsort(-rr)                             # farthest first: the closest wins
+    nx = np.zeros_like(x)
+    ny = np.full_like(y, sd.IGNORE)
+    nx[:, row[order], ci[order]] = x[:, bi[order], ci[order]]
+    ny[row[order], ci[order]] = y[bi[order], ci[order]]
+    return nx, ny
+
+
+def make_batch(P, L, idx, mean, std, width, rng, augment=True, rare_crop=0.0, no_intensity=False,
+               beams=None, row_jitter_m=0.0, row_noise_deg=0.0, intensity_gain=(0.7, 1.3)):
+    """P, L: arrays (S,5,H,W) / (S,H,W), or lists of such arrays with idx = (list, scan) pairs.
+    no_intensity: the intensity channel is 0 (a network for sensors whose remission differs)."""
     if isinstance(P, list):
         x = np.stack([P[a][b] for a, b in idx]).astype(np.float32)   # B,5,H,W
         y = np.stack([L[a][b] for a, b in idx])                      # B,H,W
@@ -70,8 +103,12 @@ def make_batch(P, L, idx, mean, std, width, rng, augment=True, rare_crop=0.0):
         x = P[idx].astype(np.float32)
         y = L[idx].copy()
     B, _, H, W = x.shape
+    if no_intensity:
+        x[:, 4] = 0
     if augment:
         for b in range(B):
+            if row_jitter_m > 0 and rng.random() < 0.8:
+                x[b], y[b] = row_jitter(x[b], y[b], beams, rng, row_jitter_m, row_noise_deg)
             s = rng.integers(0, W)
             if rare_crop > 0 and rng.random() < rare_crop:
                 # centre the crop on a pixel of a rare class (a random one of those in the scan) (people are ~1e-4 of the pixels)
@@ -91,11 +128,12 @@ def make_batch(P, L, idx, mean, std, width, rng, augment=True, rare_crop=0.0):
                 x[b, 2] = -x[b, 2]
         filled = x[:, 0] > 0
         # intensity: gain, offset, noise (remission models differ between sensors)
-        gain = rng.uniform(0.7, 1.3, (B, 1, 1)).astype(np.float32)
+        gain = rng.uniform(*intensity_gain, (B, 1, 1)).astype(np.float32)
         off = rng.uniform(-0.05, 0.05, (B, 1, 1)).astype(np.float32)
         noise = rng.normal(0, 1, x[:, 4].shape).astype(np.float32) * \
             rng.uniform(0, 0.05, (B, 1, 1)).astype(np.float32)
-        x[:, 4] = np.clip(x[:, 4] * gain + off + noise, 0, 1.5)
+        if not no_intensity:
+            x[:, 4] = np.clip(x[:, 4] * gain + off + noise, 0, 1.5)
         # range jitter along the ray
         j = 1 + rng.normal(0, 1, x[:, 0].shape).astype(np.float32) * 0.002
         x[:, :4] *= j[:, None]
@@ -114,13 +152,14 @@ def make_batch(P, L, idx, mean, std, width, rng, augment=True, rare_crop=0.0):
         torch.from_numpy(np.ascontiguousarray(y).astype(np.int64))
 
 
-def evaluate_pixels(model, P, L, mean, std, batch=4):
+def evaluate_pixels(model, P, L, mean, std, batch=4, no_intensity=False):
     model.eval()
     conf = np.zeros((NC, NC), np.int64)
     with torch.no_grad():
         for i in range(0, len(P), batch):
             idx = np.arange(i, min(len(P), i + batch))
-            x, y = make_batch(P, L, idx, mean, std, P.shape[-1], None, augment=False)
+            x, y = make_batch(P, L, idx, mean, std, P.shape[-1], None, augment=False,
+                              no_intensity=no_intensity)
             pred = model(x).argmax(1).numpy()
             y = y.numpy()
             m = y != sd.IGNORE
@@ -142,6 +181,15 @@ def main():
                     help="train on range images with 1/N of the columns (1024 / N wide)")
     ap.add_argument("--rare-crop", type=float, default=0.0,
                     help="share of crops centred on a rare-class pixel")
+    ap.add_argument("--no-intensity", action="store_true",
+                    help="intensity channel 0 (manifest intensity_scale 0): for real sensors "
+                    "whose remission the simulator does not model")
+    ap.add_argument("--row-jitter", type=float, default=0.0, metavar="M",
+                    help="per-beam vertical offsets up to M metres move points between rows "
+                    "(row_jitter: a real sensor's ring assignment)")
+    ap.add_argument("--row-noise-deg", type=float, default=0.0,
+                    help="with --row-jitter: per-point elevation noise (sigma, degrees)")
+    ap.add_argument("--intensity-gain", type=float, nargs=2, default=[0.7, 1.3])
     args = ap.parse_args()
     rng = tc.start_training(args)
 
@@ -159,7 +207,11 @@ def main():
         ck0 = torch.load(args.init)
         assert ck0.get("width_stride", 1) == ws, "--width-stride differs from the checkpoint's"
         mean, std = np.asarray(ck0["mean"]), np.asarray(ck0["std"])
+    if args.no_intensity:
+        mean[4], std[4] = 0.0, 1.0
     mean, std = mean.astype(np.float32), std.astype(np.float32)
+    beams = np.asarray(np.load(glob.glob(os.path.join(args.data, "lidar_seed*.npz"))[0])["beams"],
+                       np.float64)
     Ls = np.concatenate([l[::8] for l in L])
     freq = np.bincount(Ls[Ls != sd.IGNORE].ravel(), minlength=NC).astype(np.float64)
     freq /= freq.sum()
@@ -207,7 +259,10 @@ def main():
         sizes = np.array([len(p) for p in P])
         a = rng.choice(len(P), args.batch, p=sizes / sizes.sum())
         idx = [(int(k), int(rng.integers(0, sizes[k]))) for k in a]
-        x, y = make_batch(P, L, idx, mean, std, args.crop_width, rng, rare_crop=args.rare_crop)
+        x, y = make_batch(P, L, idx, mean, std, args.crop_width, rng, rare_crop=args.rare_crop,
+                          no_intensity=args.no_intensity, beams=beams,
+                          row_jitter_m=args.row_jitter, row_noise_deg=args.row_noise_deg,
+                          intensity_gain=args.intensity_gain)
         logits = model(x)
         loss = F.cross_entropy(logits, y, weight=wt, ignore_index=sd.IGNORE)
         if args.lovasz > 0:
@@ -222,18 +277,18 @@ def main():
                   flush=True)
         if el >= next_eval or time.time() - t0 >= budget:
             next_eval += args.eval_every_min * 60
-            miou, per = evaluate_pixels(model, Pe, Le, mean, std)
+            miou, per = evaluate_pixels(model, Pe, Le, mean, std, no_intensity=args.no_intensity)
             print(f"EVAL it {it} t {el / 60:.1f} min pixel mIoU(val seed {args.val_seed})"
                   f" {miou:.2f} {per}", flush=True)
             torch.save({"model": model.state_dict(), "arch": arch, "mean": mean, "std": std,
-                        "it": it, "train_seeds": [m["seed"] for m in meta], "width_stride": ws}, os.path.join(args.out, "last.pt"))
+                        "it": it, "train_seeds": [m["seed"] for m in meta], "width_stride": ws, "no_intensity": args.no_intensity}, os.path.join(args.out, "last.pt"))
             if miou > best:
                 best = miou
                 torch.save({"model": model.state_dict(), "arch": arch, "mean": mean, "std": std,
-                            "it": it, "train_seeds": [m["seed"] for m in meta], "width_stride": ws}, os.path.join(args.out, "best.pt"))
-    miou, per = evaluate_pixels(model, Pe, Le, mean, std)
+                            "it": it, "train_seeds": [m["seed"] for m in meta], "width_stride": ws, "no_intensity": args.no_intensity}, os.path.join(args.out, "best.pt"))
+    miou, per = evaluate_pixels(model, Pe, Le, mean, std, no_intensity=args.no_intensity)
     print(f"EVAL final it {it} pixel mIoU {miou:.2f} {per}", flush=True)
-    torch.save({"model": model.state_dict(), "arch": arch, "mean": mean, "std": std, "it": it, "train_seeds": [m["seed"] for m in meta], "width_stride": ws},
+    torch.save({"model": model.state_dict(), "arch": arch, "mean": mean, "std": std, "it": it, "train_seeds": [m["seed"] for m in meta], "width_stride": ws, "no_intensity": args.no_intensity},
                os.path.join(args.out, "last.pt"))
     stats.update(train_seeds=[m["seed"] for m in meta],
                  train_scans=int(sum(len(p) for p in P)), iterations=it,
