@@ -21,6 +21,30 @@ TEST(BoundedQueue, DropOldestKeepsTheNewestAndReportsTheDropped) {
   EXPECT_EQ(*q.pop(), 3);
 }
 
+TEST(BoundedQueue, UrgentItemsGoFirstAndAFullQueueDropsTheOthersFirst) {
+  // The real-time sink: odd numbers stand for clouds (urgent), even ones for images.
+  BoundedQueue<int> q(3, [](const int& v) { return v % 2 != 0; });
+  std::vector<int> dropped;
+  const auto on_drop = [&](int v) { dropped.push_back(v); };
+  q.push_drop_oldest(2, on_drop);
+  q.push_drop_oldest(4, on_drop);
+  q.push_drop_oldest(1, on_drop);
+  q.push_drop_oldest(3, on_drop);  // full: the oldest image goes, not the older cloud
+  EXPECT_EQ(dropped, std::vector<int>{2});
+  EXPECT_EQ(*q.pop(), 1);  // clouds first, in order
+  EXPECT_EQ(*q.pop(), 3);
+  EXPECT_EQ(*q.pop(), 4);
+  q.push_drop_oldest(5, on_drop);
+  q.push_drop_oldest(7, on_drop);
+  q.push_drop_oldest(9, on_drop);
+  q.push_drop_oldest(11, on_drop);  // only clouds: the oldest of them goes
+  EXPECT_EQ(dropped, (std::vector<int>{2, 5}));
+  q.close();
+  std::vector<int> rest;
+  while (auto v = q.pop()) rest.push_back(*v);
+  EXPECT_EQ(rest, (std::vector<int>{7, 9, 11}));
+}
+
 TEST(BoundedQueue, BlockingPushWaitsForTheConsumerAndCloseDrains) {
   BoundedQueue<int> q(1);
   std::vector<int> got;

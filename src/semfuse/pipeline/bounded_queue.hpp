@@ -3,19 +3,26 @@
 /// mode (back-pressure, nothing lost), drop-oldest push for real-time mode (a stage that falls
 /// behind works on the newest data and counts what it skipped).
 
+#include <algorithm>
 #include <condition_variable>
 #include <cstddef>
 #include <deque>
+#include <functional>
 #include <mutex>
 #include <optional>
+#include <utility>
 
 namespace semfuse::pipeline {
 
 /// Bounded FIFO queue; close() wakes every waiter and makes pop() drain then return nullopt.
+/// With an `urgent` predicate it has two lanes: urgent items are popped before the others (each
+/// lane in FIFO order), and a full drop-oldest push drops the oldest other item first (the
+/// real-time sink: a fused cloud does not wait behind images being written).
 template <typename T>
 class BoundedQueue {
  public:
-  explicit BoundedQueue(std::size_t capacity) : capacity_(capacity < 1 ? 1 : capacity) {}
+  explicit BoundedQueue(std::size_t capacity, std::function<bool(const T&)> urgent = {})
+      : capacity_(capacity < 1 ? 1 : capacity), urgent_(std::move(urgent)) {}
 
   /// Waits while the queue is full, then appends. Returns false when the queue was closed.
   bool push_blocking(T item) {
@@ -36,8 +43,14 @@ class BoundedQueue {
       std::lock_guard lock(mutex_);
       if (closed_) return 0;
       if (items_.size() >= capacity_) {
-        dropped.emplace(std::move(items_.front()));
-        items_.pop_front();
+        auto victim = items_.begin();
+        if (urgent_) {
+          const auto other =
+              std::find_if(items_.begin(), items_.end(), [&](const T& t) { return !urgent_(t); });
+          if (other != items_.end()) victim = other;
+        }
+        dropped.emplace(std::move(*victim));
+        items_.erase(victim);
       }
       items_.push_back(std::move(item));
     }
@@ -54,8 +67,13 @@ class BoundedQueue {
     std::unique_lock lock(mutex_);
     not_empty_.wait(lock, [&] { return closed_ || !items_.empty(); });
     if (items_.empty()) return std::nullopt;
-    T item = std::move(items_.front());
-    items_.pop_front();
+    auto next = items_.begin();
+    if (urgent_) {
+      const auto u = std::find_if(items_.begin(), items_.end(), urgent_);
+      if (u != items_.end()) next = u;
+    }
+    T item = std::move(*next);
+    items_.erase(next);
     not_full_.notify_one();
     return item;
   }
@@ -76,6 +94,7 @@ class BoundedQueue {
 
  private:
   const std::size_t capacity_;
+  const std::function<bool(const T&)> urgent_;
   mutable std::mutex mutex_;
   std::condition_variable not_empty_, not_full_;
   std::deque<T> items_;

@@ -269,7 +269,11 @@ struct Runtime::Impl {
     // soak test found the map queue growing by 350 MiB a minute on an overloaded machine). The
     // sinks get a few items more: results arrive in bursts (a scan and several frames at once).
     q_map = std::make_unique<BoundedQueue<CloudPtr>>(realtime ? qcap : unbounded);
-    q_sink = std::make_unique<BoundedQueue<SinkItem>>(realtime ? qcap + kSinkBurst : unbounded);
+    // Real time: clouds before images (a fused cloud does not wait behind frames being
+    // written), and a full queue drops images first. Offline: one FIFO, nothing dropped.
+    q_sink = realtime ? std::make_unique<BoundedQueue<SinkItem>>(
+                            qcap + kSinkBurst, [](const SinkItem& s) { return s.cloud != nullptr; })
+                      : std::make_unique<BoundedQueue<SinkItem>>(unbounded);
   }
 
   [[nodiscard]] bool lidar_on() const { return cfg.modules.lidar_segmentation && models.lidar; }
