@@ -394,5 +394,23 @@ TEST(MiniNetReal, SqueezeSegCarIoUAndTheKnnCleanUp) {
   EXPECT_GT(knn.car.iou(), nearest.car.iou());  // the clean-up helps points that lost a pixel
 }
 
+TEST(SimTrainedHdl64Real, FindsKittiCarsWithoutRealTrainingData) {
+  // The project's RangeDSNet trained on the simulated HDL-64E only (tools/train/run.sh hdl64,
+  // no intensity, real-sensor ring assignment): its sim-to-real car IoU on the SqueezeSeg
+  // samples, through the same C++ stage the pipeline runs.
+  REQUIRE_SHARED_DATA();
+  const Taxonomy tax = io::default_taxonomy();
+  const fs::path m = fs::path(SEMFUSE_SOURCE_DIR) / "models" / "rangeds-hdl64-64x1024" /
+                     "rangeds-hdl64-64x1024.yaml";
+  const LidarSegmenterConfig cfg = config::load_model_manifest(m, data, tax).lidar_segmenter;
+  EXPECT_EQ(cfg.intensity_scale, 0.f);  // trained without intensity
+  const SqueezeSegScore s = squeezeseg_score(cfg, data, tax);
+  std::printf("SqueezeSeg samples, rangeds-hdl64-64x1024: car IoU %.1f, car+truck IoU %.1f\n",
+              100 * s.car.iou(), 100 * s.vehicle.iou());
+  EXPECT_EQ(s.points, 113899u);
+  // Measured 61.6 (car+truck 50.7; MiniNet3D-tiny, trained on real data: 57.7). Issue target 40.
+  EXPECT_GE(s.car.iou(), 0.55);
+}
+
 }  // namespace
 }  // namespace semfuse::perception

@@ -199,7 +199,8 @@ TEST(ModelManifest, ProjectTrainedModelsSitBesideTheirManifestsAndNeedNoModelsRo
     EXPECT_EQ(file.parent_path(), e.path());
     ++found;
   }
-  EXPECT_GE(found, 3);  // rangeds-os0-128, imageds-sim-224x128, tinydet-sim-224x128
+  // rangeds-os0-128 / -os0-128x512 / -hdl64-64x1024, imageds-sim-224x128 / -384x224, tinydet
+  EXPECT_GE(found, 6);
 }
 
 TEST(ModelManifest, ModelsRootFallsBackToTheEnvironment) {

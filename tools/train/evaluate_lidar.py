@@ -166,6 +166,7 @@ def main():
     res = {"ckpt": args.ckpt, "test_seed": args.test_seed, "scans": len(scans), "width": W,
            "height": H, "lidar": args.lidar, "no_intensity": no_int,
            "knn_k": args.knn_k, "knn_window": args.knn_window,
+           "back_projection": args.back_projection,
            "scan_stride": args.scan_stride, "scans_in_sequence": int(len(offs) - 1),
            "points": int(conf_knn.sum()), "knn": {"miou": miou_k, "accuracy": acc_k, "iou": iou_k},
            "nearest": {"miou": miou_n, "accuracy": acc_n, "iou": iou_n},

@@ -99,8 +99,10 @@ def main():
           "`(v - mean) / std` with the manifest's training-set statistics, empty pixels 0), "
           f"output 1x13x{H}x{W} logits; classes = uav15 without sky and unlabeled." +
           (f" At {W} columns each pixel covers {cols // W} of the sensor's {cols} columns: the "
-           "closest of their points keeps it, the others take the kNN vote of the pixels around "
-           "them at their own range." if W != cols else "") + "\n")
+           "closest of their points keeps it, the others take " +
+           ("that pixel's class." if ev.get("back_projection") == "nearest" else
+            "the kNN vote of the pixels around them at their own range.")
+           if W != cols else "") + "\n")
         w("## Architecture\n")
         w(f"Dense 3x3 stride-2 stem (1/2) and 3x3 stride-2 conv (1/4), depthwise-separable "
           f"residual blocks at 1/4, 1/8 and 1/16, 1x1 decoder with skips up to 1/2, classifier at "
@@ -157,11 +159,14 @@ def main():
         w(f"## Accuracy on the held-out seed {ev['test_seed']} (per point, whole scan)\n")
         w("Every point of each evaluated scan; IoU per class over all points (classes absent from the "
           "ground truth are not scored, unlabeled ignored: as `eval/confusion.cpp`).\n")
+        near = ev.get("back_projection", "knn") == "nearest"
+        shipped_knn, shipped_near = ("", " (shipped)") if near else (" (shipped)", "")
         w(f"| class | IoU kNN {ev.get('knn_window', 5)}x{ev.get('knn_window', 5)}, k "
-          f"{ev.get('knn_k', 5)} (shipped) | IoU nearest |\n|---|---:|---:|")
+          f"{ev.get('knn_k', 5)}{shipped_knn} | IoU nearest{shipped_near} |\n|---|---:|---:|")
         for n, v in ev["knn"]["iou"].items():
             w(f"| {n} | {v:.1f} | {ev['nearest']['iou'].get(n, float('nan')):.1f} |")
-        w(f"| **mIoU** | **{ev['knn']['miou']:.1f}** | {ev['nearest']['miou']:.1f} |")
+        bk, bn = ("", "**") if near else ("**", "")
+        w(f"| **mIoU** | {bk}{ev['knn']['miou']:.1f}{bk} | {bn}{ev['nearest']['miou']:.1f}{bn} |")
         w(f"| accuracy | {ev['knn']['accuracy']:.1f} | {ev['nearest']['accuracy']:.1f} |\n")
         if "cpp_check" in ev:
             c = ev["cpp_check"]
@@ -260,6 +265,7 @@ def main():
     if real:
         k = json.load(open(kitti))
         q = k["squeezeseg"]
+        w("## Real data: KITTI (sim-to-real, no real data in training)\n")
         w("`tools/train/evaluate_kitti.py` scores the C++ stage (this manifest) on real HDL-64E "
           "scans of `../shared/data`. SqueezeSeg samples (KITTI raw 2011_09_26_drive_0001, "
           f"{len(q['samples'])} scans, front 90 deg, 113 899 points; `semfuse eval --squeezeseg "
@@ -280,7 +286,7 @@ def main():
     w("## Licence and limits\n")
     w("Weights: the semfuse repository's licence; trained here from random initialisation on "
       "simulated data only (no third-party data or weights). " +
-      ("Real data was used only for the evaluation above. " if real else
+      ("Real data was used only for the evaluation above: " if real else
        "Not evaluated on real data: ") + "the simulator's town, materials "
       "and sensor models are the whole training distribution.\n")
     out = os.path.join(args.models, args.name, "MODEL_CARD.md")

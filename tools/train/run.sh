@@ -77,8 +77,9 @@ case "$KIND" in
     [ -z "$missing" ] || $PY tools/train/export.py sim --seeds $missing --seconds 10 $E
     ARCH='{"n3": 3, "n4": 3}'
     R=tools/train/runs/hdl64
-    CMD="nice -n 19 /usr/bin/python3 tools/train/train_lidar.py --data $D --out $R --minutes $MIN --arch '$ARCH' --crop-width 256 --rare-crop 0.3"
-    $PY tools/train/train_lidar.py --data $D --out $R --minutes "$MIN" --arch "$ARCH" --crop-width 256 --rare-crop 0.3
+    CMD="nice -n 19 /usr/bin/python3 tools/train/train_lidar.py --data $D --out $R --minutes $MIN --arch '$ARCH' --crop-width 256 --rare-crop 0.3 --no-intensity --row-jitter 0.03 --row-noise-deg 0.1"
+    $PY tools/train/train_lidar.py --data $D --out $R --minutes "$MIN" --arch "$ARCH" --crop-width 256 --rare-crop 0.3 \
+      --no-intensity --row-jitter 0.03 --row-noise-deg 0.1
     $PY tools/train/evaluate_lidar.py --ckpt $R/last.pt --data $D --lidar velodyne-hdl64 \
       --name rangeds-hdl64-64x1024 --models models --cpp-check 20 --knn-window 3 --knn-k 3
     $PY tools/train/evaluate_kitti.py --manifest models/rangeds-hdl64-64x1024/rangeds-hdl64-64x1024.yaml \

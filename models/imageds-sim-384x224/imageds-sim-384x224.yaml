@@ -1,0 +1,42 @@
+# RGB segmenter, 384x224 input, trained on the semfuse simulator (ImageDSNet)
+# Trained on simulated frames only (tools/train, semfuse sim seeds 1 10 12 13 14 15 16 17 18 19 2 21 22 23 24 25 26 3 4 5 6 7 8 9); see
+# MODEL_CARD.md next to this file for data, command, held-out accuracy and speed. Licence: same as the semfuse repository (trained from scratch here on simulated data, no third-party data or weights).
+# The model file sits beside this manifest (files are looked up beside the manifest first, then
+# under the models root).
+name: imageds-sim-384x224
+description: RGB segmenter, 384x224 input, trained on the semfuse simulator (ImageDSNet)
+task: image_segmentation
+format: onnx
+license: same as the semfuse repository (trained from scratch here on simulated data, no third-party data or weights)
+files:
+  model: imageds-sim-384x224.onnx
+input:
+  width: 384
+  height: 224
+  channel_order: bgr
+  scale: 0.00392156862745098
+  mean: [0.4656, 0.4895, 0.4705]     # B, G, R of the training frames (0..1)
+  std: [0.1619, 0.1489, 0.1406]
+  resize: stretch
+segmenter:
+  outputs: logits
+  output_width_px: 424   # probabilities at 424x240 (network output 192x112, bilinear)
+classes:
+  mapping:
+    name: imageds-sim-384x224-classes
+    native_classes: [building, road, sidewalk, terrain, vegetation, sky, person, bicycle, car, truck, barrier, pole, traffic-sign, object]
+    mapping:
+      building: building
+      road: road
+      sidewalk: sidewalk
+      terrain: terrain
+      vegetation: vegetation
+      sky: sky
+      person: person
+      bicycle: bicycle
+      car: car
+      truck: truck
+      barrier: barrier
+      pole: pole
+      traffic-sign: traffic-sign
+      object: object
