@@ -1,7 +1,7 @@
 # semfuse pipeline configuration: every field with its default. `semfuse run --config FILE` reads
 # a file like this one; any field may be left out (the default below applies), except that a file
 # without `perception` gets `simulated`, one without `models` names no network, and
-# cloud_fusion.w_img / fuse_detections default to the paper's 0.5 / true: write them out.
+# cloud_fusion.pooling / fuse_detections default to the paper's linear / true: write them out.
 # `semfuse demo` and `semfuse run` without --config on simulator data use this file.
 # Unknown keys, wrong types and out-of-range values are errors that name the file, line and key.
 # Paths are relative to this file's folder (model manifests also to the repository root).
@@ -21,7 +21,7 @@ models:                 # the networks (perception: models); "" = that model is 
   models_root: ""       # where model files live; "" = --models-root, $SEMFUSE_MODELS_ROOT,
                         #   else ../shared/data next to the repository
   lidar_segmenter: models/rangeds-os0-128x512/rangeds-os0-128x512.yaml  # range-image network
-  image_segmenter: models/imageds-sim-224x128/imageds-sim-224x128.yaml
+  image_segmenter: models/imageds-sim-384x224/imageds-sim-384x224.yaml  # (224x128: lighter)
   rgb_detector: models/tinydet-sim-224x128/tinydet-sim-224x128.yaml
   thermal_detector: ""  # "" = the RGB detector also runs on thermal images
   threads: 1            # inference threads per network (OpenCV DNN), 1..64
@@ -51,11 +51,14 @@ runtime:
   max_scans: 0          # stop after this many LiDAR scans (0 = all)
 
 cloud_fusion:           # paper eq. 1-3 (see docs/cloud-fusion.md)
-  w_img: 0.3            # eq. 2 image weight (0..1); the paper's 0.5 is the built-in default
-                        #   (0.3 chosen for the default networks on the validation seed 20)
+  w_img: 0.5            # eq. 2 image weight (0..1), the paper's (and the built-in default)
+  pooling: log_linear   # eq. 2: linear (the paper's, built-in default) | log_linear:
+                        #   c ∝ c_lidar^(1 − w_img)·c_img^w_img. On the validation seed 20 with the
+                        #   default networks: fused-FoV mIoU 79.6 against 78.5 linear (w_img 0.5;
+                        #   0.3 / 0.7: 77.7 / 79.7 log-linear, 76.5 / 77.9 linear)
   camera_combination: mean   # mean | sequential: several cameras seeing one point
   fuse_detections: false     # eq. 3; built-in default true. Off for the default networks:
-                             #   tinydet's boxes cost 7 fused-FoV mIoU on the validation seed 20
+                             #   tinydet's boxes cost 9 fused-FoV mIoU on the validation seed 20
   foreground_clustering: true  # only the foreground depth cluster of a box takes the detection
   foreground_quantile: 0.25    # depth quantile whose cluster is the foreground
   depth_gap_m: 0.5             # depth gap that splits clusters

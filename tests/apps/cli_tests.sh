@@ -235,7 +235,7 @@ PY
       need_file "d/$f"
     done
     grep -q "rangeds-os0-128x512" d/metrics.json || fail "the LiDAR network did not run"
-    grep -q "imageds-sim-224x128" d/metrics.json || fail "the RGB network did not run"
+    grep -q "imageds-sim-384x224" d/metrics.json || fail "the RGB network did not run"
     json_has d/metrics.json cloud.lidar_only.miou
     json_has d/metrics.json cloud.fused_fov.miou
     /usr/bin/python3 -c "import json,sys; p=json.load(open('d/metrics.json'))['perception']
