@@ -14,6 +14,12 @@
 #include <mutex>
 #include <thread>
 
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+
+#include <cerrno>
+
 #include "semfuse/core/error.hpp"
 #include "semfuse/core/hash.hpp"
 #include "semfuse/core/scan_poses.hpp"
@@ -33,6 +39,18 @@ namespace {
 constexpr Stamp kMinStamp = std::numeric_limits<Stamp>::min();
 /// Extra room of the sinks' queue in real-time mode (one scan and the frames around it).
 constexpr std::size_t kSinkBurst = 8;
+/// Real time: how much lower the output thread's OS priority is (nice increment).
+constexpr int kSinkNiceIncrement = 10;
+
+/// Lowers the calling thread's scheduling priority by `increment` nice levels (Linux: the nice
+/// value is per thread). Best effort: needs no privileges, and a failure changes nothing else.
+void lower_this_thread_priority(int increment) {
+  const auto tid = static_cast<id_t>(::syscall(SYS_gettid));
+  errno = 0;
+  const int now = ::getpriority(PRIO_PROCESS, tid);
+  if (errno != 0) return;
+  (void)::setpriority(PRIO_PROCESS, tid, std::min(19, now + increment));
+}
 
 /// One camera frame moving through the pipeline.
 struct Frame {
@@ -931,7 +949,14 @@ struct Runtime::Impl {
     threads.push_back(worker(*q_cloud, [this](const ScanPtr& s) { process_scan(s); }));
     threads.push_back(worker(*q_ifuse, [this](const FramePtr& f) { process_frame(f); }));
     threads.push_back(worker(*q_map, [this](const CloudPtr& c) { process_map(c); }));
-    threads.push_back(worker(*q_sink, [this](const SinkItem& s) { sink(s); }));
+    // Real time: the outputs (files, evaluation, viewers) are best effort; their thread runs at
+    // a lower OS priority so that perception and fusion get the cores first (writing 30 frames/s
+    // is about 60 % of a core; at equal priority it cost a camera on up to 12 % of the points in
+    // view on this 2-core machine).
+    threads.push_back(std::thread([this] {
+      if (realtime) lower_this_thread_priority(kSinkNiceIncrement);
+      while (auto item = q_sink->pop()) sink(*item);
+    }));
   }
 
   void push_message(const data::SourceMessage& m) {
