@@ -1007,12 +1007,9 @@ void CloudFusion::fuse_camera_rows(const ClassProbabilities* lidar,
     for (std::size_t s = 0; s < acc_point_.size(); ++s) {
       float* row = acc_.data() + s * C;
       const float inv = 1.f / static_cast<float>(acc_count_[s]);
-      if (lidar == nullptr) {
-        for (std::size_t c = 0; c < C; ++c) row[c] *= inv;
-      } else {
-        for (std::size_t c = 0; c < C; ++c) row[c] *= inv;               // mean over the cameras
+      for (std::size_t c = 0; c < C; ++c) row[c] *= inv;  // mean over the cameras
+      if (lidar != nullptr)
         pool_rows(lidar->row(acc_point_[s]), row, wi, pooling, C, row);  // eq. 2
-      }
     }
   }
 }

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <array>
 #include <atomic>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
@@ -17,8 +18,6 @@
 #include <sys/resource.h>
 #include <sys/syscall.h>
 #include <unistd.h>
-
-#include <cerrno>
 
 #include "semfuse/core/error.hpp"
 #include "semfuse/core/hash.hpp"
@@ -925,9 +924,12 @@ struct Runtime::Impl {
     }
   }
 
+  /// A stage thread: `f` on every item of `q` until it is closed and drained. `nice` > 0 lowers
+  /// the thread's OS priority by that many levels first.
   template <typename T, typename F>
-  std::thread worker(BoundedQueue<T>& q, F&& f) {
-    return std::thread([&q, f = std::forward<F>(f)]() mutable {
+  std::thread worker(BoundedQueue<T>& q, F&& f, int nice = 0) {
+    return std::thread([&q, nice, f = std::forward<F>(f)]() mutable {
+      if (nice > 0) lower_this_thread_priority(nice);
       while (auto item = q.pop()) f(*item);
     });
   }
@@ -953,10 +955,8 @@ struct Runtime::Impl {
     // a lower OS priority so that perception and fusion get the cores first (writing 30 frames/s
     // is about 60 % of a core; at equal priority it cost a camera on up to 12 % of the points in
     // view on this 2-core machine).
-    threads.push_back(std::thread([this] {
-      if (realtime) lower_this_thread_priority(kSinkNiceIncrement);
-      while (auto item = q_sink->pop()) sink(*item);
-    }));
+    threads.push_back(worker(
+        *q_sink, [this](const SinkItem& s) { sink(s); }, realtime ? kSinkNiceIncrement : 0));
   }
 
   void push_message(const data::SourceMessage& m) {
