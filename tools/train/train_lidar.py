@@ -72,24 +72,21 @@ def row_jitter(x, y, beams, rng, max_offset_m, noise_deg=0.0):
     apparent elevation, the closest point keeps a pixel, as RangeProjection does. With 0.03 m and
     0.1 deg the simulated scans' rows fill like KITTI's (lower half: 10 / 50 / 90 % quantiles of
     the row fill 0.54-0.69 / 0.82-0.93 / 0.98, KITTI 0.38-0.41 / 0.74-0.86 / 0.92-1.0).
-    x 5,H,W (unnormalised), y H,W."""
+    x 5,H,W (unnormalised), y H,W. The re-assignment is semfuse_data.RangeProjection's: the
+    points are projected as the sensor would see them and keep their true coordinates."""
     H, W = y.shape
-    k = rng.uniform(0.3, 1.5)
-    off = rng.uniform(-max_offset_m, max_offset_m, H) * k
+    s = rng.uniform(0.3, 1.5)
+    off = rng.uniform(-max_offset_m, max_offset_m, H) * s
     bi, ci = np.nonzero(x[0] > 0)
-    rr = x[0, bi, ci]
-    el = beams[bi] + off[bi] / np.maximum(rr, 0.5) + \
-        rng.normal(0, np.radians(noise_deg) * k, len(bi))
-    asc = beams[::-1]                                   # beams run top (row 0) to bottom
-    k = np.clip(np.searchsorted(asc, el), 1, H - 1)
-    k -= (el - asc[k - 1]) < (asc[k] - el)              # the nearer of the two neighbours
-    row = H - 1 - k
-    order = np.argsort(-rr)                             # farthest first: the closest wins
-    nx = np.zeros_like(x)
-    ny = np.full_like(y, sd.IGNORE)
-    nx[:, row[order], ci[order]] = x[:, bi[order], ci[order]]
-    ny[row[order], ci[order]] = y[bi[order], ci[order]]
-    return nx, ny
+    p = x[:, bi, ci]                                    # 5 x N: range, x, y, z, intensity
+    horiz = np.hypot(p[1], p[2])
+    shift = off[bi] / np.maximum(p[0], 0.5) + rng.normal(0, np.radians(noise_deg) * s, len(bi))
+    z_seen = horiz * np.tan(np.arctan2(p[3], horiz) + shift)   # where the beam table sees it
+    proj = sd.RangeProjection(beams, H, W, 0.0, np.inf)
+    img, lab, pidx, _, _, _ = proj.project(p[1], p[2], z_seen, p[4], y[bi, ci])
+    kept = pidx >= 0
+    img[:, kept] = p[:, pidx[kept]]                     # new rows, true values
+    return img, lab
 
 
 def make_batch(P, L, idx, mean, std, width, rng, augment=True, rare_crop=0.0, no_intensity=False,
