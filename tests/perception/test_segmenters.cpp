@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <limits>
 #include <opencv2/imgproc.hpp>
 
 #include "semfuse/config/model_manifest.hpp"
@@ -137,6 +138,35 @@ TEST(ImageSegmenter, ColourStatisticsMatchingReachesTheTarget) {
   for (int c = 0; c < 3; ++c) {
     EXPECT_NEAR(got.mean_rgb[c], target.mean_rgb[c], 1.0);
     EXPECT_NEAR(got.std_rgb[c], target.std_rgb[c], 1.0);
+  }
+}
+
+TEST(ImageSegmenter, BlockedPlanarSoftmaxEqualsThePerPixelSoftmaxAndMapping) {
+  // 5 native classes onto 4 taxonomy classes: two merge, one is dropped; 700 pixels span
+  // several blocks and a partial one; a NaN and an infinite logit give uniform rows.
+  const LabelMapping mapping({"a", "b", "c", "d", "e"}, {0, 2, 2, std::nullopt, 3}, 4);
+  const std::size_t C = 5, T = 4, n = 700;
+  cv::Mat planes(static_cast<int>(C), static_cast<int>(n), CV_32F);
+  cv::randn(planes, 0.0, 4.0);
+  planes.at<float>(1, 3) = std::numeric_limits<float>::quiet_NaN();
+  planes.at<float>(4, 511) = std::numeric_limits<float>::infinity();
+  for (const bool logits : {true, false}) {
+    cv::Mat in = planes.clone();
+    if (!logits) in = cv::abs(in);  // probabilities need not sum to 1
+    std::vector<float> got(n * T, -1.f);
+    cv::Mat scratch;
+    planar_softmax_to_taxonomy(in.ptr<float>(), n, mapping, logits, &scratch, got.data());
+    for (std::size_t p = 0; p < n; ++p) {
+      std::vector<float> native(C), want(T);
+      for (std::size_t c = 0; c < C; ++c) native[c] = in.at<float>(static_cast<int>(c), p);
+      if (logits) softmax(native.data(), C);
+      mapping.apply(native.data(), want.data());
+      for (std::size_t t = 0; t < T; ++t) {
+        ASSERT_NEAR(got[p * T + t], want[t], 1e-5f) << "pixel " << p << " class " << t;
+      }
+    }
+    EXPECT_FLOAT_EQ(got[3 * T], 0.25f);    // NaN logit
+    EXPECT_FLOAT_EQ(got[511 * T], 0.25f);  // infinite logit
   }
 }
 
