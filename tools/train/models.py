@@ -3,6 +3,7 @@
 Only ops OpenCV 4.6's ONNX importer handles: Conv (BatchNorm folded by the exporter), Relu,
 Add, Concat, Resize (nearest / bilinear, constant scales). No Clip / hardswish.
 """
+import copy
 import os
 import sys
 
@@ -96,7 +97,7 @@ def export_onnx(model, shape, path, output_name="logits", opset=11):
     """torch.onnx.export + the OpenCV 4.6 graph rewrites of scripts/make_timing_models.py."""
     import onnx
     from make_timing_models import fix_for_opencv
-    model = undilate_1x1(model.eval())
+    model = fold_decoder(undilate_1x1(copy.deepcopy(model).eval()))
     x = torch.zeros(*shape)
     torch.onnx.export(model, x, path, opset_version=opset, input_names=["input"],
                       output_names=[output_name], do_constant_folding=True)
@@ -108,6 +109,51 @@ def export_onnx(model, shape, path, output_name="logits", opset=11):
 
 def count_params(m):
     return sum(p.numel() for p in m.parameters())
+
+
+class UpCatConv(nn.Module):
+    """Export form of a decoder step cbr_1x1(cat(up(a), b)) (1x1 conv, BatchNorm, ReLU; up =
+    nearest 2x): ReLU(up(W_a a) + W_b b + bias) with the BatchNorm folded into the weights and
+    the 1x1 convolution split over its two inputs. Exact (a 1x1 convolution commutes with
+    nearest upsampling), and the a-part runs at the low resolution: about half the decoder's
+    multiply-adds, and no Concat in the graph."""
+
+    def __init__(self, step):
+        super().__init__()
+        conv, bn = step[0], step[1]
+        cout, cin = conv.weight.shape[:2]
+        cb = cout                                    # the skip has the step's output width
+        s = bn.weight / torch.sqrt(bn.running_var + bn.eps)
+        w = conv.weight[:, :, 0, 0] * s[:, None]
+        bias = bn.bias - bn.running_mean * s
+        if conv.bias is not None:
+            bias = bias + conv.bias * s
+        self.a = nn.Conv2d(cin - cb, cout, 1, bias=False)
+        self.b = nn.Conv2d(cb, cout, 1, bias=True)
+        with torch.no_grad():
+            self.a.weight.copy_(w[:, :cin - cb, None, None])
+            self.b.weight.copy_(w[:, cin - cb:, None, None])
+            self.b.bias.copy_(bias)
+
+    def forward(self, a, b):
+        return F.relu(F.interpolate(self.a(a), scale_factor=2.0, mode="nearest") + self.b(b))
+
+
+def up_cat(step, a, b):
+    """step(cat(up(a), b)) for a training-form step, or its UpCatConv export form."""
+    if isinstance(step, UpCatConv):
+        return step(a, b)
+    return step(torch.cat([F.interpolate(a, scale_factor=2.0, mode="nearest"), b], 1))
+
+
+def fold_decoder(model):
+    """Replaces the decoder steps dec3 / dec2 / dec1 of a RangeDSNet or ImageDSNet (eval mode)
+    by their UpCatConv export form, in place; other models are returned unchanged."""
+    for name in ("dec3", "dec2", "dec1"):
+        step = getattr(model, name, None)
+        if isinstance(step, nn.Sequential):
+            setattr(model, name, UpCatConv(step.eval()))
+    return model
 
 
 class DSRes(nn.Module):
@@ -158,10 +204,9 @@ class RangeDSNet(nn.Module):
         s2 = self.enc2(self.down2(s1))
         s3 = self.enc3(self.down3(s2))
         s4 = self.enc4(self.down4(s3))
-        up = lambda t: F.interpolate(t, scale_factor=2.0, mode="nearest")
-        d3 = self.dec3(torch.cat([up(s4), s3], 1))
-        d2 = self.dec2b(self.dec2(torch.cat([up(d3), s2], 1)))
-        d1 = self.dec1b(self.dec1(torch.cat([up(d2), s1], 1)))
+        d3 = up_cat(self.dec3, s4, s3)
+        d2 = self.dec2b(up_cat(self.dec2, d3, s2))
+        d1 = self.dec1b(up_cat(self.dec1, d2, s1))
         return F.interpolate(self.head(d1), scale_factor=2.0, mode="bilinear", align_corners=False)
 
 
@@ -192,10 +237,9 @@ class ImageDSNet(nn.Module):
         s2 = self.enc2(self.down2(s1))
         s3 = self.enc3(self.down3(s2))
         s4 = self.enc4(self.down4(s3))
-        up = lambda t: F.interpolate(t, scale_factor=2.0, mode="nearest")
-        d3 = self.dec3(torch.cat([up(s4), s3], 1))
-        d2 = self.dec2b(self.dec2(torch.cat([up(d3), s2], 1)))
-        d1 = self.dec1b(self.dec1(torch.cat([up(d2), s1], 1)))
+        d3 = up_cat(self.dec3, s4, s3)
+        d2 = self.dec2b(up_cat(self.dec2, d3, s2))
+        d1 = self.dec1b(up_cat(self.dec1, d2, s1))
         return self.head(d1)
 
 
