@@ -60,6 +60,47 @@ TEST(LidarSegmenter, GivesEveryPointTaxonomyProbabilitiesFromTheNetwork) {
   EXPECT_NEAR(p(400, 0), 1.f / static_cast<float>(tax.size()), 1e-6f);  // uniform: unknown
 }
 
+TEST(LidarSegmenter, MappingThePixelsFirstEqualsMappingThePointsAfterTheBackProjection) {
+  const Taxonomy tax = io::default_taxonomy();
+  const auto path = testing::write_temp("range.yaml", kRangeManifest);
+  const config::ModelManifest m = config::load_model_manifest(path, testing::fixture_dir(), tax);
+  const LidarSegmenterConfig& cfg = m.lidar_segmenter;
+  PointCloud cloud;
+  for (int i = 0; i < 900; ++i) {
+    const double a = 2 * 3.14159265 * i / 300;
+    cloud.push_back(static_cast<float>((8 + i % 3) * std::cos(a)),
+                    static_cast<float>((8 + i % 3) * std::sin(a)), -1.5f + 0.4f * (i % 5), 0.2f);
+  }
+  const RangeImage image = RangeProjection(cfg.projection).project(cloud);
+  const std::size_t C = cfg.mapping.native_size(), T = cfg.mapping.taxonomy_size();
+  cv::Mat scores(static_cast<int>(C), static_cast<int>(image.pixels()), CV_32F);
+  cv::randn(scores, 0.0, 3.0);
+  for (const bool with_nan : {false, true}) {
+    if (with_nan) {  // a filled pixel with a NaN score: uniform there, valid rows everywhere
+      for (std::size_t p = 0; p < image.pixels(); ++p) {
+        if (image.point_index[p] >= 0) {
+          scores.at<float>(1, static_cast<int>(p)) = std::numeric_limits<float>::quiet_NaN();
+          break;
+        }
+      }
+    }
+    std::vector<float> native_px, tax_px;
+    filled_pixel_probabilities(image, scores.ptr<float>(), C, false, &native_px);
+    filled_pixel_probabilities(image, scores.ptr<float>(), C, false, &tax_px, &cfg.mapping);
+    ClassProbabilities native, first;
+    back_project(image, native_px, C, cfg, &native);
+    back_project(image, tax_px, T, cfg, &first);
+    ASSERT_EQ(first.rows(), cloud.size());
+    ASSERT_EQ(first.classes(), T);
+    EXPECT_TRUE(check_probabilities(first.data(), first.rows(), T).ok());
+    if (with_nan) continue;
+    const ClassProbabilities after = cfg.mapping.apply(native);
+    for (std::size_t i = 0; i < cloud.size(); ++i) {
+      for (std::size_t c = 0; c < T; ++c) ASSERT_NEAR(first(i, c), after(i, c), 1e-6f) << i;
+    }
+  }
+}
+
 TEST(LidarSegmenter, RejectsAModelWhoseClassCountDiffersFromTheManifest) {
   const Taxonomy tax = io::default_taxonomy();
   std::string text = kRangeManifest;

@@ -39,7 +39,8 @@ class LidarSegmenter {
 
   RangeImage image_;
   cv::Mat blob_, points_blob_;
-  std::vector<float> pixel_probs_;  // H·W × C native, interleaved
+  std::vector<float> pixel_probs_;  // H·W × C native (or taxonomy classes), interleaved
+  bool mapping_is_total_ = true;    // every native class maps to a taxonomy class
 };
 
 /// Builds the normalised 1×5×H×W network input of a range image (empty pixels are 0).
@@ -58,7 +59,11 @@ void back_project(const RangeImage& image, const std::vector<float>& pixel_probs
 /// Per-pixel class probabilities (H·W × C interleaved) from the network's planar C × H·W scores:
 /// a softmax over the classes unless the scores already are probabilities. Only filled pixels
 /// (image.point_index ≥ 0) are computed — back_project reads no other — in planar vector loops.
+/// With a mapping (that maps every native class: LabelMapping::apply would only add up rows) the
+/// rows are written in the taxonomy (H·W × mapping->taxonomy_size()); then the back-projection's
+/// means need no mapping pass, and a pixel with a non-finite score gets a uniform row.
 void filled_pixel_probabilities(const RangeImage& image, const float* scores, std::size_t classes,
-                                bool scores_are_probabilities, std::vector<float>* pixel_probs);
+                                bool scores_are_probabilities, std::vector<float>* pixel_probs,
+                                const LabelMapping* mapping = nullptr);
 
 }  // namespace semfuse::perception

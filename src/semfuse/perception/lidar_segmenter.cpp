@@ -116,9 +116,11 @@ void back_project(const RangeImage& image, const std::vector<float>& pixel_probs
 }
 
 void filled_pixel_probabilities(const RangeImage& image, const float* scores, std::size_t classes,
-                                bool scores_are_probabilities, std::vector<float>* pixel_probs) {
+                                bool scores_are_probabilities, std::vector<float>* pixel_probs,
+                                const LabelMapping* mapping) {
   const std::size_t P = image.pixels();
-  pixel_probs->resize(P * classes);
+  const std::size_t T = mapping != nullptr ? mapping->taxonomy_size() : classes;
+  pixel_probs->resize(P * T);
   std::vector<std::uint32_t> filled;
   filled.reserve(P);
   for (std::size_t p = 0; p < P; ++p) {
@@ -127,11 +129,14 @@ void filled_pixel_probabilities(const RangeImage& image, const float* scores, st
   const std::size_t F = filled.size();
   // Planar over the filled pixels (C rows of F), so that max, exp and sums run as vector loops.
   std::vector<float> planes(classes * F), peak(F, -std::numeric_limits<float>::infinity()),
-      sum(F, 0.f);
+      sum(F, 0.f), bad(mapping != nullptr ? F : 0, 0.f);
   for (std::size_t c = 0; c < classes; ++c) {
     const float* src = scores + c * P;
     float* dst = planes.data() + c * F;
     for (std::size_t j = 0; j < F; ++j) dst[j] = src[filled[j]];
+    if (mapping != nullptr) {  // stays 0 unless a score is NaN or infinite (exp32f clamps)
+      for (std::size_t j = 0; j < F; ++j) bad[j] += dst[j] * 0.f;
+    }
   }
   if (!scores_are_probabilities && F > 0) {
     for (std::size_t c = 0; c < classes; ++c) {
@@ -151,9 +156,22 @@ void filled_pixel_probabilities(const RangeImage& image, const float* scores, st
     }
   }
   float* out = pixel_probs->data();
+  if (mapping == nullptr) {
+    for (std::size_t j = 0; j < F; ++j) {
+      float* dst = out + static_cast<std::size_t>(filled[j]) * classes;
+      for (std::size_t c = 0; c < classes; ++c) dst[c] = planes[c * F + j];
+    }
+    return;
+  }
+  const float uniform = 1.f / static_cast<float>(T);
   for (std::size_t j = 0; j < F; ++j) {
-    float* dst = out + static_cast<std::size_t>(filled[j]) * classes;
-    for (std::size_t c = 0; c < classes; ++c) dst[c] = planes[c * F + j];
+    float* dst = out + static_cast<std::size_t>(filled[j]) * T;
+    if (bad[j] != 0.f) {
+      std::fill(dst, dst + T, uniform);
+      continue;
+    }
+    std::fill(dst, dst + T, 0.f);
+    for (std::size_t c = 0; c < classes; ++c) dst[*mapping->target(c)] += planes[c * F + j];
   }
 }
 
@@ -166,6 +184,9 @@ LidarSegmenter::LidarSegmenter(LidarSegmenterConfig config)
       config_.mapping.native_size(), config_.native_names.size());
   ensure<InputError>(config_.knn_window >= 1 && config_.knn_window % 2 == 1,
                      "{}: knn_window = {} must be odd and positive", m, config_.knn_window);
+  for (std::size_t c = 0; c < config_.mapping.native_size(); ++c) {
+    mapping_is_total_ = mapping_is_total_ && config_.mapping.target(c).has_value();
+  }
   backend_ = std::make_unique<InferenceBackend>(config_.files);
   if (config_.check_on_load) {
     image_ = projection_.project(PointCloud{});
@@ -200,13 +221,21 @@ ClassProbabilities LidarSegmenter::segment(const PointCloud& points_L) {
                          o.size[2] == image_.height && o.size[3] == image_.width,
                      "{}: output {} does not match 1x{}x{}x{}", backend_->describe(),
                      shape_string(o), C, image_.height, image_.width);
-  // Per-pixel softmax of the filled pixels (the only ones back-projection reads)
+  // Per-pixel softmax of the filled pixels (the only ones back-projection reads). When every
+  // native class has a taxonomy class, mapping (a sum of rows) commutes with the back-projection's
+  // means and softmax rows need no normalisation: the pixels are mapped first (fewer rows than
+  // points, no second pass). Otherwise back-projection, then LabelMapping::apply.
+  const bool map_pixels = mapping_is_total_ && !config_.outputs_are_probabilities;
   filled_pixel_probabilities(image_, o.ptr<float>(), C, config_.outputs_are_probabilities,
-                             &pixel_probs_);
-  // Back-projection to every point, then into the taxonomy
-  ClassProbabilities native;
-  back_project(image_, pixel_probs_, C, config_, &native);
-  ClassProbabilities out = config_.mapping.apply(native);
+                             &pixel_probs_, map_pixels ? &config_.mapping : nullptr);
+  ClassProbabilities out;
+  if (map_pixels) {
+    back_project(image_, pixel_probs_, config_.mapping.taxonomy_size(), config_, &out);
+  } else {
+    ClassProbabilities native;
+    back_project(image_, pixel_probs_, C, config_, &native);
+    out = config_.mapping.apply(native);
+  }
   // Points without a pixel (outside the window or range limits) are unknown: uniform over the
   // taxonomy, so that fusion lets any other source decide.
   const float uniform = 1.f / static_cast<float>(out.classes());
