@@ -59,9 +59,10 @@ void back_project(const RangeImage& image, const std::vector<float>& pixel_probs
 /// Per-pixel class probabilities (H·W × C interleaved) from the network's planar C × H·W scores:
 /// a softmax over the classes unless the scores already are probabilities. Only filled pixels
 /// (image.point_index ≥ 0) are computed — back_project reads no other — in planar vector loops.
-/// With a mapping (that maps every native class: LabelMapping::apply would only add up rows) the
+/// With a mapping (it must map every native class: LabelMapping::apply then only adds rows up) the
 /// rows are written in the taxonomy (H·W × mapping->taxonomy_size()); then the back-projection's
-/// means need no mapping pass, and a pixel with a non-finite score gets a uniform row.
+/// means need no mapping pass, and a pixel with a non-finite score gets a uniform row. Rows are
+/// normalised only by the softmax: with scores that already are probabilities, map afterwards.
 void filled_pixel_probabilities(const RangeImage& image, const float* scores, std::size_t classes,
                                 bool scores_are_probabilities, std::vector<float>* pixel_probs,
                                 const LabelMapping* mapping = nullptr);

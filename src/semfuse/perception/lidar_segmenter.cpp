@@ -120,6 +120,13 @@ void filled_pixel_probabilities(const RangeImage& image, const float* scores, st
                                 const LabelMapping* mapping) {
   const std::size_t P = image.pixels();
   const std::size_t T = mapping != nullptr ? mapping->taxonomy_size() : classes;
+  if (mapping != nullptr) {
+    ensure(mapping->native_size() == classes, "pixel mapping of {} native classes for {} scores",
+           mapping->native_size(), classes);
+    for (std::size_t c = 0; c < classes; ++c) {
+      ensure(mapping->target(c).has_value(), "pixel mapping drops native class {}", c);
+    }
+  }
   pixel_probs->resize(P * T);
   std::vector<std::uint32_t> filled;
   filled.reserve(P);
