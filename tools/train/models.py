@@ -82,10 +82,8 @@ class RangeSegNet(nn.Module):
         s1 = self.stem(x)
         s2 = self.enc2(self.down2(s1))
         s3 = self.enc3(self.down3(s2))
-        u2 = F.interpolate(s3, scale_factor=2.0, mode="nearest")
-        d2 = self.dec2b(self.dec2(torch.cat([u2, s2], 1)))
-        u1 = F.interpolate(d2, scale_factor=2.0, mode="nearest")
-        d1 = self.dec1b(self.dec1(torch.cat([u1, s1], 1)))
+        d2 = self.dec2b(up_cat(self.dec2, s3, s2))
+        d1 = self.dec1b(up_cat(self.dec1, d2, s1))
         if self.half_head:
             return F.interpolate(self.head(d1), scale_factor=2.0, mode="bilinear",
                                  align_corners=False)
@@ -147,7 +145,7 @@ def up_cat(step, a, b):
 
 
 def fold_decoder(model):
-    """Replaces the decoder steps dec3 / dec2 / dec1 of a RangeDSNet or ImageDSNet (eval mode)
+    """Replaces the decoder steps dec3 / dec2 / dec1 of a RangeSegNet, RangeDSNet or ImageDSNet
     by their UpCatConv export form, in place; other models are returned unchanged."""
     for name in ("dec3", "dec2", "dec1"):
         step = getattr(model, name, None)
