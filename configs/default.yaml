@@ -52,6 +52,11 @@ runtime:
 
 cloud_fusion:           # paper eq. 1-3 (see docs/cloud-fusion.md)
   w_img: 0.5            # eq. 2 image weight (0..1), the paper's (and the built-in default)
+  class_w_img: {}       # per-class eq. 2 image weights, e.g. {person: 0.8, object: 0.7, pole: 0.4}
+                        #   (others: w_img). Off here: on the validation seeds 20 / 27 / 28 those
+                        #   (w_c = IoU_img / (IoU_img + IoU_lidar) there) gave fused-FoV mIoU 79.62 /
+                        #   73.12 / 78.56 against 79.19 / 72.88 / 79.12, no gain overall (person
+                        #   24.6 / 30.1 / 45.2 against 19.8 / 30.4 / 41.1)
   pooling: log_linear   # eq. 2: linear (the paper's, built-in default) | log_linear:
                         #   c ∝ c_lidar^(1 − w_img)·c_img^w_img. On the validation seed 20 with the
                         #   default networks: fused-FoV mIoU 79.6 against 78.5 linear (w_img 0.5;

@@ -238,17 +238,19 @@ CloudFusionResult naive_cloud_fusion(const CloudFusionConfig& config, std::size_
   cloud.probabilities.assign(n, C, 0.f);
   cloud.labels.resize(n);
   cloud.sources.resize(n);
-  const double w = config.w_img;
-  // Eq. 2 in double: linear, or log-linear (c ∝ c^(1 − w)·img^w, floored at 1e-6, normalised).
+  // Eq. 2 in double: linear, or log-linear (c ∝ c^(1 − w)·img^w, floored at 1e-6, normalised);
+  // per-class weights (w_img_per_class) normalise the linear rows too.
+  const bool per_class = !config.w_img_per_class.empty();
   const auto pool = [&](std::vector<double>& c, const std::vector<double>& img) {
     double sum = 0;
     for (std::size_t j = 0; j < C; ++j) {
+      const double w = per_class ? config.w_img_per_class[j] : config.w_img;
       c[j] = config.pooling == Pooling::kLinear
                  ? (1 - w) * c[j] + w * img[j]
                  : std::pow(std::max(c[j], 1e-6), 1 - w) * std::pow(std::max(img[j], 1e-6), w);
       sum += c[j];
     }
-    if (config.pooling == Pooling::kLogLinear) {
+    if (config.pooling == Pooling::kLogLinear || per_class) {
       for (double& v : c) v /= sum;
     }
   };

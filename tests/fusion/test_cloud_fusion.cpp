@@ -266,6 +266,35 @@ TEST(CloudFusion, Eq2LogLinearPoolingIsTheNormalisedWeightedProduct) {
   EXPECT_EQ(h.cloud.labels[0], 0);
 }
 
+TEST(CloudFusion, Eq2PerClassImageWeights) {
+  const PointCloud pc = cloud_of({{5.f, 0.f, 0.f}});
+  const ProbabilityImage img = constant_image(640, 480, {0.1f, 0.1f, 0.8f});
+  const ClassProbabilities lidar = rows_of(1, {0.7f, 0.2f, 0.1f});
+  const CameraObservation cams[] = {observation(test_camera(), &img)};
+  const double l[3] = {0.7, 0.2, 0.1}, m[3] = {0.1, 0.1, 0.8}, w[3] = {0.2, 0.5, 0.9};
+  for (const Pooling pooling : {Pooling::kLinear, Pooling::kLogLinear}) {
+    CloudFusionConfig config;
+    config.pooling = pooling;
+    config.w_img_per_class = {0.2f, 0.5f, 0.9f};
+    CloudFusion fusion(config, 3);
+    const CloudFusionResult r = fusion.fuse(pc, &lidar, static_trajectory(), Pose(), cams);
+    double q[3], sum = 0;
+    for (int c = 0; c < 3; ++c) {
+      q[c] = pooling == Pooling::kLinear ? (1 - w[c]) * l[c] + w[c] * m[c]
+                                         : std::pow(l[c], 1 - w[c]) * std::pow(m[c], w[c]);
+      sum += q[c];
+    }
+    for (int c = 0; c < 3; ++c) EXPECT_NEAR(r.cloud.probabilities(0, c), q[c] / sum, 1e-5) << c;
+    // Class 2, weighted towards the image, wins.
+    EXPECT_EQ(r.cloud.labels[0], 2);
+  }
+  CloudFusionConfig bad;
+  bad.w_img_per_class = {0.2f, 0.5f};  // two weights for three classes
+  EXPECT_THROW(CloudFusion(bad, 3), InputError);
+  bad.w_img_per_class = {0.2f, 0.5f, 1.5f};
+  EXPECT_THROW(CloudFusion(bad, 3), InputError);
+}
+
 TEST(CloudFusion, WithoutLidarTheImageAloneAndUnseenPointsUniform) {
   const PointCloud pc = cloud_of({{5.f, 0.f, 0.f}, {-5.f, 0.f, 0.f}});
   const ProbabilityImage img = constant_image(640, 480, {0.1f, 0.1f, 0.8f});
@@ -828,6 +857,15 @@ std::vector<NaiveCase> naive_cases() {
   CloudFusionConfig log_seq = log_linear;
   log_seq.camera_combination = CameraCombination::kSequential;
   cases.push_back({"log_linear_sequential", log_seq, true, false, 1});
+  CloudFusionConfig per_class = log_linear;
+  per_class.w_img_per_class.assign(testing::CloudSceneOptions{}.classes, 0.4f);
+  per_class.w_img_per_class[1] = 0.8f;
+  per_class.w_img_per_class[2] = 0.1f;
+  cases.push_back({"log_linear_per_class_weights", per_class});
+  CloudFusionConfig linear_per_class = per_class;
+  linear_per_class.pooling = Pooling::kLinear;
+  linear_per_class.camera_combination = CameraCombination::kSequential;
+  cases.push_back({"linear_per_class_sequential", linear_per_class, true, false, 1});
   CloudFusionConfig threads;
   threads.threads = 2;
   threads.occlusion_cell_px = 5;

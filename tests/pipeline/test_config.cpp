@@ -64,6 +64,22 @@ TEST(PipelineConfig, OutOfRangeNamesTheRange) {
   EXPECT_NE(e2.find("infinite, window, both"), std::string::npos) << e2;
 }
 
+TEST(PipelineConfig, PerClassImageWeightsParseAndBadOnesNameFileLineAndClass) {
+  const PipelineConfig c =
+      parse_pipeline_config("cloud_fusion:\n  class_w_img: {person: 0.8, pole: 0.4}\n", "t.yaml");
+  ASSERT_EQ(c.cloud_fusion.class_w_img.size(), 2u);
+  EXPECT_EQ(c.cloud_fusion.class_w_img[0].first, "person");
+  EXPECT_FLOAT_EQ(c.cloud_fusion.class_w_img[0].second, 0.8f);
+  EXPECT_FLOAT_EQ(c.cloud_fusion.class_w_img[1].second, 0.4f);
+  const std::string e = error_of("cloud_fusion:\n  class_w_img:\n    person: 1.8\n");
+  EXPECT_NE(e.find("test.yaml:3"), std::string::npos) << e;
+  EXPECT_NE(e.find("class_w_img.person"), std::string::npos) << e;
+  const std::string e2 = error_of("cloud_fusion:\n  class_w_img: [person]\n");
+  EXPECT_NE(e2.find("map class name -> image weight"), std::string::npos) << e2;
+  const std::string e3 = error_of("cloud_fusion:\n  class_w_img: {person: much}\n");
+  EXPECT_NE(e3.find("a number"), std::string::npos) << e3;
+}
+
 TEST(PipelineConfig, OverlongPathComponentNamesFileLineAndKey) {
   // A component over NAME_MAX used to escape as std::filesystem::filesystem_error (no file, key).
   const std::string long_name(300, 'm');

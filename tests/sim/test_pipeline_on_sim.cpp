@@ -214,6 +214,20 @@ TEST_F(PipelineOnSim, ACameraGapIsWarnedWithItsLengthInSerialAndPipelinedRuns) {
   }
 }
 
+TEST_F(PipelineOnSim, PerClassImageWeightsNameTaxonomyClasses) {
+  config::PipelineConfig c = config(1);
+  c.cloud_fusion.class_w_img = {{"person", 0.8f}, {"persn", 0.7f}};
+  try {
+    (void)run(c);
+    ADD_FAILURE() << "an unknown class name in class_w_img must be refused";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("'persn' is not a class"), std::string::npos) << e.what();
+  }
+  c.cloud_fusion.class_w_img = {{"person", 0.8f}, {"pole", 0.4f}};
+  const RunSummary s = run(c);
+  EXPECT_GT(s.report.cloud.fused.evaluated, 0u);
+}
+
 TEST_F(PipelineOnSim, RealtimeModeDropsOldestWhenBehindAndCompletes) {
   config::PipelineConfig c = config(2);
   c.runtime.realtime = true;

@@ -2,6 +2,9 @@
 /// Configuration of CloudFusion (configs/default.yaml, section cloud_fusion).
 
 #include <cstdint>
+#include <string>
+#include <utility>
+#include <vector>
 
 namespace semfuse::fusion {
 
@@ -23,6 +26,13 @@ struct CloudFusionConfig {
   /// Eq. 2 image weight. 0.5 trusts LiDAR and image segmentation alike, as the paper's linear
   /// combination does without a learnt weight.
   float w_img = 0.5f;
+  /// Per-class eq. 2 image weights (not in the paper), by taxonomy class name: a class the image
+  /// network knows better than the LiDAR network (small, colourful: people) gets more weight, one
+  /// the LiDAR sees better (thin, geometric: poles) less. Classes not named keep w_img. The
+  /// pipeline resolves the names into w_img_per_class with its taxonomy.
+  std::vector<std::pair<std::string, float>> class_w_img;
+  /// w_img per taxonomy class (empty: w_img for every class); set from class_w_img.
+  std::vector<float> w_img_per_class;
   /// Eq. 2's pooling (not in the paper: log-linear). Linear by default, as the paper.
   Pooling pooling = Pooling::kLinear;
   CameraCombination camera_combination = CameraCombination::kMean;

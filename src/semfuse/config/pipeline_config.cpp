@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <cmath>
 #include <limits>
 #include <sstream>
 
@@ -186,13 +187,42 @@ void read_runtime(const Reader& r, const YAML::Node& n, RuntimeConfig& t) {
 
 void read_cloud_fusion(const Reader& r, const YAML::Node& n, fusion::CloudFusionConfig& f) {
   r.keys(n,
-         {"w_img", "pooling", "camera_combination", "fuse_detections", "foreground_clustering",
-          "foreground_quantile", "depth_gap_m", "ground_test", "ground_margin_m", "occlusion",
-          "occlusion_cell_px", "occlusion_tolerance_m", "occlusion_tolerance_fraction",
-          "min_range_m", "max_range_m", "min_depth_m", "motion_compensation", "time_bins_per_scan",
+         {"w_img",
+          "class_w_img",
+          "pooling",
+          "camera_combination",
+          "fuse_detections",
+          "foreground_clustering",
+          "foreground_quantile",
+          "depth_gap_m",
+          "ground_test",
+          "ground_margin_m",
+          "occlusion",
+          "occlusion_cell_px",
+          "occlusion_tolerance_m",
+          "occlusion_tolerance_fraction",
+          "min_range_m",
+          "max_range_m",
+          "min_depth_m",
+          "motion_compensation",
+          "time_bins_per_scan",
           "validate_probabilities"},
          "cloud_fusion");
   r.num(n, "w_img", f.w_img, 0.f, 1.f);
+  if (const YAML::Node m = n["class_w_img"]; m && !m.IsNull()) {
+    ensure<InputError>(m.IsMap(),
+                       "{}: cloud_fusion.class_w_img must be a map class name -> image weight",
+                       where(r.src, m));
+    f.class_w_img.clear();
+    for (const auto& kv : m) {
+      const std::string name = as<std::string>(kv.first, r.src, "class_w_img", "a class name");
+      const float w = as<float>(kv.second, r.src, "class_w_img", "a number");
+      ensure<InputError>(std::isfinite(w) && w >= 0.f && w <= 1.f,
+                         "{}: cloud_fusion.class_w_img.{} must be in [0, 1], got {}",
+                         where(r.src, kv.second), name, w);
+      f.class_w_img.emplace_back(name, w);
+    }
+  }
   r.choice<fusion::Pooling>(
       n, "pooling",
       {{"linear", fusion::Pooling::kLinear}, {"log_linear", fusion::Pooling::kLogLinear}},

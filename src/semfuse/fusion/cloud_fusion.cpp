@@ -184,6 +184,14 @@ CloudFusion::CloudFusion(CloudFusionConfig config, std::size_t num_classes)
                      "cloud fusion: num_classes must be in [1, 255], got {}", num_classes);
   ensure<InputError>(c.w_img >= 0.f && c.w_img <= 1.f,
                      "cloud fusion: w_img must be in [0, 1], got {}", c.w_img);
+  ensure<InputError>(c.w_img_per_class.empty() || c.w_img_per_class.size() == num_classes,
+                     "cloud fusion: w_img_per_class has {} values for {} classes",
+                     c.w_img_per_class.size(), num_classes);
+  for (std::size_t k = 0; k < c.w_img_per_class.size(); ++k) {
+    ensure<InputError>(c.w_img_per_class[k] >= 0.f && c.w_img_per_class[k] <= 1.f,
+                       "cloud fusion: the image weight of class {} must be in [0, 1], got {}", k,
+                       c.w_img_per_class[k]);
+  }
   ensure<InputError>(c.foreground_quantile >= 0.f && c.foreground_quantile <= 1.f,
                      "cloud fusion: foreground_quantile must be in [0, 1], got {}",
                      c.foreground_quantile);
@@ -952,18 +960,22 @@ namespace {
 
 /// Eq. 2 into `out` (which may be `lidar` or `image`): linear, or its log-linear variant
 /// c ∝ c_lidar^(1 − w)·c_img^w (probabilities floored at 1e-6 so that one zero does not veto a
-/// class outright, then normalised).
-void pool_rows(const float* lidar, const float* image, float w, Pooling pooling, std::size_t C,
-               float* out) {
-  if (pooling == Pooling::kLinear) {
+/// class outright, then normalised). With per-class weights (w_class, else w for every class)
+/// the linear rows no longer sum to 1 and are normalised too.
+void pool_rows(const float* lidar, const float* image, float w, const float* w_class,
+               Pooling pooling, std::size_t C, float* out) {
+  if (pooling == Pooling::kLinear && w_class == nullptr) {
     for (std::size_t c = 0; c < C; ++c) out[c] = (1.f - w) * lidar[c] + w * image[c];
     return;
   }
   constexpr float kFloor = 1e-6f;
   float sum = 0.f;
   for (std::size_t c = 0; c < C; ++c) {
-    out[c] = std::exp((1.f - w) * std::log(std::max(lidar[c], kFloor)) +
-                      w * std::log(std::max(image[c], kFloor)));
+    const float wc = w_class != nullptr ? w_class[c] : w;
+    out[c] = pooling == Pooling::kLinear
+                 ? (1.f - wc) * lidar[c] + wc * image[c]
+                 : std::exp((1.f - wc) * std::log(std::max(lidar[c], kFloor)) +
+                            wc * std::log(std::max(image[c], kFloor)));
     sum += out[c];
   }
   const float inv = 1.f / sum;
@@ -977,6 +989,7 @@ void CloudFusion::fuse_camera_rows(const ClassProbabilities* lidar,
   // Eq. 2: c_fused = (1 − w_img)·c_lidar + w_img·c_img (or log-linear: pool_rows).
   const std::size_t C = classes_;
   const float wi = config_.w_img;
+  const float* w_class = config_.w_img_per_class.empty() ? nullptr : config_.w_img_per_class.data();
   const Pooling pooling = config_.pooling;
   const bool mean = config_.camera_combination == CameraCombination::kMean;
   for (std::size_t k = 0; k < cameras.size(); ++k) {
@@ -997,7 +1010,7 @@ void CloudFusion::fuse_camera_rows(const ClassProbabilities* lidar,
         std::copy_n(c_img, C, row);
       } else {
         const float* prev = fresh ? lidar->row(p) : row;
-        pool_rows(prev, c_img, wi, pooling, C, row);  // eq. 2
+        pool_rows(prev, c_img, wi, w_class, pooling, C, row);  // eq. 2
       }
       ++acc_count_[slot];
       acc_bits_[slot] |= bit;
@@ -1009,7 +1022,7 @@ void CloudFusion::fuse_camera_rows(const ClassProbabilities* lidar,
       const float inv = 1.f / static_cast<float>(acc_count_[s]);
       for (std::size_t c = 0; c < C; ++c) row[c] *= inv;  // mean over the cameras
       if (lidar != nullptr)
-        pool_rows(lidar->row(acc_point_[s]), row, wi, pooling, C, row);  // eq. 2
+        pool_rows(lidar->row(acc_point_[s]), row, wi, w_class, pooling, C, row);  // eq. 2
     }
   }
 }

@@ -246,6 +246,16 @@ struct Runtime::Impl {
     cf.threads = cfg.runtime.stage_threads;
     // Points no source informed are "unlabeled", not the arg-max of a uniform row (class 0).
     if (cf.unobserved_label < 0) cf.unobserved_label = *tax.ignore_label();
+    if (!cf.class_w_img.empty()) {  // class names -> per-class eq. 2 weights
+      cf.w_img_per_class.assign(C, cf.w_img);
+      for (const auto& [name, w] : cf.class_w_img) {
+        const std::optional<Label> l = tax.find(name);
+        ensure<InputError>(l.has_value(),
+                           "cloud_fusion.class_w_img: '{}' is not a class of the taxonomy '{}'",
+                           name, tax.name());
+        cf.w_img_per_class[*l] = w;
+      }
+    }
     if (cfg.modules.cloud_fusion) {
       cf.fuse_detections =
           cf.fuse_detections && (cfg.modules.rgb_detection || cfg.modules.thermal_detection);
