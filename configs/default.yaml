@@ -21,7 +21,7 @@ models:                 # the networks (perception: models); "" = that model is 
   models_root: ""       # where model files live; "" = --models-root, $SEMFUSE_MODELS_ROOT,
                         #   else ../shared/data next to the repository
   lidar_segmenter: models/rangeds-os0-128x512/rangeds-os0-128x512.yaml  # range-image network
-  image_segmenter: models/imageds-sim-384x224/imageds-sim-384x224.yaml  # (224x128: lighter)
+  image_segmenter: models/imageds-sim-384x224/imageds-sim-384x224.yaml  # run at 448x256 (224x128: lighter)
   rgb_detector: models/tinydet-sim-224x128/tinydet-sim-224x128.yaml
   thermal_detector: ""  # "" = the RGB detector also runs on thermal images
   threads: 1            # inference threads per network (OpenCV DNN), 1..64
