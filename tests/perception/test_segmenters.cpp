@@ -11,6 +11,7 @@
 #include "semfuse/io/taxonomy_yaml.hpp"
 #include "semfuse/perception/image_segmenter.hpp"
 #include "semfuse/perception/lidar_segmenter.hpp"
+#include "semfuse/perception/planar_softmax.hpp"
 #include "test_support.hpp"
 
 namespace semfuse::perception {

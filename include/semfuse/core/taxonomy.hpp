@@ -76,6 +76,9 @@ class LabelMapping {
   [[nodiscard]] std::optional<Label> target(std::size_t native) const {
     return targets_.at(native);
   }
+  /// True when no native class is dropped: apply() then only adds rows up (no renormalisation
+  /// of a normalised row is needed, and it commutes with means of rows).
+  [[nodiscard]] bool maps_every_class() const { return maps_every_class_; }
 
   /// Native probability row (native_size values) → taxonomy row (taxonomy_size values).
   void apply(const float* native, float* out) const;
@@ -86,6 +89,7 @@ class LabelMapping {
   std::vector<std::string> native_names_;
   std::vector<std::optional<Label>> targets_;
   std::size_t taxonomy_size_ = 0;
+  bool maps_every_class_ = true;
 };
 
 }  // namespace semfuse

@@ -30,7 +30,7 @@ class ImageSegmenter {
  private:
   ImageSegmenterConfig config_;
   std::unique_ptr<InferenceBackend> backend_;
-  cv::Mat blob_, matched_, native_, mapped_;
+  cv::Mat blob_, matched_, softmax_scratch_, mapped_;
 };
 
 /// Affine per-channel colour transfer: each channel of `bgr` gets the mean / std of `target`
@@ -39,14 +39,5 @@ class ImageSegmenter {
 
 /// Per-channel mean / std (RGB order, 0..255) of an 8-bit BGR image.
 [[nodiscard]] ColorStatistics color_statistics(const cv::Mat& bgr);
-
-/// Per-pixel softmax over the C planes of n pixels (planar, as a network writes them; with
-/// logits = false the planes already hold probabilities) mapped into the taxonomy: out gets n
-/// rows of mapping.taxonomy_size() values. The same as softmax() and LabelMapping::apply() per
-/// pixel, but in blocks of pixels so that max, exp (cv::exp, SIMD) and sums run along contiguous
-/// memory. A pixel with non-finite values gets a uniform row, as normalize() gives it. scratch is
-/// reused between calls.
-void planar_softmax_to_taxonomy(const float* planes, std::size_t n, const LabelMapping& mapping,
-                                bool logits, cv::Mat* scratch, float* out);
 
 }  // namespace semfuse::perception

@@ -40,7 +40,6 @@ class LidarSegmenter {
   RangeImage image_;
   cv::Mat blob_, points_blob_;
   std::vector<float> pixel_probs_;  // H·W × C native (or taxonomy classes), interleaved
-  bool mapping_is_total_ = true;    // every native class maps to a taxonomy class
 };
 
 /// Builds the normalised 1×5×H×W network input of a range image (empty pixels are 0).
@@ -61,7 +60,7 @@ void back_project(const RangeImage& image, const std::vector<float>& pixel_probs
 /// (image.point_index ≥ 0) are computed — back_project reads no other — in planar vector loops.
 /// With a mapping (it must map every native class: LabelMapping::apply then only adds rows up) the
 /// rows are written in the taxonomy (H·W × mapping->taxonomy_size()); then the back-projection's
-/// means need no mapping pass, and a pixel with a non-finite score gets a uniform row. Rows are
+/// means need no mapping pass. A pixel with a non-finite score gets a uniform row. Rows are
 /// normalised only by the softmax: with scores that already are probabilities, map afterwards.
 void filled_pixel_probabilities(const RangeImage& image, const float* scores, std::size_t classes,
                                 bool scores_are_probabilities, std::vector<float>* pixel_probs,

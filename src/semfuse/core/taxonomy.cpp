@@ -79,6 +79,7 @@ LabelMapping::LabelMapping(std::vector<std::string> native_names,
     ensure<InputError>(!targets_[i] || *targets_[i] < taxonomy_size_,
                        "label mapping: native class '{}' maps to index {} of a {}-class taxonomy",
                        native_names_[i], targets_[i] ? *targets_[i] : 0, taxonomy_size_);
+    maps_every_class_ = maps_every_class_ && targets_[i].has_value();
   }
 }
 

@@ -2,71 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
-#include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "semfuse/core/error.hpp"
+#include "semfuse/perception/planar_softmax.hpp"
 
 namespace semfuse::perception {
-
-void planar_softmax_to_taxonomy(const float* L, std::size_t n, const LabelMapping& mapping,
-                                bool logits, cv::Mat* scratch, float* out) {
-  constexpr std::size_t kBlock = 256;
-  const std::size_t C = mapping.native_size(), T = mapping.taxonomy_size();
-  bool all_mapped = true;
-  for (std::size_t c = 0; c < C; ++c) all_mapped = all_mapped && mapping.target(c).has_value();
-  scratch->create(static_cast<int>(C + 2), static_cast<int>(kBlock), CV_32F);
-  float* inv = scratch->ptr<float>(static_cast<int>(C));
-  float* bad = scratch->ptr<float>(static_cast<int>(C + 1));  // NaN where a value is not finite
-  const float uniform = 1.f / static_cast<float>(T);
-  for (std::size_t p0 = 0; p0 < n; p0 += kBlock) {
-    const std::size_t k = std::min(kBlock, n - p0);
-    cv::Mat e = (*scratch)(cv::Rect(0, 0, static_cast<int>(k), static_cast<int>(C)));
-    std::fill_n(bad, k, 0.f);
-    for (std::size_t c = 0; c < C; ++c) {
-      const float* src = L + c * n + p0;
-      float* r = e.ptr<float>(static_cast<int>(c));
-      for (std::size_t i = 0; i < k; ++i) {
-        r[i] = src[i];
-        bad[i] += src[i] * 0.f;  // stays 0 unless a value is NaN or infinite (cv::exp clamps)
-      }
-    }
-    if (logits) {
-      std::copy_n(e.ptr<float>(0), k, inv);  // per-pixel max first
-      for (std::size_t c = 1; c < C; ++c) {
-        const float* r = e.ptr<float>(static_cast<int>(c));
-        for (std::size_t i = 0; i < k; ++i) inv[i] = std::max(inv[i], r[i]);
-      }
-      for (std::size_t c = 0; c < C; ++c) {
-        float* r = e.ptr<float>(static_cast<int>(c));
-        for (std::size_t i = 0; i < k; ++i) r[i] -= inv[i];
-      }
-      cv::exp(e, e);
-    }
-    std::fill_n(inv, k, 0.f);  // then 1 / sum
-    for (std::size_t c = 0; c < C; ++c) {
-      const float* r = e.ptr<float>(static_cast<int>(c));
-      for (std::size_t i = 0; i < k; ++i) inv[i] += r[i];
-    }
-    for (std::size_t i = 0; i < k; ++i) inv[i] = 1.f / inv[i];
-    float* o = out + p0 * T;
-    std::fill_n(o, k * T, 0.f);
-    for (std::size_t c = 0; c < C; ++c) {
-      const std::optional<Label> t = mapping.target(c);
-      if (!t) continue;
-      const float* r = e.ptr<float>(static_cast<int>(c));
-      for (std::size_t i = 0; i < k; ++i) o[i * T + *t] += r[i] * inv[i];
-    }
-    for (std::size_t i = 0; i < k; ++i) {
-      float* row = o + i * T;
-      if (bad[i] != 0.f || !std::isfinite(inv[i]) || !(inv[i] > 0.f)) {
-        std::fill_n(row, T, uniform);  // non-finite or all-zero input
-      } else if (!all_mapped || !logits) {
-        normalize(row, T);  // dropped native classes, or probabilities out of range
-      }
-    }
-  }
-}
 
 ColorStatistics color_statistics(const cv::Mat& bgr) {
   cv::Scalar mean, stddev;
@@ -155,7 +96,8 @@ void ImageSegmenter::segment(const cv::Mat& image, ProbabilityImage* out) {
   const std::size_t T = config_.mapping.taxonomy_size();
   mapped_.create(h, w, CV_32FC(static_cast<int>(T)));
   planar_softmax_to_taxonomy(logits.ptr<float>(), static_cast<std::size_t>(h) * w, config_.mapping,
-                             !config_.outputs_are_probabilities, &native_, mapped_.ptr<float>());
+                             !config_.outputs_are_probabilities, &softmax_scratch_,
+                             mapped_.ptr<float>());
   // The part of the network output that shows the image (letterbox padding is cut off)
   const double out_per_in_x = static_cast<double>(w) / config_.input.width;
   const double out_per_in_y = static_cast<double>(h) / config_.input.height;

@@ -4,11 +4,10 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
-#include <limits>
-#include <opencv2/core/hal/hal.hpp>
 
 #include "semfuse/core/error.hpp"
 #include "semfuse/perception/mininet_input.hpp"
+#include "semfuse/perception/planar_softmax.hpp"
 
 namespace semfuse::perception {
 
@@ -121,11 +120,9 @@ void filled_pixel_probabilities(const RangeImage& image, const float* scores, st
   const std::size_t P = image.pixels();
   const std::size_t T = mapping != nullptr ? mapping->taxonomy_size() : classes;
   if (mapping != nullptr) {
-    ensure(mapping->native_size() == classes, "pixel mapping of {} native classes for {} scores",
-           mapping->native_size(), classes);
-    for (std::size_t c = 0; c < classes; ++c) {
-      ensure(mapping->target(c).has_value(), "pixel mapping drops native class {}", c);
-    }
+    ensure(mapping->native_size() == classes && mapping->maps_every_class(),
+           "a pixel mapping must map each of the {} native classes ({} given, total: {})", classes,
+           mapping->native_size(), mapping->maps_every_class());
   }
   pixel_probs->resize(P * T);
   std::vector<std::uint32_t> filled;
@@ -135,50 +132,28 @@ void filled_pixel_probabilities(const RangeImage& image, const float* scores, st
   }
   const std::size_t F = filled.size();
   // Planar over the filled pixels (C rows of F), so that max, exp and sums run as vector loops.
-  std::vector<float> planes(classes * F), peak(F, -std::numeric_limits<float>::infinity()),
-      sum(F, 0.f), bad(mapping != nullptr ? F : 0, 0.f);
+  std::vector<float> planes(classes * F), inv(F), bad(F);
   for (std::size_t c = 0; c < classes; ++c) {
     const float* src = scores + c * P;
     float* dst = planes.data() + c * F;
     for (std::size_t j = 0; j < F; ++j) dst[j] = src[filled[j]];
-    if (mapping != nullptr) {  // stays 0 unless a score is NaN or infinite (exp32f clamps)
-      for (std::size_t j = 0; j < F; ++j) bad[j] += dst[j] * 0.f;
-    }
   }
-  if (!scores_are_probabilities && F > 0) {
-    for (std::size_t c = 0; c < classes; ++c) {
-      const float* v = planes.data() + c * F;
-      for (std::size_t j = 0; j < F; ++j) peak[j] = std::max(peak[j], v[j]);
-    }
-    for (std::size_t c = 0; c < classes; ++c) {
-      float* v = planes.data() + c * F;
-      for (std::size_t j = 0; j < F; ++j) v[j] -= peak[j];
-      cv::hal::exp32f(v, v, static_cast<int>(F));
-      for (std::size_t j = 0; j < F; ++j) sum[j] += v[j];
-    }
-    for (std::size_t j = 0; j < F; ++j) sum[j] = 1.f / sum[j];
-    for (std::size_t c = 0; c < classes; ++c) {
-      float* v = planes.data() + c * F;
-      for (std::size_t j = 0; j < F; ++j) v[j] *= sum[j];
-    }
-  }
+  softmax_planes(planes.data(), F, F, classes, !scores_are_probabilities, inv.data(), bad.data());
   float* out = pixel_probs->data();
-  if (mapping == nullptr) {
-    for (std::size_t j = 0; j < F; ++j) {
-      float* dst = out + static_cast<std::size_t>(filled[j]) * classes;
-      for (std::size_t c = 0; c < classes; ++c) dst[c] = planes[c * F + j];
-    }
-    return;
-  }
   const float uniform = 1.f / static_cast<float>(T);
   for (std::size_t j = 0; j < F; ++j) {
     float* dst = out + static_cast<std::size_t>(filled[j]) * T;
-    if (bad[j] != 0.f) {
+    if (bad[j] != 0.f) {  // a NaN / infinite score: unknown
       std::fill(dst, dst + T, uniform);
       continue;
     }
-    std::fill(dst, dst + T, 0.f);
-    for (std::size_t c = 0; c < classes; ++c) dst[*mapping->target(c)] += planes[c * F + j];
+    const float s = scores_are_probabilities ? 1.f : inv[j];  // probabilities stay as given
+    if (mapping == nullptr) {
+      for (std::size_t c = 0; c < classes; ++c) dst[c] = planes[c * F + j] * s;
+    } else {
+      std::fill(dst, dst + T, 0.f);
+      for (std::size_t c = 0; c < classes; ++c) dst[*mapping->target(c)] += planes[c * F + j] * s;
+    }
   }
 }
 
@@ -191,9 +166,6 @@ LidarSegmenter::LidarSegmenter(LidarSegmenterConfig config)
       config_.mapping.native_size(), config_.native_names.size());
   ensure<InputError>(config_.knn_window >= 1 && config_.knn_window % 2 == 1,
                      "{}: knn_window = {} must be odd and positive", m, config_.knn_window);
-  for (std::size_t c = 0; c < config_.mapping.native_size(); ++c) {
-    mapping_is_total_ = mapping_is_total_ && config_.mapping.target(c).has_value();
-  }
   backend_ = std::make_unique<InferenceBackend>(config_.files);
   if (config_.check_on_load) {
     image_ = projection_.project(PointCloud{});
@@ -232,7 +204,7 @@ ClassProbabilities LidarSegmenter::segment(const PointCloud& points_L) {
   // native class has a taxonomy class, mapping (a sum of rows) commutes with the back-projection's
   // means and softmax rows need no normalisation: the pixels are mapped first (fewer rows than
   // points, no second pass). Otherwise back-projection, then LabelMapping::apply.
-  const bool map_pixels = mapping_is_total_ && !config_.outputs_are_probabilities;
+  const bool map_pixels = config_.mapping.maps_every_class() && !config_.outputs_are_probabilities;
   filled_pixel_probabilities(image_, o.ptr<float>(), C, config_.outputs_are_probabilities,
                              &pixel_probs_, map_pixels ? &config_.mapping : nullptr);
   ClassProbabilities out;
