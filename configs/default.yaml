@@ -99,6 +99,12 @@ map:                    # paper eq. 6-13 (see docs/map.md)
   outside_horizon: free # free | report_empty
   clamp: false          # clamp log-probabilities so the map can follow change
   clamp_min_probability: 0.001
+  observation_weight:   # tempered Bayes: each point's log-probabilities times w in [min_weight, 1]
+    enabled: true
+    full_range_m: 10    # w = 1 up to this range, then (full_range_m / range)^range_exponent
+    range_exponent: 2
+    without_camera: 0.3 # times this where no camera contributed to the point
+    min_weight: 0.05
 
 output:                 # what `semfuse run` writes into --out
   clouds: true          # clouds/<frame>.ply (binary LE: x y z, label, red green blue, confidence)

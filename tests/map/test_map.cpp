@@ -17,6 +17,7 @@
 #include "semfuse/io/ply.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
 #include "semfuse/map/detail/map_file_format.hpp"
+#include "semfuse/map/observation_weights.hpp"
 #include "semfuse/map/semantic_map.hpp"
 
 namespace semfuse::map {
@@ -710,6 +711,162 @@ TEST(SemanticMap, ExtractedCloudRoundTripsThroughPly) {
     EXPECT_EQ(map.count_at(map.voxel_center(v)), map.voxel_at(cloud.points.point(i))->count);
   }
   fs::remove(p);
+}
+
+// ---- tempered Bayes: observation weights ------------------------------------------------------
+
+TEST(SemanticMap, WeightedObservationIsTheLogOfTheMeanRowTimesTheMeanWeight) {
+  // Two points in one voxel, weights 0.2 and 0.6: the observation is 0.4 · log(mean row), so
+  // from the uniform prior the voxel holds mean_row^0.4, renormalised.
+  SemanticMap map(MapConfig{}, kC);
+  const auto a = confident(3, 0.01f);
+  const auto b = confident(5, 0.02f);
+  Scan s = single_point(0.1f, 0.1f, 0.1f, a);
+  s.points.push_back(0.2f, 0.1f, 0.1f);
+  s.probs.resize(2, kC);
+  std::copy(a.begin(), a.end(), s.probs.row(0));
+  std::copy(b.begin(), b.end(), s.probs.row(1));
+  const std::vector<float> w = {0.2f, 0.6f};
+  const IntegrateResult r = map.integrate(s.points, s.probs, w, 0, 0);
+  EXPECT_EQ(r.points_integrated, 2u);
+  std::vector<double> expect(kC);
+  double sum = 0.0;
+  for (std::size_t c = 0; c < kC; ++c) sum += expect[c] = std::pow(0.5 * (a[c] + b[c]), 0.4);
+  const auto v = map.voxel_at({0.1f, 0.1f, 0.1f});
+  ASSERT_TRUE(v);
+  EXPECT_EQ(v->count, 2u);
+  for (std::size_t c = 0; c < kC; ++c) EXPECT_NEAR(v->probabilities[c], expect[c] / sum, 4e-3);
+}
+
+TEST(SemanticMap, WeightsOfOneGiveExactlyTheUnweightedMap) {
+  std::mt19937 rng(5);
+  SemanticMap plain({.mode = HorizonMode::both, .window_scans = 3}, kC);
+  SemanticMap weighted({.mode = HorizonMode::both, .window_scans = 3}, kC);
+  for (int k = 0; k < 6; ++k) {
+    const Scan s = random_scan(rng, 700, -0.5f, 0.5f);  // ~11 points a voxel
+    const std::vector<float> ones(s.points.size(), 1.f);
+    (void)plain.integrate(s.points, s.probs, k, k);
+    (void)weighted.integrate(s.points, s.probs, ones, k, k);
+  }
+  for (const Horizon h : {Horizon::infinite, Horizon::window}) {
+    const SemanticCloud a = plain.extract(h), b = weighted.extract(h);
+    ASSERT_EQ(a.size(), b.size());
+    EXPECT_EQ(a.probabilities.storage(), b.probabilities.storage());
+  }
+}
+
+TEST(SemanticMap, ANearConfidentObservationOutweighsManyDownWeightedOnes) {
+  // Five far scans say class 1, one near scan says class 4: plain Bayes keeps class 1, with the
+  // far scans at weight 0.1 the near one decides.
+  const auto far = confident(1, 0.02f);
+  const auto near = confident(4, 0.02f);
+  SemanticMap plain(MapConfig{}, kC), tempered(MapConfig{}, kC);
+  const std::vector<float> w_far = {0.1f}, w_near = {1.f};
+  for (int k = 0; k < 5; ++k) {
+    const Scan s = single_point(0.1f, 0.1f, 0.1f, far);
+    (void)plain.integrate(s.points, s.probs, k, k);
+    (void)tempered.integrate(s.points, s.probs, w_far, k, k);
+  }
+  const Scan s = single_point(0.1f, 0.1f, 0.1f, near);
+  (void)plain.integrate(s.points, s.probs, 5, 5);
+  (void)tempered.integrate(s.points, s.probs, w_near, 5, 5);
+  EXPECT_EQ(plain.label_at({0.1f, 0.1f, 0.1f}, Horizon::infinite), Label{1});
+  EXPECT_EQ(tempered.label_at({0.1f, 0.1f, 0.1f}, Horizon::infinite), Label{4});
+}
+
+TEST(SemanticMap, AZeroWeightKeepsTheVoxelButMovesNothing) {
+  SemanticMap map(MapConfig{}, kC);
+  const Scan s = single_point(0.1f, 0.1f, 0.1f, confident(2, 0.01f));
+  const std::vector<float> zero = {0.f};
+  (void)map.integrate(s.points, s.probs, zero, 0, 0);
+  const auto v = map.voxel_at({0.1f, 0.1f, 0.1f});
+  ASSERT_TRUE(v);
+  EXPECT_EQ(v->count, 1u);
+  for (float p : v->probabilities) EXPECT_NEAR(p, 1.f / kC, 1e-4);
+}
+
+TEST(SemanticMap, BadWeightsAreSkippedCountedOrNamed) {
+  SemanticMap map(MapConfig{}, kC);
+  Scan s;
+  const auto good = confident(2, 0.01f);
+  s.probs.resize(4, kC);
+  for (int i = 0; i < 4; ++i) {
+    s.points.push_back(0.1f + 0.3f * float(i), 0.1f, 0.1f);
+    std::copy(good.begin(), good.end(), s.probs.row(i));
+  }
+  const std::vector<float> w = {0.5f, std::nanf(""), -0.1f, 1.5f};
+  const IntegrateResult r = map.integrate(s.points, s.probs, w, 0, 0);
+  EXPECT_EQ(r.points_integrated, 1u);
+  EXPECT_EQ(r.skipped_bad_weight, 3u);
+  EXPECT_EQ(r.points_skipped(), 3u);
+  EXPECT_EQ(map.size(), 1u);
+
+  const std::vector<float> short_w = {1.f};
+  try {
+    (void)map.integrate(s.points, s.probs, short_w, 1, 1);
+    ADD_FAILURE() << "expected InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("1 observation weights for 4 points"), std::string::npos)
+        << e.what();
+  }
+  EXPECT_EQ(map.scans_integrated(), 1u);
+
+  SemanticMap strict({.bad_input = BadInput::error}, kC);
+  try {
+    (void)strict.integrate(s.points, s.probs, w, 0, 0);
+    ADD_FAILURE() << "expected InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("point 1 has an observation weight"), std::string::npos)
+        << e.what();
+  }
+  EXPECT_EQ(strict.size(), 0u);
+}
+
+TEST(ObservationWeights, FallOffWithRangeAndWithoutACamera) {
+  PointCloud p;
+  p.push_back(3.f, 4.f, 0.f);    // 5 m
+  p.push_back(0.f, 20.f, 0.f);   // 20 m
+  p.push_back(0.f, 0.f, -20.f);  // 20 m, LiDAR only
+  p.push_back(200.f, 0.f, 0.f);  // 200 m: the floor
+  p.push_back(std::nanf(""), 0.f, 0.f);
+  const std::vector<std::uint16_t> src = {kSourceLidar, kSourceLidar | camera_source_bit(0),
+                                          kSourceLidar, camera_source_bit(2), kSourceLidar};
+  ObservationWeighting cfg{.enabled = true,
+                           .full_range_m = 10.f,
+                           .range_exponent = 2.f,
+                           .without_camera = 0.5f,
+                           .min_weight = 0.01f};
+  std::vector<float> w;
+  observation_weights(p, src, cfg, w);
+  ASSERT_EQ(w.size(), 5u);
+  EXPECT_FLOAT_EQ(w[0], 0.5f);         // near, but no camera
+  EXPECT_FLOAT_EQ(w[1], 0.25f);        // (10 / 20)^2, a camera confirmed it
+  EXPECT_FLOAT_EQ(w[2], 0.125f);       // both factors
+  EXPECT_FLOAT_EQ(w[3], 0.01f);        // (10 / 200)^2 = 0.0025, bounded below
+  EXPECT_FLOAT_EQ(w[4], 1.f);          // the map skips the point itself
+  observation_weights(p, {}, cfg, w);  // sources unknown: no camera factor
+  EXPECT_FLOAT_EQ(w[0], 1.f);
+  EXPECT_FLOAT_EQ(w[2], 0.25f);
+  cfg.range_exponent = 1.f;
+  observation_weights(p, {}, cfg, w);
+  EXPECT_FLOAT_EQ(w[1], 0.5f);  // 10 / 20
+  EXPECT_FLOAT_EQ(w[3], 0.05f);
+
+  const std::vector<std::uint16_t> short_src = {kSourceLidar};
+  EXPECT_THROW(observation_weights(p, short_src, cfg, w), InputError);
+  for (auto bad :
+       {ObservationWeighting{.full_range_m = 0.f}, ObservationWeighting{.range_exponent = -1.f},
+        ObservationWeighting{.without_camera = 0.f}, ObservationWeighting{.min_weight = 2.f}}) {
+    EXPECT_THROW(validate_weighting(bad), InputError);
+  }
+  try {
+    validate_weighting({.without_camera = 1.5f});
+    ADD_FAILURE() << "expected InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("map.observation_weight.without_camera"),
+              std::string::npos)
+        << e.what();
+  }
 }
 
 }  // namespace

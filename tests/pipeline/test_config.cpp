@@ -28,6 +28,21 @@ TEST(PipelineConfig, ShippedConfigsLoad) {
       load_pipeline_config(std::string(SEMFUSE_SOURCE_DIR) + "/configs/default.yaml");
   EXPECT_EQ(d.map.mode, map::HorizonMode::both);
   EXPECT_EQ(d.runtime.threads, 2);
+  // The map's observation weights of the shipped file are the built-in defaults (semfuse demo
+  // without --config runs the same map).
+  const PipelineConfig builtin;
+  EXPECT_TRUE(d.map_weighting.enabled);
+  EXPECT_EQ(d.map_weighting.enabled, builtin.map_weighting.enabled);
+  EXPECT_FLOAT_EQ(d.map_weighting.full_range_m, builtin.map_weighting.full_range_m);
+  EXPECT_FLOAT_EQ(d.map_weighting.range_exponent, builtin.map_weighting.range_exponent);
+  EXPECT_FLOAT_EQ(d.map_weighting.without_camera, builtin.map_weighting.without_camera);
+  EXPECT_FLOAT_EQ(d.map_weighting.min_weight, builtin.map_weighting.min_weight);
+  const PipelineConfig off =
+      parse_pipeline_config("map:\n  observation_weight:\n    enabled: false\n", "t.yaml");
+  EXPECT_FALSE(off.map_weighting.enabled);
+  const std::string e = error_of("map:\n  observation_weight:\n    full_range: 5\n");
+  EXPECT_NE(e.find("full_range"), std::string::npos) << e;
+  EXPECT_NE(e.find("test.yaml:3"), std::string::npos) << e;
   const PipelineConfig k =
       load_pipeline_config(std::string(SEMFUSE_SOURCE_DIR) + "/configs/kitti-object.yaml");
   EXPECT_EQ(k.perception, PerceptionKind::kModels);

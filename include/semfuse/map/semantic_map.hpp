@@ -36,12 +36,14 @@ struct IntegrateResult {
   std::size_t skipped_non_finite_point = 0;   ///< NaN / Inf coordinates
   std::size_t skipped_bad_probabilities = 0;  ///< non-finite, negative or not summing to ~1
   std::size_t skipped_out_of_range = 0;       ///< beyond ±2^20 voxels from the origin
+  std::size_t skipped_bad_weight = 0;         ///< observation weight non-finite or outside [0, 1]
   std::size_t voxels_touched = 0;             ///< voxels updated by this scan
   std::size_t voxels_created = 0;             ///< of those, new voxels
   std::size_t voxels_expired = 0;        ///< voxels that left the horizon (freed or window folded)
   std::size_t window_scans_evicted = 0;  ///< per-voxel window entries dropped or folded
   [[nodiscard]] std::size_t points_skipped() const {
-    return skipped_non_finite_point + skipped_bad_probabilities + skipped_out_of_range;
+    return skipped_non_finite_point + skipped_bad_probabilities + skipped_out_of_range +
+           skipped_bad_weight;
   }
 };
 
@@ -99,6 +101,12 @@ class SemanticMap {
   /// Throws InputError on mismatched sizes or class count (map untouched).
   IntegrateResult integrate(const PointCloud& points_W, const ClassProbabilities& probabilities,
                             std::uint64_t scan_id, Stamp stamp);
+  /// Tempered Bayes: as above, with one observation weight per point in [0, 1] (empty = all 1).
+  /// A voxel's observation of this scan is w̄ · log p̄ (eq. 8 times the mean weight w̄ of its
+  /// points): a less reliable measurement moves the estimate less (w = 0: not at all, though the
+  /// voxel and its point count are still kept). Weights of another length throw InputError.
+  IntegrateResult integrate(const PointCloud& points_W, const ClassProbabilities& probabilities,
+                            std::span<const float> weights, std::uint64_t scan_id, Stamp stamp);
 
   [[nodiscard]] const MapConfig& config() const;
   [[nodiscard]] std::size_t num_classes() const;

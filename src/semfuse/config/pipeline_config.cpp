@@ -276,11 +276,23 @@ void read_image_fusion(const Reader& r, const YAML::Node& n, fusion::ImageFusion
                      "{}: image_fusion.min_depth_m must be below max_depth_m", where(r.src, n));
 }
 
-void read_map(const Reader& r, const YAML::Node& n, map::MapConfig& m) {
+void read_observation_weight(const Reader& r, const YAML::Node& n, map::ObservationWeighting& w) {
+  r.keys(n, {"enabled", "full_range_m", "range_exponent", "without_camera", "min_weight"},
+         "map.observation_weight");
+  r.flag(n, "enabled", w.enabled);
+  r.num(n, "full_range_m", w.full_range_m, 0.01f, 1e4f);
+  r.num(n, "range_exponent", w.range_exponent, 0.f, 8.f);
+  r.num(n, "without_camera", w.without_camera, 1e-3f, 1.f);
+  r.num(n, "min_weight", w.min_weight, 1e-3f, 1.f);
+}
+
+void read_map(const Reader& r, const YAML::Node& n, map::MapConfig& m,
+              map::ObservationWeighting& w) {
   r.keys(n,
          {"voxel_size_m", "mode", "window_scans", "window_seconds", "outside_horizon", "clamp",
-          "clamp_min_probability"},
+          "clamp_min_probability", "observation_weight"},
          "map");
+  if (const YAML::Node ow = n["observation_weight"]) read_observation_weight(r, ow, w);
   r.num(n, "voxel_size_m", m.voxel_size_m, 0.01f, 100.f);
   r.choice<map::HorizonMode>(n, "mode",
                              {{"infinite", map::HorizonMode::infinite},
@@ -357,7 +369,7 @@ PipelineConfig parse_pipeline_config_checked(const std::string& text, const std:
   if (const YAML::Node n = root["runtime"]) read_runtime(r, n, c.runtime);
   if (const YAML::Node n = root["cloud_fusion"]) read_cloud_fusion(r, n, c.cloud_fusion);
   if (const YAML::Node n = root["image_fusion"]) read_image_fusion(r, n, c.image_fusion);
-  if (const YAML::Node n = root["map"]) read_map(r, n, c.map);
+  if (const YAML::Node n = root["map"]) read_map(r, n, c.map, c.map_weighting);
   if (const YAML::Node n = root["output"]) read_output(r, n, c.output);
   if (const YAML::Node n = root["eval"]) read_eval(r, n, c.eval);
   return c;

@@ -355,16 +355,22 @@ void update_blocks_lanes(MapStore& s, const std::uint32_t* order, std::uint32_t 
 
 /// Eq. 8 for every voxel of the scan at once: L_k = log of the merged observation (mean of its
 /// points' rows), floored, in storage units (1/16 nat for window entries, else 1/128).
-void merged_observations(MapStore& s, std::uint32_t Cp) {
+/// With weights, the log is scaled by the mean weight of the voxel's points (kept in the 4th lane
+/// of its position accumulator).
+void merged_observations(MapStore& s, std::uint32_t Cp, bool weighted) {
   const std::size_t na = s.n_acc;
   const std::uint32_t* const acc_count = s.acc_count.data();
   const float* const acc_prob = s.acc_prob.data();
+  const float* const acc_pos = s.acc_pos.data();
   const float floor_p = std::exp(kObservationFloorLog);
   const float units = s.layout.has_window ? kEntryUnitsPerNat : kBaseUnitsPerNat;
   for (std::size_t a = 0; a < na; ++a) {
     const float inv_k = 1.f / static_cast<float>(acc_count[a]);
+    // w̄ = sum / count exactly (all-1 weights give exactly the unweighted observation).
+    const float scale =
+        weighted ? units * (acc_pos[4 * a + 3] / static_cast<float>(acc_count[a])) : units;
     // Eq. 8: L_{i,k} = log P(l_i | X_k) (stored negated, in storage units).
-    observation_row(acc_prob + a * Cp, inv_k, floor_p, units, s.obs.data() + a * Cp, Cp);
+    observation_row(acc_prob + a * Cp, inv_k, floor_p, scale, s.obs.data() + a * Cp, Cp);
   }
 }
 
@@ -428,7 +434,7 @@ struct VoxelAccumulators {
 /// kCP = padded class count (0 = runtime): rows are read kCP wide, lanes >= C masked out.
 template <int kCP>
 void group_points(MapStore& s, const PointCloud& pts, const ClassProbabilities& probs,
-                  IntegrateResult& res) {
+                  std::span<const float> weights, IntegrateResult& res) {
   const std::size_t n = pts.size();
   const std::uint32_t C = s.classes;
   const std::uint32_t Cp = kCP > 0 ? static_cast<std::uint32_t>(kCP) : s.padded_classes;
@@ -449,7 +455,8 @@ void group_points(MapStore& s, const PointCloud& pts, const ClassProbabilities& 
   float* const acc_pos = s.acc_pos.data();
   // Rows are C wide; reading Cp values is safe for rows below safe_rows (later rows: a copy).
   const std::size_t safe_rows = total >= Cp ? (total - Cp) / C + 1 : 0;
-  std::size_t non_finite = 0, bad_rows = 0, out_of_range = 0, integrated = 0;
+  const float* const Wt = weights.empty() ? nullptr : weights.data();
+  std::size_t non_finite = 0, bad_rows = 0, out_of_range = 0, bad_weights = 0, integrated = 0;
   for (std::size_t i = 0; i < n; ++i) {
     const float x = X[i], y = Y[i], z = Z[i];
     const float fx = x * inv, fy = y * inv, fz = z * inv;
@@ -473,6 +480,11 @@ void group_points(MapStore& s, const PointCloud& pts, const ClassProbabilities& 
       ++bad_rows;
       continue;
     }
+    const float w = Wt != nullptr ? Wt[i] : 1.f;
+    if (!(w >= 0.f && w <= 1.f)) [[unlikely]] {  // false for NaN too
+      ++bad_weights;
+      continue;
+    }
     const auto ix = static_cast<std::int64_t>(std::floor(fx));
     const auto iy = static_cast<std::int64_t>(std::floor(fy));
     const auto iz = static_cast<std::int64_t>(std::floor(fz));
@@ -482,14 +494,16 @@ void group_points(MapStore& s, const PointCloud& pts, const ClassProbabilities& 
     acc_pos[4 * a + 0] += x - static_cast<float>(ix) * vs;
     acc_pos[4 * a + 1] += y - static_cast<float>(iy) * vs;
     acc_pos[4 * a + 2] += z - static_cast<float>(iz) * vs;
+    acc_pos[4 * a + 3] += w;
     ++integrated;
   }
   res.skipped_non_finite_point += non_finite;
   res.skipped_bad_probabilities += bad_rows;
   res.skipped_out_of_range += out_of_range;
+  res.skipped_bad_weight += bad_weights;
   res.points_integrated += integrated;
   s.n_acc = voxels.n_acc;
-  merged_observations(s, Cp);
+  merged_observations(s, Cp, Wt != nullptr);
 }
 
 }  // namespace
@@ -627,7 +641,8 @@ namespace {
 
 /// Throws InputError for inconsistent arrays, and (bad_input = error) naming the first bad point.
 void check_scan(const MapStore& s, const PointCloud& points_W,
-                const ClassProbabilities& probabilities, std::uint64_t scan_id) {
+                const ClassProbabilities& probabilities, std::span<const float> weights,
+                std::uint64_t scan_id) {
   const std::size_t n = points_W.size();
   const std::uint32_t C = s.classes;
   ensure<InputError>(points_W.y.size() == n && points_W.z.size() == n,
@@ -639,6 +654,9 @@ void check_scan(const MapStore& s, const PointCloud& points_W,
   ensure<InputError>(n == 0 || probabilities.classes() == C,
                      "map integrate (scan {}): probabilities have {} classes, the map has {}",
                      scan_id, probabilities.classes(), C);
+  ensure<InputError>(weights.empty() || weights.size() == n,
+                     "map integrate (scan {}): {} observation weights for {} points", scan_id,
+                     weights.size(), n);
   ensure<InputError>(s.scans.size() < std::numeric_limits<std::uint32_t>::max() - 1,
                      "map integrate: too many scans");
 
@@ -649,7 +667,8 @@ void check_scan(const MapStore& s, const PointCloud& points_W,
   const float* const Y = points_W.y.data();
   const float* const Z = points_W.z.data();
 
-  // Point status: 0 ok, 1 non-finite coordinate, 2 bad probabilities, 3 out of range.
+  // Point status: 0 ok, 1 non-finite coordinate, 2 bad probabilities, 3 out of range, 4 bad
+  // weight.
   const auto status = [&](std::size_t i) -> int {
     const float x = X[i], y = Y[i], z = Z[i];
     if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(z)) return 1;
@@ -665,6 +684,7 @@ void check_scan(const MapStore& s, const PointCloud& points_W,
           std::fabs(z * inv) < detail::kMaxIndex)) {
       return 3;
     }
+    if (!weights.empty() && !(weights[i] >= 0.f && weights[i] <= 1.f)) return 4;
     return 0;
   };
   if (s.config.bad_input == BadInput::error) {
@@ -674,7 +694,9 @@ void check_scan(const MapStore& s, const PointCloud& points_W,
       const char* what = st == 1   ? "has a non-finite coordinate"
                          : st == 2 ? "has a probability row that is negative, non-finite or "
                                      "does not sum to 1"
-                                   : "lies beyond ±2^20 voxels from the origin";
+                         : st == 3 ? "lies beyond ±2^20 voxels from the origin"
+                                   : "has an observation weight that is non-finite or outside "
+                                     "[0, 1]";
       fail<InputError>("map integrate (scan {}): point {} {}", scan_id, i, what);
     }
   }
@@ -750,19 +772,26 @@ detail::ShardStats expire_voxels(MapStore& s, std::uint32_t seq, Stamp stamp) {
 IntegrateResult SemanticMap::integrate(const PointCloud& points_W,
                                        const ClassProbabilities& probabilities,
                                        std::uint64_t scan_id, Stamp stamp) {
+  return integrate(points_W, probabilities, {}, scan_id, stamp);
+}
+
+IntegrateResult SemanticMap::integrate(const PointCloud& points_W,
+                                       const ClassProbabilities& probabilities,
+                                       std::span<const float> weights, std::uint64_t scan_id,
+                                       Stamp stamp) {
   MapStore& s = *store_;
-  check_scan(s, points_W, probabilities, scan_id);
+  check_scan(s, points_W, probabilities, weights, scan_id);
   IntegrateResult res;
   res.points_in = points_W.size();
 
   // 1. Group the scan's points by voxel (points of one scan in one voxel become one
   //    observation: the mean of their rows), and take the log of each merged row (eq. 8).
   if (s.padded_classes == 8) {
-    detail::group_points<8>(s, points_W, probabilities, res);
+    detail::group_points<8>(s, points_W, probabilities, weights, res);
   } else if (s.padded_classes == 16) {
-    detail::group_points<16>(s, points_W, probabilities, res);
+    detail::group_points<16>(s, points_W, probabilities, weights, res);
   } else {
-    detail::group_points<0>(s, points_W, probabilities, res);
+    detail::group_points<0>(s, points_W, probabilities, weights, res);
   }
 
   // 2. Register the scan (its sequence number is what window entries store).

@@ -26,6 +26,7 @@
 #include "semfuse/fusion/camera_coverage.hpp"
 #include "semfuse/fusion/cloud_fusion.hpp"
 #include "semfuse/fusion/image_fusion.hpp"
+#include "semfuse/map/observation_weights.hpp"
 #include "semfuse/map/semantic_map.hpp"
 #include "semfuse/pipeline/bounded_queue.hpp"
 #include "semfuse/pipeline/stage_stats.hpp"
@@ -85,7 +86,8 @@ struct CloudOut {
   fusion::CloudFusionResult fused;
   std::vector<FramePtr> frames;  ///< the camera frames used (kept alive for evaluation)
   std::vector<fusion::CameraObservation> observations;
-  PointCloud points_W;  ///< filled by the map stage
+  PointCloud points_W;             ///< filled by the map stage
+  std::vector<float> map_weights;  ///< observation weights of the map stage (when enabled)
   bool have_points_W = false;
   std::shared_ptr<const std::vector<map::VoxelInfo>> changed;  ///< map voxels after integration
   fusion::CameraCoverage coverage;  ///< of the RGB cameras' field of view (cloud stage)
@@ -157,6 +159,7 @@ struct Runtime::Impl {
   std::unique_ptr<fusion::CloudFusion> cloud_fusion, overlay_fusion;
   std::vector<std::unique_ptr<fusion::ImageFusion>> image_fusion;  ///< per camera
   std::unique_ptr<map::SemanticMap> semantic_map;
+  map::ObservationWeighting map_weighting;
 
   // Statistics.
   StageStats st_lidar{"lidar_segmentation"}, st_seg{"image_segmentation"}, st_det{"rgb_detection"},
@@ -279,6 +282,8 @@ struct Runtime::Impl {
       map::MapConfig mc = cfg.map;
       mc.num_threads = cfg.runtime.stage_threads;
       semantic_map = std::make_unique<map::SemanticMap>(mc, C);
+      map_weighting = cfg.map_weighting;
+      if (map_weighting.enabled) map::validate_weighting(map_weighting);
     }
     const std::size_t qcap = static_cast<std::size_t>(realtime ? cfg.runtime.realtime_queue_capacity
                                                                : cfg.runtime.queue_capacity);
@@ -597,8 +602,16 @@ struct Runtime::Impl {
       if (semantic_map) {
         StageTimer timer(st_map);
         transform_to_world(*o);
-        const map::IntegrateResult res = semantic_map->integrate(
-            o->points_W, o->fused.cloud.probabilities, o->scan->seq, o->scan->scan->cloud.stamp);
+        std::span<const float> weights;
+        if (map_weighting.enabled) {
+          // Ranges in the LiDAR frame; the camera bits tell which points a camera confirmed.
+          map::observation_weights(o->scan->scan->cloud, o->fused.cloud.sources, map_weighting,
+                                   o->map_weights);
+          weights = o->map_weights;
+        }
+        const map::IntegrateResult res =
+            semantic_map->integrate(o->points_W, o->fused.cloud.probabilities, weights,
+                                    o->scan->seq, o->scan->scan->cloud.stamp);
         map_points_skipped += res.points_skipped();
         timer.finish();
         if (options.map_updates) o->changed = changed_voxels(o->points_W);

@@ -346,7 +346,7 @@ class MapStore {
   std::vector<std::int32_t> local_slots;  // 64 per scan block: accumulator or −1
   std::vector<float> acc_prob;            // padded_classes per accumulator
   std::vector<std::int32_t> obs;          // observation −log p̄ in storage units, padded
-  std::vector<float> acc_pos;             // 4 per accumulator (x, y, z relative, unused)
+  std::vector<float> acc_pos;             // 4 per accumulator (x, y, z relative, weight sum)
   std::vector<std::uint32_t> acc_count;
   std::vector<std::uint32_t> shard_order;  // scan blocks sorted by shard
   std::vector<Block*> block_ptrs;          // per shard_order position, during an update
