@@ -187,10 +187,6 @@ def main():
     ap.add_argument("--row-noise-deg", type=float, default=0.0,
                     help="with --row-jitter: per-point elevation noise (sigma, degrees)")
     ap.add_argument("--intensity-gain", type=float, nargs=2, default=[0.7, 1.3])
-    ap.add_argument("--range-weight", type=float, default=0.0, metavar="A",
-                    help="weight each pixel's cross entropy by (range / 20 m)^A, clipped to "
-                    "[0.25, 4]: a LiDAR's points thin out as 1/r^2, so per point the far voxels "
-                    "of a map are underrepresented (0 = off)")
     args = ap.parse_args()
     rng = tc.start_training(args)
 
@@ -265,15 +261,7 @@ def main():
                           row_jitter_m=args.row_jitter, row_noise_deg=args.row_noise_deg,
                           intensity_gain=args.intensity_gain)
         logits = model(x)
-        if args.range_weight > 0:
-            r = x[:, 0] * float(std[0]) + float(mean[0])      # metres where filled
-            pw = torch.clamp((r / 20.0) ** args.range_weight, 0.25, 4.0)
-            ce = F.cross_entropy(logits, y, weight=wt, ignore_index=sd.IGNORE, reduction="none")
-            valid = (y != sd.IGNORE).float()
-            cw = wt[torch.clamp(y, 0, NC - 1)] * valid       # the class weights of the mean
-            loss = (ce * pw).sum() / (cw * pw).sum().clamp_min(1e-6)
-        else:
-            loss = F.cross_entropy(logits, y, weight=wt, ignore_index=sd.IGNORE)
+        loss = F.cross_entropy(logits, y, weight=wt, ignore_index=sd.IGNORE)
         if args.lovasz > 0:
             loss = loss + args.lovasz * lovasz_softmax(F.softmax(logits, 1), y)
         opt.zero_grad()
