@@ -17,12 +17,12 @@ input:
   mean: [21.2016, -0.2995, -1.0066, -7.2203, 0.1964]
   std: [10.0939, 16.0444, 14.4959, 5.5342, 0.1102]
   intensity_scale: 1.0     # simulator / Ouster remission 0..1
-projection:                # OS0-128, one row per beam, full turn (column 0 behind the sensor)
+projection:                # Ouster OS0-128, one row per beam, full turn (column 0 behind the sensor)
   row_mode: beam_table
   lidar: os0-128
   ring_stride: 1
   min_range_m: 0.3
-  max_range_m: 50
+  max_range_m: 50.0
 segmenter:
   outputs: logits
   back_projection: knn

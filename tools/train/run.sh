@@ -3,7 +3,7 @@
 # held-out seed 11, export ONNX + manifest into models/, measure speed, write the model card.
 #
 #   tools/train/run.sh lidar [MINUTES]     # models/rangeds-os0-128/  (default 65 + 25 min)
-#   tools/train/run.sh lidar512 [MINUTES]  # models/rangeds-os0-128x512/ (default 50 + 20 min)
+#   tools/train/run.sh lidar512 [MINUTES]  # models/rangeds-os0-128x512/ (default 50 + 20 + 30 min)
 #   tools/train/run.sh rgb [MINUTES]       # models/imageds-sim-224x128/      (default 50 min)
 #   tools/train/run.sh det [MINUTES]       # models/tinydet-sim-224x128/      (default 35 min)
 #   tools/train/run.sh rgb384 [MINUTES]    # models/imageds-sim-384x224/      (default 65 min)
@@ -111,14 +111,19 @@ $CMD2"
     R=tools/train/runs
     CMD1="nice -n 19 /usr/bin/python3 tools/train/train_lidar.py --out $R/lidar512 --minutes $MIN --arch '$ARCH' $OPT"
     CMD2="nice -n 19 /usr/bin/python3 tools/train/train_lidar.py --init $R/lidar512/last.pt --out $R/lidar512_ft --minutes 20 --lr 1e-3 --warmup 20 --rare-crop 0.6 --eval-every-min 8 --arch '$ARCH' $OPT"
+    CMD3="nice -n 19 /usr/bin/python3 tools/train/train_lidar.py --init $R/lidar512_ft/last.pt --out $R/lidar512_ft2 --minutes 30 --lr 5e-4 --warmup 20 --rare-crop 0.6 --eval-every-min 10 --arch '$ARCH' $OPT"
     $PY tools/train/train_lidar.py --out $R/lidar512 --minutes "$MIN" --arch "$ARCH" $OPT
     $PY tools/train/train_lidar.py --init $R/lidar512/last.pt --out $R/lidar512_ft --minutes 20 \
       --lr 1e-3 --warmup 20 --rare-crop 0.6 --eval-every-min 8 --arch "$ARCH" $OPT
-    $PY tools/train/evaluate_lidar.py --ckpt $R/lidar512_ft/last.pt --name rangeds-os0-128x512 \
+    # A third, slower phase (2026-12-24: map +1.7 on the validation seeds, model card).
+    $PY tools/train/train_lidar.py --init $R/lidar512_ft/last.pt --out $R/lidar512_ft2 --minutes 30 \
+      --lr 5e-4 --warmup 20 --rare-crop 0.6 --eval-every-min 10 --arch "$ARCH" $OPT
+    $PY tools/train/evaluate_lidar.py --ckpt $R/lidar512_ft2/last.pt --name rangeds-os0-128x512 \
       --models models --scan-stride 2 --cpp-check 20 --knn-window 3 --knn-k 3
-    $PY tools/train/make_card.py lidar --run $R/lidar512_ft --phases $R/lidar512 \
+    $PY tools/train/make_card.py lidar --run $R/lidar512_ft2 --phases $R/lidar512,$R/lidar512_ft \
       --name rangeds-os0-128x512 --command "$CMD1
-$CMD2"
+$CMD2
+$CMD3"
     ;;
   rgb)
     MIN=${2:-50}
