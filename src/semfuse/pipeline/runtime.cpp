@@ -605,8 +605,12 @@ struct Runtime::Impl {
         std::span<const float> weights;
         if (map_weighting.enabled) {
           // Ranges in the LiDAR frame; the camera bits tell which points a camera confirmed.
-          map::observation_weights(o->scan->scan->cloud, o->fused.cloud.sources, map_weighting,
-                                   o->map_weights);
+          // Without a segmented camera fused into the clouds no point can have one: then the
+          // camera factor would only scale every weight alike, and is left out.
+          const std::span<const std::uint16_t> sources =
+              coverage_cams.empty() ? std::span<const std::uint16_t>{}
+                                    : std::span<const std::uint16_t>(o->fused.cloud.sources);
+          map::observation_weights(o->scan->scan->cloud, sources, map_weighting, o->map_weights);
           weights = o->map_weights;
         }
         const map::IntegrateResult res =
