@@ -12,6 +12,7 @@
 #include <random>
 #include <string>
 
+#include "io/input_error_of.hpp"
 #include "map/naive_map.hpp"
 #include "semfuse/core/error.hpp"
 #include "semfuse/io/ply.hpp"
@@ -22,6 +23,8 @@
 
 namespace semfuse::map {
 namespace {
+
+using semfuse::io::testing::input_error_of;
 
 void save_file(const semfuse::map::SemanticMap& map, const std::filesystem::path& path,
                std::uint64_t fingerprint) {
@@ -802,23 +805,15 @@ TEST(SemanticMap, BadWeightsAreSkippedCountedOrNamed) {
   EXPECT_EQ(map.size(), 1u);
 
   const std::vector<float> short_w = {1.f};
-  try {
-    (void)map.integrate(s.points, s.probs, short_w, 1, 1);
-    ADD_FAILURE() << "expected InputError";
-  } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("1 observation weights for 4 points"), std::string::npos)
-        << e.what();
-  }
+  const std::string e_len =
+      input_error_of([&] { (void)map.integrate(s.points, s.probs, short_w, 1, 1); });
+  EXPECT_NE(e_len.find("1 observation weights for 4 points"), std::string::npos) << e_len;
   EXPECT_EQ(map.scans_integrated(), 1u);
 
   SemanticMap strict({.bad_input = BadInput::error}, kC);
-  try {
-    (void)strict.integrate(s.points, s.probs, w, 0, 0);
-    ADD_FAILURE() << "expected InputError";
-  } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("point 1 has an observation weight"), std::string::npos)
-        << e.what();
-  }
+  const std::string e_strict =
+      input_error_of([&] { (void)strict.integrate(s.points, s.probs, w, 0, 0); });
+  EXPECT_NE(e_strict.find("point 1 has an observation weight"), std::string::npos) << e_strict;
   EXPECT_EQ(strict.size(), 0u);
 }
 
@@ -859,14 +854,8 @@ TEST(ObservationWeights, FallOffWithRangeAndWithoutACamera) {
         ObservationWeighting{.without_camera = 0.f}, ObservationWeighting{.min_weight = 2.f}}) {
     EXPECT_THROW(validate_weighting(bad), InputError);
   }
-  try {
-    validate_weighting({.without_camera = 1.5f});
-    ADD_FAILURE() << "expected InputError";
-  } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("map.observation_weight.without_camera"),
-              std::string::npos)
-        << e.what();
-  }
+  const std::string e = input_error_of([] { validate_weighting({.without_camera = 1.5f}); });
+  EXPECT_NE(e.find("map.observation_weight.without_camera"), std::string::npos) << e;
 }
 
 }  // namespace

@@ -111,15 +111,7 @@ struct PipelineConfig {
   }();
   /// How far each fused point moves the map (map.observation_weight; tempered Bayes, on by
   /// default: chosen on the validation seeds, docs/map.md).
-  map::ObservationWeighting map_weighting = [] {
-    map::ObservationWeighting w;
-    w.enabled = true;
-    w.full_range_m = 10.f;
-    w.range_exponent = 2.f;
-    w.without_camera = 0.3f;
-    w.min_weight = 0.05f;
-    return w;
-  }();
+  map::ObservationWeighting map_weighting{.enabled = true};
   OutputConfig output;
   EvalConfig eval;
 };

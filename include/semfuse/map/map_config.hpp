@@ -57,13 +57,14 @@ struct MapConfig {
 
 /// Observation weights for tempered Bayesian fusion (observation_weights(), docs/map.md): how
 /// far each point of a scan moves the map. The paper fuses every observation with weight 1; a
-/// LiDAR network is less reliable far away and where no camera confirms it.
+/// LiDAR network is less reliable far away and where no camera confirms it. The values are the
+/// ones chosen on the validation seeds (the pipeline turns them on by default).
 struct ObservationWeighting {
-  bool enabled = false;        ///< false: every weight 1 (plain Bayes, the paper)
-  float full_range_m = 10.f;   ///< weight 1 up to this range from the sensor
-  float range_exponent = 2.f;  ///< beyond: (full_range_m / range)^range_exponent
-  float without_camera = 1.f;  ///< factor for points no camera contributed to (sources)
-  float min_weight = 0.05f;    ///< lower bound of every weight, in (0, 1]
+  bool enabled = false;         ///< false: every weight 1 (plain Bayes, the paper)
+  float full_range_m = 10.f;    ///< weight 1 up to this range from the sensor
+  float range_exponent = 2.f;   ///< beyond: (full_range_m / range)^range_exponent
+  float without_camera = 0.3f;  ///< factor for points no camera contributed to (sources)
+  float min_weight = 0.05f;     ///< lower bound of every weight, in (0, 1]
 };
 
 }  // namespace semfuse::map

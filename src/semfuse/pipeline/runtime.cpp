@@ -86,8 +86,7 @@ struct CloudOut {
   fusion::CloudFusionResult fused;
   std::vector<FramePtr> frames;  ///< the camera frames used (kept alive for evaluation)
   std::vector<fusion::CameraObservation> observations;
-  PointCloud points_W;             ///< filled by the map stage
-  std::vector<float> map_weights;  ///< observation weights of the map stage (when enabled)
+  PointCloud points_W;  ///< filled by the map stage
   bool have_points_W = false;
   std::shared_ptr<const std::vector<map::VoxelInfo>> changed;  ///< map voxels after integration
   fusion::CameraCoverage coverage;  ///< of the RGB cameras' field of view (cloud stage)
@@ -160,6 +159,7 @@ struct Runtime::Impl {
   std::vector<std::unique_ptr<fusion::ImageFusion>> image_fusion;  ///< per camera
   std::unique_ptr<map::SemanticMap> semantic_map;
   map::ObservationWeighting map_weighting;
+  std::vector<float> map_weights;  ///< scratch of the map stage (one thread at a time)
 
   // Statistics.
   StageStats st_lidar{"lidar_segmentation"}, st_seg{"image_segmentation"}, st_det{"rgb_detection"},
@@ -610,8 +610,8 @@ struct Runtime::Impl {
           const std::span<const std::uint16_t> sources =
               coverage_cams.empty() ? std::span<const std::uint16_t>{}
                                     : std::span<const std::uint16_t>(o->fused.cloud.sources);
-          map::observation_weights(o->scan->scan->cloud, sources, map_weighting, o->map_weights);
-          weights = o->map_weights;
+          map::observation_weights(o->scan->scan->cloud, sources, map_weighting, map_weights);
+          weights = map_weights;
         }
         const map::IntegrateResult res =
             semantic_map->integrate(o->points_W, o->fused.cloud.probabilities, weights,
