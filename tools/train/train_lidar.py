@@ -89,77 +89,10 @@ def row_jitter(x, y, beams, rng, max_offset_m, noise_deg=0.0):
     return img, lab
 
 
-PASTE = [sd.LIDAR_CLASSES.index(n) for n in ("person", "bicycle", "truck", "object", "traffic-sign")]
-
-
-def instance_bank(P, L, scan_step=4, max_per_class=4000, max_width=64):
-    """Rare-class objects cut out of the training range images for rotate-paste augmentation
-    (PolarMix-style instance pasting, in range-image space). An instance is one class's pixels in a
-    run of columns (gaps of up to 3 columns joined), at most max_width wide: rows, columns relative
-    to the run's first column c0, the 5 channels, and c0 (the azimuth it was seen at). Returns
-    {class: [(rows, dcols, values 5 x n, c0), ...]}."""
-    bank = {c: [] for c in PASTE}
-    arrays = P if isinstance(P, list) else [P]
-    labels = L if isinstance(L, list) else [L]
-    for Pa, La in zip(arrays, labels):
-        for k in range(0, len(Pa), scan_step):
-            y = La[k]
-            for c in PASTE:
-                if len(bank[c]) >= max_per_class:
-                    continue
-                m = y == c
-                cols = np.nonzero(m.any(0))[0]
-                if not len(cols):
-                    continue
-                cuts = np.nonzero(np.diff(cols) > 3)[0]
-                for run in np.split(cols, cuts + 1):
-                    c0, c1 = int(run[0]), int(run[-1])
-                    if c1 - c0 + 1 > max_width:
-                        continue
-                    r, cc = np.nonzero(m[:, c0:c1 + 1])
-                    if len(r) < 2:
-                        continue
-                    bank[c].append((r, cc, np.asarray(Pa[k][:, r, cc + c0], np.float32), c0))
-    return {c: v for c, v in bank.items() if v}
-
-
-def paste_instances(x, y, bank, rng, start, width, count):
-    """Pastes count bank instances into one rolled range image x (5,H,W) / y (H,W) whose column 0
-    is the scan's column `start`, each at a random column inside the first `width` columns: the
-    points rotate about z by the azimuth change (column c looks at azimuth pi - 2 pi (c + 0.5) / W),
-    keep their range, z and row, and replace a pixel only where it is empty or farther (the object
-    occludes what is behind it, not what is in front)."""
-    _, H, W = x.shape
-    classes = list(bank)
-    for _ in range(count):
-        cls = classes[int(rng.integers(len(classes)))]
-        r, dc, v, c0 = bank[cls][int(rng.integers(len(bank[cls])))]
-        w = int(dc.max()) + 1
-        if w >= width:
-            continue
-        t = int(rng.integers(0, width - w))
-        phi = -2.0 * np.pi * (((t + start) - c0) % W) / W
-        cs, sn = np.cos(phi), np.sin(phi)
-        cols = t + dc
-        closer = (x[0, r, cols] <= 0) | (v[0] < x[0, r, cols])
-        if not closer.any():
-            continue
-        rr, cc, vv = r[closer], cols[closer], v[:, closer]
-        x[0, rr, cc] = vv[0]
-        x[1, rr, cc] = vv[1] * cs - vv[2] * sn
-        x[2, rr, cc] = vv[1] * sn + vv[2] * cs
-        x[3, rr, cc] = vv[3]
-        x[4, rr, cc] = vv[4]
-        y[rr, cc] = cls
-
-
 def make_batch(P, L, idx, mean, std, width, rng, augment=True, rare_crop=0.0, no_intensity=False,
-               beams=None, row_jitter_m=0.0, row_noise_deg=0.0, intensity_gain=(0.7, 1.3),
-               bank=None, paste_prob=0.0, paste_max=3):
+               beams=None, row_jitter_m=0.0, row_noise_deg=0.0, intensity_gain=(0.7, 1.3)):
     """P, L: arrays (S,5,H,W) / (S,H,W), or lists of such arrays with idx = (list, scan) pairs.
-    no_intensity: the intensity channel is 0 (a network for sensors whose remission differs).
-    bank / paste_prob / paste_max: with probability paste_prob a crop gets 1..paste_max rare-class
-    instances of the bank pasted in (paste_instances)."""
+    no_intensity: the intensity channel is 0 (a network for sensors whose remission differs)."""
     if isinstance(P, list):
         x = np.stack([P[a][b] for a, b in idx]).astype(np.float32)   # B,5,H,W
         y = np.stack([L[a][b] for a, b in idx])                      # B,H,W
@@ -183,8 +116,6 @@ def make_batch(P, L, idx, mean, std, width, rng, augment=True, rare_crop=0.0, no
                                                                                width // 4))) % W
             x[b] = np.roll(x[b], -s, axis=2)
             y[b] = np.roll(y[b], -s, axis=1)
-            if bank and rng.random() < paste_prob:
-                paste_instances(x[b], y[b], bank, rng, s, width, int(rng.integers(1, paste_max + 1)))
         x, y = x[..., :width], y[..., :width]
         filled = x[:, 0] > 0
         for b in range(B):
@@ -256,10 +187,6 @@ def main():
     ap.add_argument("--row-noise-deg", type=float, default=0.0,
                     help="with --row-jitter: per-point elevation noise (sigma, degrees)")
     ap.add_argument("--intensity-gain", type=float, nargs=2, default=[0.7, 1.3])
-    ap.add_argument("--paste", type=float, default=0.0, metavar="P",
-                    help="share of crops that get 1..--paste-max rare-class instances cut from "
-                    "other training scans pasted in, rotated to a new azimuth (instance_bank)")
-    ap.add_argument("--paste-max", type=int, default=3)
     args = ap.parse_args()
     rng = tc.start_training(args)
 
@@ -288,10 +215,6 @@ def main():
     weights = np.clip(1.0 / np.sqrt(freq + 1e-4), 1.0, 50.0)
     weights /= weights[freq > 0].min()
     weights = np.minimum(weights, 20.0)
-    bank = instance_bank(P, L) if args.paste > 0 else None
-    if bank:
-        print("paste bank: " + ", ".join(f"{sd.LIDAR_CLASSES[c]} {len(v)}" for c, v in bank.items()),
-              flush=True)
     arch = json.loads(args.arch)
     model = RangeDSNet(NC, **arch)
     if args.init:
@@ -336,8 +259,7 @@ def main():
         x, y = make_batch(P, L, idx, mean, std, args.crop_width, rng, rare_crop=args.rare_crop,
                           no_intensity=args.no_intensity, beams=beams,
                           row_jitter_m=args.row_jitter, row_noise_deg=args.row_noise_deg,
-                          intensity_gain=args.intensity_gain, bank=bank, paste_prob=args.paste,
-                          paste_max=args.paste_max)
+                          intensity_gain=args.intensity_gain)
         logits = model(x)
         loss = F.cross_entropy(logits, y, weight=wt, ignore_index=sd.IGNORE)
         if args.lovasz > 0:
