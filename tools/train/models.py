@@ -181,15 +181,9 @@ class RangeDSNet(nn.Module):
     Input 1x5xHxW (normalised range, x, y, z, intensity), output 1xCxHxW logits.
     """
 
-    def __init__(self, classes, c1=16, c2=32, c3=64, c4=128, n2=1, n3=3, n4=2, dil=False,
-                 wide=False):
+    def __init__(self, classes, c1=16, c2=32, c3=64, c4=128, n2=1, n3=3, n4=2, dil=False):
         super().__init__()
-        # wide: a full-width scan (e.g. 128x1024) through a 3x7 stem of column stride 4, so the
-        # network runs at the cost of the half-width one but its stem sees every column
-        self.wide = wide
-        self.stem = (nn.Sequential(nn.Conv2d(5, c1, (3, 7), (2, 4), (1, 3), bias=False),
-                                   nn.BatchNorm2d(c1), nn.ReLU(inplace=True))
-                     if wide else cbr(5, c1, 3, 2))                    # 1/2 (wide: 1/2 x 1/4)
+        self.stem = cbr(5, c1, 3, 2)                                   # 1/2
         self.down2 = cbr(c1, c2, 3, 2)                                 # 1/4
         self.enc2 = nn.Sequential(*[DSRes(c2) for _ in range(n2)])
         self.down3 = ds_down(c2, c3)                                   # 1/8
@@ -211,24 +205,7 @@ class RangeDSNet(nn.Module):
         d3 = up_cat(self.dec3, s4, s3)
         d2 = self.dec2b(up_cat(self.dec2, d3, s2))
         d1 = self.dec1b(up_cat(self.dec1, d2, s1))
-        return F.interpolate(self.head(d1), scale_factor=(2.0, 4.0) if self.wide else 2.0,
-                             mode="bilinear", align_corners=False)
-
-
-def widen_stem(state):
-    """A half-width RangeDSNet's weights (3x3 stem of stride 2 on range images whose pixel j is
-    the closest of columns 2j, 2j+1) as the start of the wide one (3x7 stem of column stride 4 on
-    the full-width image): each 3x3 tap k becomes the two full-width columns it summarised
-    (kernel columns 2k+1, 2k+2, half the weight each; column 0 stays 0), so the wide network
-    starts close to the half-width one's function. Returns a new state dict."""
-    out = dict(state)
-    w = state["stem.0.weight"]                          # c1 x 5 x 3 x 3
-    wide = torch.zeros(w.shape[0], w.shape[1], 3, 7, dtype=w.dtype)
-    for k in range(3):
-        wide[..., 2 * k + 1] = w[..., k] / 2
-        wide[..., 2 * k + 2] = w[..., k] / 2
-    out["stem.0.weight"] = wide
-    return out
+        return F.interpolate(self.head(d1), scale_factor=2.0, mode="bilinear", align_corners=False)
 
 
 class ImageDSNet(nn.Module):

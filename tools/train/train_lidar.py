@@ -29,7 +29,7 @@ sys.path.insert(0, HERE)
 import lidar_common as lc  # noqa: E402
 import semfuse_data as sd  # noqa: E402
 import train_cli as tc  # noqa: E402
-from models import RangeDSNet, count_params, widen_stem  # noqa: E402
+from models import RangeDSNet, count_params  # noqa: E402
 
 NC = len(sd.LIDAR_CLASSES)
 
@@ -200,15 +200,9 @@ def main():
     Pe, Le, _ = lc.load_lidar(args.data, seeds=[args.val_seed], width_stride=ws)
     Pe, Le = Pe[::4], Le[::4]   # 1 in 4 validation scans for the periodic check
     mean, std = lc.channel_stats(np.concatenate([p[::4] for p in P]))
-    arch = json.loads(args.arch)
-    widen = False
     if args.init:   # keep the normalisation the model was trained with
         ck0 = torch.load(args.init)
-        # a half-width network starts the wide one (models.widen_stem); otherwise same width
-        widen = (bool(arch.get("wide")) and not ck0["arch"].get("wide")
-                 and ck0.get("width_stride", 1) == 2 * ws)
-        assert widen or ck0.get("width_stride", 1) == ws, \
-            "--width-stride differs from the checkpoint's"
+        assert ck0.get("width_stride", 1) == ws, "--width-stride differs from the checkpoint's"
         mean, std = np.asarray(ck0["mean"]), np.asarray(ck0["std"])
     if args.no_intensity:
         mean[4], std[4] = 0.0, 1.0
@@ -221,10 +215,10 @@ def main():
     weights = np.clip(1.0 / np.sqrt(freq + 1e-4), 1.0, 50.0)
     weights /= weights[freq > 0].min()
     weights = np.minimum(weights, 20.0)
+    arch = json.loads(args.arch)
     model = RangeDSNet(NC, **arch)
     if args.init:
-        state = torch.load(args.init)["model"]
-        model.load_state_dict(widen_stem(state) if widen else state)
+        model.load_state_dict(torch.load(args.init)["model"])
     stats = {"stats_from_seeds": [m["seed"] for m in meta],
              "test_seed": args.test_seed, "val_seed": args.val_seed, "mean": mean.tolist(), "std": std.tolist(),
              "class_freq": freq.round(5).tolist(), "class_weights": weights.round(3).tolist(),
