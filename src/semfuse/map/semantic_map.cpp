@@ -16,6 +16,9 @@ namespace semfuse::map {
 
 namespace detail {
 
+/// An observation weight the map accepts: in [0, 1] (false for NaN).
+inline bool valid_weight(float w) { return w >= 0.f && w <= 1.f; }
+
 namespace {
 
 void validate_config(const MapConfig& c, std::size_t num_classes) {
@@ -481,7 +484,7 @@ void group_points(MapStore& s, const PointCloud& pts, const ClassProbabilities& 
       continue;
     }
     const float w = Wt != nullptr ? Wt[i] : 1.f;
-    if (!(w >= 0.f && w <= 1.f)) [[unlikely]] {  // false for NaN too
+    if (!valid_weight(w)) [[unlikely]] {
       ++bad_weights;
       continue;
     }
@@ -684,7 +687,7 @@ void check_scan(const MapStore& s, const PointCloud& points_W,
           std::fabs(z * inv) < detail::kMaxIndex)) {
       return 3;
     }
-    if (!weights.empty() && !(weights[i] >= 0.f && weights[i] <= 1.f)) return 4;
+    if (!weights.empty() && !detail::valid_weight(weights[i])) return 4;
     return 0;
   };
   if (s.config.bad_input == BadInput::error) {
