@@ -112,12 +112,11 @@ $CMD2"
     CMD1="nice -n 19 /usr/bin/python3 tools/train/train_lidar.py --out $R/lidar512 --minutes $MIN --arch '$ARCH' $OPT"
     CMD2="nice -n 19 /usr/bin/python3 tools/train/train_lidar.py --init $R/lidar512/last.pt --out $R/lidar512_ft --minutes 20 --lr 1e-3 --warmup 20 --rare-crop 0.6 --eval-every-min 8 --arch '$ARCH' $OPT"
     CMD3="nice -n 19 /usr/bin/python3 tools/train/train_lidar.py --init $R/lidar512_ft/last.pt --out $R/lidar512_ft2 --minutes 30 --lr 5e-4 --warmup 20 --rare-crop 0.6 --eval-every-min 10 --arch '$ARCH' $OPT"
-    $PY tools/train/train_lidar.py --out $R/lidar512 --minutes "$MIN" --arch "$ARCH" $OPT
-    $PY tools/train/train_lidar.py --init $R/lidar512/last.pt --out $R/lidar512_ft --minutes 20 \
-      --lr 1e-3 --warmup 20 --rare-crop 0.6 --eval-every-min 8 --arch "$ARCH" $OPT
-    # A third, slower phase (2026-12-24: map +1.7 on the validation seeds, model card).
-    $PY tools/train/train_lidar.py --init $R/lidar512_ft/last.pt --out $R/lidar512_ft2 --minutes 30 \
-      --lr 5e-4 --warmup 20 --rare-crop 0.6 --eval-every-min 10 --arch "$ARCH" $OPT
+    # The three phases run exactly as the card records them (the third, slower one 2026-12-24:
+    # map +1.7 on the validation seeds, model card).
+    eval "$CMD1"
+    eval "$CMD2"
+    eval "$CMD3"
     $PY tools/train/evaluate_lidar.py --ckpt $R/lidar512_ft2/last.pt --name rangeds-os0-128x512 \
       --models models --scan-stride 2 --cpp-check 20 --knn-window 3 --knn-k 3
     $PY tools/train/make_card.py lidar --run $R/lidar512_ft2 --phases $R/lidar512,$R/lidar512_ft \
