@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -104,6 +105,111 @@ TEST(RangeProjection, PointsOutsideTheWindowOrRangeGetNoPixel) {
   EXPECT_EQ(img.point_row[3], -1);
 }
 
+/// The projection's pixel as first written (double atan2, fmod, asin, bisection of the beam
+/// table): the reference of the fast projection, which must give the same pixel for every point.
+bool reference_pixel(const RangeProjectionConfig& c, float x, float y, float z, int* row,
+                     int* col) {
+  const double r = std::sqrt(static_cast<double>(x) * x + static_cast<double>(y) * y +
+                             static_cast<double>(z) * z);
+  if (!(r >= c.min_range_m && r <= c.max_range_m)) return false;
+  const double two_pi = 2 * std::numbers::pi;
+  const double window = c.azimuth_left_rad - c.azimuth_right_rad;
+  double d = std::fmod(c.azimuth_left_rad - std::atan2(static_cast<double>(y), x), two_pi);
+  if (d < 0) d += two_pi;
+  if (d > window) return false;
+  *col = std::min(c.width - 1, static_cast<int>(d / window * c.width));
+  const double e = std::asin(std::clamp(static_cast<double>(z) / r, -1.0, 1.0));
+  int rr = 0;
+  if (c.row_mode == RangeRowMode::kUniformElevation) {
+    rr = static_cast<int>(
+        std::floor((c.fov_up_rad - e) / (c.fov_up_rad - c.fov_down_rad) * c.height));
+  } else {
+    const auto& t = c.beam_elevation_rad;
+    const auto it =
+        std::lower_bound(t.begin(), t.end(), e, [](double beam, double v) { return beam > v; });
+    int beam = 0;
+    if (it == t.end()) {
+      beam = static_cast<int>(t.size()) - 1;
+    } else if (it != t.begin()) {
+      const int hi = static_cast<int>(it - t.begin());
+      beam = (*(it - 1) - e) < (e - *it) ? hi - 1 : hi;
+    }
+    rr = beam / c.ring_stride;
+  }
+  *row = std::clamp(rr, 0, c.height - 1);
+  return true;
+}
+
+TEST(RangeProjection, FastAnglesGiveTheReferencePixelEvenAtBoundaries) {
+  // project() decides most points from approximate angles; every point must still land in the
+  // reference pixel: random directions, and points at (and 1e-7..1e-4 rad around) every column
+  // boundary, beam midpoint and row boundary, the window's edges, the poles and the axes.
+  const LidarModel os0 = LidarModel::ouster_os0_128();
+  const LidarModel hdl = LidarModel::velodyne_hdl64();
+  std::vector<RangeProjectionConfig> configs = {projection_for_lidar(os0, 128, 512),
+                                                projection_for_lidar(os0, 64, 512),
+                                                projection_for_lidar(hdl, 64, 2048)};
+  RangeProjectionConfig front;  // a 90° window in front, uniform rows
+  front.height = 64;
+  front.width = 512;
+  front.azimuth_left_rad = 45 * kDeg;
+  front.azimuth_right_rad = -45 * kDeg;
+  configs.push_back(front);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> az(-std::numbers::pi, std::numbers::pi),
+      el(-60 * kDeg, 60 * kDeg), range(0.05, 80.0), u(0, 1);
+  const std::vector<double> offsets = {0,     1e-7, -1e-7, 1e-6, -1e-6, 3e-6, -3e-6, 1e-5,
+                                       -1e-5, 2e-5, -2e-5, 3e-5, -3e-5, 1e-4, -1e-4};
+  for (const RangeProjectionConfig& cfg : configs) {
+    PointCloud cloud;
+    const auto add = [&](double a, double e, double r) {
+      const PointCloud p = point_at(a, e, r);
+      cloud.push_back(p.x[0], p.y[0], p.z[0]);
+    };
+    for (int i = 0; i < 100000; ++i) add(az(rng), el(rng), range(rng));
+    const double window = cfg.azimuth_left_rad - cfg.azimuth_right_rad;
+    for (int k = 0; k <= cfg.width; ++k) {  // column boundaries, window edges included
+      for (double o : offsets) add(cfg.azimuth_left_rad - k * window / cfg.width + o, el(rng), 10);
+    }
+    std::vector<double> row_edges;
+    if (cfg.row_mode == RangeRowMode::kBeamTable) {
+      const auto& t = cfg.beam_elevation_rad;
+      for (std::size_t k = 0; k + 1 < t.size(); ++k) row_edges.push_back(0.5 * (t[k] + t[k + 1]));
+      row_edges.insert(row_edges.end(), t.begin(), t.end());
+    } else {
+      for (int k = 0; k <= cfg.height; ++k) {
+        row_edges.push_back(cfg.fov_up_rad - k * (cfg.fov_up_rad - cfg.fov_down_rad) / cfg.height);
+      }
+    }
+    for (double e : row_edges) {
+      for (double o : offsets) add(az(rng) * 0.2, e + o, 5 + 30 * u(rng));
+    }
+    for (const auto& [x, y, z] : std::vector<std::array<float, 3>>{{0, 0, 5},
+                                                                   {0, 0, -5},
+                                                                   {-3, 0, 0},
+                                                                   {-3, -0.f, 0},
+                                                                   {3, 0, 0},
+                                                                   {0, 3, 0},
+                                                                   {0, -3, 0},
+                                                                   {-3, 1e-30f, 0},
+                                                                   {-3, -1e-30f, 0},
+                                                                   {0, 0, 0}}) {
+      cloud.push_back(x, y, z);
+    }
+    const RangeImage img = RangeProjection(cfg).project(cloud);
+    std::size_t compared = 0;
+    for (std::size_t i = 0; i < cloud.size(); ++i) {
+      int row = -1, col = -1;
+      if (!reference_pixel(cfg, cloud.x[i], cloud.y[i], cloud.z[i], &row, &col)) row = col = -1;
+      ASSERT_EQ(img.point_row[i], row)
+          << "point " << i << " (" << cloud.x[i] << ", " << cloud.y[i] << ", " << cloud.z[i] << ")";
+      ASSERT_EQ(img.point_col[i], col) << "point " << i;
+      compared += row >= 0;
+    }
+    EXPECT_GT(compared, cloud.size() / 4);
+  }
+}
+
 TEST(RangeProjection, RejectsUnusableConfigurations) {
   RangeProjectionConfig cfg;
   cfg.fov_up_rad = -0.5;
@@ -189,30 +295,78 @@ RangeImage project_16x128(const PointCloud& cloud) {
 }
 
 TEST(BackProjection, KnnVoteMatchesTheNaiveReference) {
-  // A random 360° scan: many points per pixel, so many points lose their pixel.
+  // A random 360° scan: many points per pixel, so many points lose their pixel. Class counts
+  // below, at and above the 8-lane blocks (15: the shipped network's taxonomy rows), k from 1 to
+  // past the window, windows 1 to 9.
   std::mt19937 rng(11);
   const PointCloud cloud = random_scan(20000, rng);
   const RangeImage img = project_16x128(cloud);
-  const std::size_t C = 4;
-  std::vector<float> probs(img.pixels() * C);
-  std::uniform_real_distribution<float> u(0.01f, 1.f);
-  for (std::size_t p = 0; p < img.pixels(); ++p) {
-    float s = 0;
-    for (std::size_t c = 0; c < C; ++c) s += probs[p * C + c] = u(rng);
-    for (std::size_t c = 0; c < C; ++c) probs[p * C + c] /= s;
+  struct Case {
+    std::size_t classes;
+    int k, window;
+    float cutoff;
+  };
+  for (const Case& t :
+       {Case{4, 5, 5, 3.f}, Case{15, 3, 3, 1.f}, Case{8, 1, 3, 2.f}, Case{16, 7, 7, 3.f},
+        Case{13, 9, 9, 5.f}, Case{9, 5, 1, 1.f}, Case{3, 81, 9, 40.f}}) {
+    SCOPED_TRACE(testing::Message()
+                 << t.classes << " classes, k " << t.k << ", window " << t.window);
+    const std::size_t C = t.classes;
+    std::vector<float> probs(img.pixels() * C);
+    std::uniform_real_distribution<float> u(0.01f, 1.f);
+    for (std::size_t p = 0; p < img.pixels(); ++p) {
+      float s = 0;
+      for (std::size_t c = 0; c < C; ++c) s += probs[p * C + c] = u(rng);
+      for (std::size_t c = 0; c < C; ++c) probs[p * C + c] /= s;
+    }
+    LidarSegmenterConfig cfg;
+    cfg.knn_k = t.k;
+    cfg.knn_window = t.window;
+    cfg.knn_cutoff_m = t.cutoff;
+    ClassProbabilities fast, ref;
+    back_project(img, probs, C, cfg, &fast);
+    knn_reference(img, probs, C, cfg, &ref);
+    ASSERT_EQ(fast.rows(), cloud.size());
+    for (std::size_t i = 0; i < fast.rows(); ++i) {
+      for (std::size_t c = 0; c < C; ++c) ASSERT_NEAR(fast(i, c), ref(i, c), 1e-5f) << i;
+    }
+    EXPECT_TRUE(check_probabilities(fast.data(), fast.rows(), C).ok());
   }
+}
+
+TEST(BackProjection, EqualRangesKeepTheWindowOrder) {
+  // Four neighbours at the same range difference and k = 3: the first three in row-major window
+  // order win, also across the wrap-around (column 0's left neighbour is the last column), not
+  // the three of lowest pixel index.
+  RangeImage img;
+  img.height = 3;
+  img.width = 4;
+  img.range.assign(12, 0.f);
+  img.x = img.y = img.z = img.intensity = img.range;
+  img.point_index.assign(12, -1);
+  for (const int p : {3, 1, 8, 11}) {  // (0,3) (0,1) (2,0) (2,3): 1 m from the point at (1,0)
+    img.point_index[p] = p;
+    img.range[p] = 11.f;
+  }
+  img.point_index[4] = 0;
+  img.range[4] = 13.f;  // the point's own pixel: 3 m away, beyond the 2 m cutoff
+  img.point_row = {1};
+  img.point_col = {0};
+  img.point_range = {10.f};
+  const std::size_t C = 12;  // one-hot rows: the class is the pixel
+  std::vector<float> probs(12 * C, 0.f);
+  for (std::size_t p = 0; p < 12; ++p) probs[p * C + p] = 1.f;
   LidarSegmenterConfig cfg;
-  cfg.knn_k = 5;
-  cfg.knn_window = 5;
-  cfg.knn_cutoff_m = 3.f;
-  ClassProbabilities fast, ref;
-  back_project(img, probs, C, cfg, &fast);
-  knn_reference(img, probs, C, cfg, &ref);
-  ASSERT_EQ(fast.rows(), cloud.size());
-  for (std::size_t i = 0; i < fast.rows(); ++i) {
-    for (std::size_t c = 0; c < C; ++c) ASSERT_NEAR(fast(i, c), ref(i, c), 1e-5f) << i;
-  }
-  EXPECT_TRUE(check_probabilities(fast.data(), fast.rows(), C).ok());
+  cfg.knn_k = 3;
+  cfg.knn_window = 3;
+  cfg.knn_cutoff_m = 2.f;
+  ClassProbabilities out;
+  back_project(img, probs, C, cfg, &out);
+  // Window order: row 0 columns 3, 0, 1, then row 2 columns 3, 0, 1 → pixels 3, 1, 11.
+  EXPECT_FLOAT_EQ(out(0, 3), 1.f / 3);
+  EXPECT_FLOAT_EQ(out(0, 1), 1.f / 3);
+  EXPECT_FLOAT_EQ(out(0, 11), 1.f / 3);
+  EXPECT_FLOAT_EQ(out(0, 8), 0.f);
 }
 
 TEST(BackProjection, FilledPixelSoftmaxMatchesThePerPixelSoftmax) {

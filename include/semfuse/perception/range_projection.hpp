@@ -45,8 +45,20 @@ class RangeProjection {
   [[nodiscard]] const RangeProjectionConfig& config() const { return config_; }
 
  private:
+  [[nodiscard]] int nearest_beam(double elevation) const;
+  /// pixel_of from approximate angles (|error| ≤ kAngleSlack / 10): the exact pixel_of decides
+  /// every point whose approximate angle lies within kAngleSlack of a column or row boundary,
+  /// so the result is pixel_of's.
+  [[nodiscard]] bool pixel_of_fast(float x, float y, float z, int ring, float azimuth,
+                                   float elevation, int* row, int* col) const;
+
   RangeProjectionConfig config_;
   double window_rad_ = 0;  // azimuth_left − azimuth_right
+  // kBeamTable: per elevation bin (from the top beam down) a beam at or above the first beam at
+  // or below any elevation of the bin, so that the search walks a step or two, not a bisection.
+  std::vector<std::int32_t> beam_start_;
+  std::vector<double> beam_mid_;  // midpoint elevations of neighbouring beams (nearest switches)
+  double beam_inv_step_ = 0;
 };
 
 /// A projection for a sensor and a network input size: when the sensor has an integer multiple of

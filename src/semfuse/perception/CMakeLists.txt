@@ -1,4 +1,8 @@
 semfuse_module(perception DEPS semfuse::core semfuse::data opencv_core opencv_imgproc opencv_dnn TBB::tbb)
+# The projection's batch of approximate angles (selects, a square root) runs as vector loops only
+# when floating-point compares may not trap and sqrt need not set errno; neither changes a value.
+set_source_files_properties(range_projection.cpp PROPERTIES COMPILE_OPTIONS
+                                                            "-fno-math-errno;-fno-trapping-math")
 
 # 3D-MiniNet-tiny at 64x512 (KITTI's camera field of view, models/mininet3d-tiny-fov.yaml): exported
 # from the PyTorch state dicts in ../shared/data into build/models (the generated-models root,

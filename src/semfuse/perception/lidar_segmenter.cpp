@@ -2,8 +2,11 @@
 
 #include <algorithm>
 #include <array>
+#include <bit>
 #include <cmath>
 #include <cstdint>
+#include <limits>
+#include <span>
 
 #include "semfuse/core/error.hpp"
 #include "semfuse/perception/mininet_input.hpp"
@@ -32,63 +35,137 @@ void make_range_blob(const RangeImage& image, const LidarSegmenterConfig& config
 
 namespace {
 
-/// The k nearest candidates in range, kept sorted by insertion (k is small: 5 by default).
-class NearestK {
- public:
-  explicit NearestK(std::size_t k) : k_(k) {}
-  void clear() { n_ = 0; }
-  void offer(float dist, std::size_t pixel) {
-    if (n_ == k_ && dist >= best_[n_ - 1].dist) return;
-    std::size_t i = n_ < k_ ? n_++ : n_ - 1;
-    for (; i > 0 && best_[i - 1].dist > dist; --i) best_[i] = best_[i - 1];
-    best_[i] = {dist, pixel};
-  }
-  [[nodiscard]] std::size_t size() const { return n_; }
-  [[nodiscard]] std::size_t pixel(std::size_t j) const { return best_[j].pixel; }
+/// A window pixel's sort key: its range difference to the point (a non-negative float's bits
+/// order like the float) above its position in the window (row-major), so that equal distances
+/// keep the window order; pixels that are empty or beyond the cutoff never win.
+inline std::uint64_t knn_key(float dist, std::uint32_t position) {
+  return (static_cast<std::uint64_t>(std::bit_cast<std::uint32_t>(dist)) << 32) | position;
+}
+constexpr std::uint64_t kNoCandidate = std::numeric_limits<std::uint64_t>::max();
 
- private:
-  struct Candidate {
-    float dist;
-    std::size_t pixel;
-  };
-  std::size_t k_, n_ = 0;
-  std::array<Candidate, 81> best_{};  // knn_k is at most 81 (manifest range)
+/// The window around a point, read without branches on its pixels (they are unpredictable:
+/// sky, edges): keys (knn_key or kNoCandidate) and pixels by window position.
+struct WindowKeys {
+  std::size_t candidates = 0;  ///< pixels within the cutoff
+  std::size_t count = 0;       ///< window pixels read (keys written)
 };
-
-/// Mean of the k nearest filled pixels in range within the window around the point's pixel
-/// (columns wrap around for a full turn); the own pixel when none is within the cutoff.
-void knn_vote(const RangeImage& image, const std::vector<float>& pixel_probs, std::size_t classes,
-              const LidarSegmenterConfig& config, std::size_t i, NearestK& near, float* out) {
+WindowKeys knn_window_keys(const RangeImage& image, const LidarSegmenterConfig& config,
+                           std::size_t i, std::span<const int> cols, std::uint64_t* keys,
+                           std::uint32_t* pixels) {
   const int half = config.knn_window / 2;
-  const int row = image.point_row[i], col = image.point_col[i];
-  const float r = image.point_range[i];
-  near.clear();
-  for (int rr = std::max(0, row - half); rr <= std::min(image.height - 1, row + half); ++rr) {
-    const std::size_t base = static_cast<std::size_t>(rr) * image.width;
-    for (int dc = -half; dc <= half; ++dc) {
-      int cc = col + dc;
-      if (cc < 0 || cc >= image.width) {
-        if (image.width < 2) continue;
-        cc = (cc + image.width) % image.width;
-      }
-      const std::size_t p = base + static_cast<std::size_t>(cc);
-      if (image.point_index[p] < 0) continue;
-      const float d = std::abs(image.range[p] - r);
-      if (d <= config.knn_cutoff_m) near.offer(d, p);
+  const int row = image.point_row[i];
+  const float r = image.point_range[i], cutoff = config.knn_cutoff_m;
+  const float* range = image.range.data();
+  const std::int32_t* index = image.point_index.data();
+  std::uint32_t q = 0;
+  std::size_t n = 0;
+  const int r0 = std::max(0, row - half), r1 = std::min(image.height - 1, row + half);
+  for (int rr = r0; rr <= r1; ++rr) {
+    const auto base = static_cast<std::uint32_t>(rr) * static_cast<std::uint32_t>(image.width);
+    for (const int cc : cols) {
+      const std::uint32_t p = base + static_cast<std::uint32_t>(cc);
+      const float d = std::abs(range[p] - r);
+      const bool ok = (index[p] >= 0) & (d <= cutoff);
+      keys[q] = ok ? knn_key(d, q) : kNoCandidate;
+      pixels[q++] = p;
+      n += static_cast<std::size_t>(ok);
     }
   }
-  if (near.size() == 0) {
-    const std::size_t own = static_cast<std::size_t>(row) * image.width + col;
+  return {n, q};
+}
+
+/// The K smallest of `keys` in order: a branch-free insertion into K registers (smallest_keys_any:
+/// K ≤ 5; larger k sorts the window).
+template <std::size_t K>
+void smallest_keys(const std::uint64_t* keys, std::size_t count, std::uint64_t* best) {
+  std::array<std::uint64_t, K> m;
+  m.fill(kNoCandidate);
+  for (std::size_t a = 0; a < count; ++a) {
+    std::uint64_t x = keys[a];
+    for (std::size_t j = 0; j < K; ++j) {
+      const std::uint64_t lo = std::min(m[j], x);
+      x = std::max(m[j], x);
+      m[j] = lo;
+    }
+  }
+  std::copy(m.begin(), m.end(), best);
+}
+
+void smallest_keys_any(std::size_t k, std::uint64_t* keys, std::size_t count, std::uint64_t* best) {
+  switch (k) {
+    case 1:
+      return smallest_keys<1>(keys, count, best);
+    case 2:
+      return smallest_keys<2>(keys, count, best);
+    case 3:
+      return smallest_keys<3>(keys, count, best);
+    case 4:
+      return smallest_keys<4>(keys, count, best);
+    case 5:
+      return smallest_keys<5>(keys, count, best);
+    default:
+      std::sort(keys, keys + count);
+      std::copy_n(keys, std::min(k, count), best);
+  }
+}
+
+/// Mean of the k filled pixels of the knn_window × knn_window window around the point's pixel
+/// whose range is closest to the point's own range (within the cutoff; ties: row-major window
+/// order; columns wrap around for a full turn); the own pixel when none is within the cutoff.
+/// `cols` holds the window's column indices for the point's column (wrapped).
+void knn_vote(const RangeImage& image, const std::vector<float>& pixel_probs, std::size_t classes,
+              const LidarSegmenterConfig& config, std::size_t i, std::span<const int> cols,
+              float* out) {
+  std::array<std::uint64_t, 81> keys, best;
+  std::array<std::uint32_t, 81> pixels;
+  const auto [n, count] = knn_window_keys(image, config, i, cols, keys.data(), pixels.data());
+  if (n == 0) {
+    const std::size_t own =
+        static_cast<std::size_t>(image.point_row[i]) * image.width + image.point_col[i];
     std::copy_n(pixel_probs.data() + own * classes, classes, out);
     return;
   }
-  std::fill(out, out + classes, 0.f);
-  for (std::size_t j = 0; j < near.size(); ++j) {
-    const float* p = pixel_probs.data() + near.pixel(j) * classes;
-    for (std::size_t c = 0; c < classes; ++c) out[c] += p[c];
+  const std::size_t k = std::min(n, static_cast<std::size_t>(config.knn_k));
+  smallest_keys_any(k, keys.data(), count, best.data());
+  const float inv = 1.f / static_cast<float>(k);
+  const auto row_of = [&](std::size_t j) {
+    return pixel_probs.data() +
+           static_cast<std::size_t>(pixels[static_cast<std::uint32_t>(best[j])]) * classes;
+  };
+  if (classes < 8) {
+    std::array<float, 8> acc{};
+    for (std::size_t j = 0; j < k; ++j) {
+      for (std::size_t c = 0; c < classes; ++c) acc[c] += row_of(j)[c];
+    }
+    for (std::size_t c = 0; c < classes; ++c) out[c] = acc[c] * inv;
+    return;
   }
-  const float inv = 1.f / static_cast<float>(near.size());
-  for (std::size_t c = 0; c < classes; ++c) out[c] *= inv;
+  // Blocks of 8 classes (vector adds); the last block ends at the last class and may overlap the
+  // one before: overlapping lanes get the same sums in the same order, so they agree.
+  for (std::size_t c0 = 0; c0 < classes; c0 += 8) {
+    const std::size_t b = std::min(c0, classes - 8);
+    std::array<float, 8> acc{};
+    for (std::size_t j = 0; j < k; ++j) {
+      const float* v = row_of(j) + b;
+      for (std::size_t c = 0; c < 8; ++c) acc[c] += v[c];
+    }
+    for (std::size_t c = 0; c < 8; ++c) out[b + c] = acc[c] * inv;
+  }
+}
+
+/// The window's column indices around `col` (wrapped around a full turn; none outside a
+/// one-column image); returns how many.
+std::size_t window_columns(int col, int half, int width, int* cols) {
+  std::size_t n = 0;
+  for (int dc = -half; dc <= half; ++dc) {
+    int cc = col + dc;
+    if (cc < 0 || cc >= width) {
+      if (width < 2) continue;
+      cc = (cc % width + width) % width;
+    }
+    cols[n++] = cc;
+  }
+  return n;
 }
 
 }  // namespace
@@ -99,7 +176,17 @@ void back_project(const RangeImage& image, const std::vector<float>& pixel_probs
   const std::size_t n = image.point_row.size();
   point_probs->resize(n, classes);
   const float uniform = 1.f / static_cast<float>(classes);
-  NearestK near(static_cast<std::size_t>(std::clamp(config.knn_k, 1, 81)));
+  ensure(config.knn_window >= 1 && config.knn_window <= 9 && config.knn_window % 2 == 1 &&
+             config.knn_k >= 1,
+         "kNN back-projection: knn_window {} must be odd in 1..9 and knn_k {} positive",
+         config.knn_window, config.knn_k);
+  ensure(classes >= 1, "back-projection: no classes");
+  ensure(image.pixels() <= std::numeric_limits<std::uint32_t>::max(),
+         "kNN back-projection: {} pixels are too many", image.pixels());
+  const int half = config.knn_window / 2;
+  std::array<int, 9> cols{};
+  int cols_for = -1;  // the column `cols` was built for (consecutive points often share one)
+  std::size_t ncols = 0;
   for (std::size_t i = 0; i < n; ++i) {
     float* out = point_probs->row(i);
     const int row = image.point_row[i], col = image.point_col[i];
@@ -109,7 +196,11 @@ void back_project(const RangeImage& image, const std::vector<float>& pixel_probs
       const std::size_t own = static_cast<std::size_t>(row) * image.width + col;
       std::copy_n(pixel_probs.data() + own * classes, classes, out);
     } else {
-      knn_vote(image, pixel_probs, classes, config, i, near, out);
+      if (col != cols_for) {
+        ncols = window_columns(col, half, image.width, cols.data());
+        cols_for = col;
+      }
+      knn_vote(image, pixel_probs, classes, config, i, {cols.data(), ncols}, out);
     }
   }
 }

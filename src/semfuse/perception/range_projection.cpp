@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 
 #include "semfuse/core/error.hpp"
@@ -11,16 +12,47 @@ namespace semfuse::perception {
 namespace {
 constexpr double kTwoPi = 2.0 * std::numbers::pi;
 
-/// Nearest beam of a strictly decreasing elevation table.
-int nearest_beam(const std::vector<double>& table, double elevation) {
-  // First beam at or below the elevation (table decreasing).
-  const auto it = std::lower_bound(table.begin(), table.end(), elevation,
-                                   [](double beam, double e) { return beam > e; });
-  if (it == table.begin()) return 0;
-  if (it == table.end()) return static_cast<int>(table.size()) - 1;
-  const int hi = static_cast<int>(it - table.begin());  // beam ≤ elevation
-  return (*(it - 1) - elevation) < (elevation - *it) ? hi - 1 : hi;
+/// Angles within this of a column or row boundary (or the window's edges) take the exact path.
+constexpr double kAngleSlack = 2e-5;
+
+/// atan(t) for t in [0, 1]: Abramowitz & Stegun 4.4.49 (|error| ≤ 2e-8).
+inline float atan_unit(float t) {
+  const float t2 = t * t;
+  float p = -0.0040540580f;
+  p = p * t2 + 0.0218612288f;
+  p = p * t2 - 0.0559098861f;
+  p = p * t2 + 0.0964200441f;
+  p = p * t2 - 0.1390853351f;
+  p = p * t2 + 0.1994653599f;
+  p = p * t2 - 0.3332985605f;
+  p = p * t2 + 0.9999993329f;
+  return p * t;
 }
+
+/// atan2(y, x) without branches (float, |error| < 1e-6 rad: tested), so that a batch of points
+/// runs as vector loops; atan2(0, 0) gives 0.
+inline float atan2_fast(float y, float x) {
+  const float ax = std::abs(x), ay = std::abs(y);
+  const float hi = std::max(ax, ay), lo = std::min(ax, ay);
+  const float t = lo / std::max(hi, std::numeric_limits<float>::min());  // 0 / tiny = 0
+  float a = atan_unit(t);
+  a = ay > ax ? std::numbers::pi_v<float> / 2 - a : a;
+  a = x < 0.f ? std::numbers::pi_v<float> - a : a;
+  return y < 0.f ? -a : a;
+}
+
+/// Approximate azimuth atan2(y, x) and elevation atan2(z, √(x² + y²)) of n points.
+void fast_angles(const float* x, const float* y, const float* z, std::size_t n, float* azimuth,
+                 float* elevation) {
+  for (std::size_t i = 0; i < n; ++i) {
+    azimuth[i] = atan2_fast(y[i], x[i]);
+    elevation[i] = atan2_fast(z[i], std::sqrt(x[i] * x[i] + y[i] * y[i]));
+  }
+}
+
+/// Distance of v to the nearest integer.
+inline double to_integer(double v) { return std::abs(v - std::round(v)); }
+
 }  // namespace
 
 std::size_t RangeImage::filled() const {
@@ -51,6 +83,37 @@ RangeProjection::RangeProjection(RangeProjectionConfig config) : config_(std::mo
   ensure<InputError>(c.min_range_m >= 0 && c.max_range_m > c.min_range_m,
                      "range projection: range limits [{}, {}] m are invalid", c.min_range_m,
                      c.max_range_m);
+  const std::vector<double>& table = c.beam_elevation_rad;
+  if (c.row_mode == RangeRowMode::kBeamTable && table.size() >= 2) {
+    // 64 bins per beam over the table's span; bin b's start is the first beam at or below the
+    // top edge of bin b − 1 (one bin of slack for the rounding of the bin index).
+    const std::size_t bins = 64 * table.size();
+    const double span = table.front() - table.back();
+    beam_inv_step_ = static_cast<double>(bins) / span;
+    beam_start_.resize(bins);
+    std::size_t j = 0;
+    for (std::size_t b = 0; b < bins; ++b) {
+      const double top = table.front() - (static_cast<double>(b) - 1.0) * span / bins;
+      while (j + 1 < table.size() && table[j] > top) ++j;
+      beam_start_[b] = static_cast<std::int32_t>(j);
+    }
+    for (std::size_t k = 0; k + 1 < table.size(); ++k) {
+      beam_mid_.push_back(0.5 * (table[k] + table[k + 1]));
+    }
+  }
+}
+
+int RangeProjection::nearest_beam(double elevation) const {
+  // The first beam at or below the elevation (table decreasing), then the nearer of it and the
+  // one above (equal distances: the lower one).
+  const std::vector<double>& table = config_.beam_elevation_rad;
+  if (!(elevation < table.front())) return 0;
+  if (elevation < table.back()) return static_cast<int>(table.size()) - 1;
+  const auto bin = static_cast<std::size_t>((table.front() - elevation) * beam_inv_step_);
+  std::size_t hi = beam_start_[std::min(bin, beam_start_.size() - 1)];
+  while (table[hi] > elevation) ++hi;  // ends at the last beam: elevation ≥ table.back()
+  return (table[hi - 1] - elevation) < (elevation - table[hi]) ? static_cast<int>(hi) - 1
+                                                               : static_cast<int>(hi);
 }
 
 bool RangeProjection::pixel_of(float x, float y, float z, int ring, int* row, int* col) const {
@@ -60,8 +123,10 @@ bool RangeProjection::pixel_of(float x, float y, float z, int ring, int* row, in
   if (!(r >= c.min_range_m && r <= c.max_range_m)) return false;  // also rejects NaN
   // Column: clockwise from the left edge of the window.
   double d = c.azimuth_left_rad - std::atan2(static_cast<double>(y), static_cast<double>(x));
-  d = std::fmod(d, kTwoPi);
-  if (d < 0) d += kTwoPi;
+  if (!(d >= 0 && d < kTwoPi)) {  // fmod is the identity on [0, 2π)
+    d = std::fmod(d, kTwoPi);
+    if (d < 0) d += kTwoPi;
+  }
   if (d > window_rad_) return false;
   *col = std::min(c.width - 1, static_cast<int>(d / window_rad_ * c.width));
   // Row
@@ -75,7 +140,54 @@ bool RangeProjection::pixel_of(float x, float y, float z, int ring, int* row, in
     }
     case RangeRowMode::kBeamTable: {
       const double elevation = std::asin(std::clamp(static_cast<double>(z) / r, -1.0, 1.0));
-      rr = nearest_beam(c.beam_elevation_rad, elevation) / c.ring_stride;
+      rr = nearest_beam(elevation) / c.ring_stride;
+      break;
+    }
+    case RangeRowMode::kRingField:
+      rr = ring / c.ring_stride;
+      break;
+  }
+  *row = std::clamp(rr, 0, c.height - 1);
+  return true;
+}
+
+bool RangeProjection::pixel_of_fast(float x, float y, float z, int ring, float azimuth,
+                                    float elevation, int* row, int* col) const {
+  const auto& c = config_;
+  const auto exact = [&] { return pixel_of(x, y, z, ring, row, col); };
+  const double r = std::sqrt(static_cast<double>(x) * x + static_cast<double>(y) * y +
+                             static_cast<double>(z) * z);
+  if (!(r >= c.min_range_m && r <= c.max_range_m)) return false;  // as pixel_of
+  double d = c.azimuth_left_rad - static_cast<double>(azimuth);
+  if (!(d >= 0 && d < kTwoPi)) {
+    d = std::fmod(d, kTwoPi);
+    if (d < 0) d += kTwoPi;
+  }
+  if (d < kAngleSlack || d > kTwoPi - kAngleSlack || std::abs(d - window_rad_) < kAngleSlack) {
+    return exact();  // at the wrap-around or the window's edge
+  }
+  if (d > window_rad_) return false;
+  const double cols = d / window_rad_ * c.width;
+  if (to_integer(cols) < kAngleSlack / window_rad_ * c.width) return exact();
+  *col = std::min(c.width - 1, static_cast<int>(cols));
+  int rr = 0;
+  switch (c.row_mode) {
+    case RangeRowMode::kUniformElevation: {
+      const double t = (c.fov_up_rad - elevation) / (c.fov_up_rad - c.fov_down_rad);
+      if (to_integer(t * c.height) < kAngleSlack / (c.fov_up_rad - c.fov_down_rad) * c.height) {
+        return exact();
+      }
+      rr = static_cast<int>(std::floor(t * c.height));
+      break;
+    }
+    case RangeRowMode::kBeamTable: {
+      const int beam = nearest_beam(elevation);  // the nearest switches only at midpoints
+      const auto b = static_cast<std::size_t>(beam);
+      if ((b > 0 && std::abs(elevation - beam_mid_[b - 1]) < kAngleSlack) ||
+          (b < beam_mid_.size() && std::abs(elevation - beam_mid_[b]) < kAngleSlack)) {
+        return exact();
+      }
+      rr = beam / c.ring_stride;
       break;
     }
     case RangeRowMode::kRingField:
@@ -102,12 +214,21 @@ void RangeProjection::project(const PointCloud& points_L, RangeImage* out) const
   out->point_range.assign(n, 0.f);
   const bool has_i = points_L.has_intensity();
   const bool has_ring = points_L.has_ring();
+  constexpr std::size_t kBatch = 256;
+  std::array<float, kBatch> azimuth, elevation;
   for (std::size_t i = 0; i < n; ++i) {
+    if (i % kBatch == 0) {  // angles of the next batch in vector loops
+      fast_angles(points_L.x.data() + i, points_L.y.data() + i, points_L.z.data() + i,
+                  std::min(kBatch, n - i), azimuth.data(), elevation.data());
+    }
     const float x = points_L.x[i], y = points_L.y[i], z = points_L.z[i];
     const float r = std::sqrt(x * x + y * y + z * z);
     out->point_range[i] = r;
     int row = 0, col = 0;
-    if (!pixel_of(x, y, z, has_ring ? points_L.ring[i] : 0, &row, &col)) continue;
+    if (!pixel_of_fast(x, y, z, has_ring ? points_L.ring[i] : 0, azimuth[i % kBatch],
+                       elevation[i % kBatch], &row, &col)) {
+      continue;
+    }
     out->point_row[i] = row;
     out->point_col[i] = col;
     const std::size_t p = static_cast<std::size_t>(row) * c.width + col;
