@@ -143,7 +143,8 @@ bool reference_pixel(const RangeProjectionConfig& c, float x, float y, float z, 
 TEST(RangeProjection, FastAnglesGiveTheReferencePixelEvenAtBoundaries) {
   // project() decides most points from approximate angles; every point must still land in the
   // reference pixel: random directions, and points at (and 1e-7..1e-4 rad around) every column
-  // boundary, beam midpoint and row boundary, the window's edges, the poles and the axes.
+  // boundary, beam midpoint and row boundary, the window's edges, the poles and the axes (signed
+  // zeros included).
   const LidarModel os0 = LidarModel::ouster_os0_128();
   const LidarModel hdl = LidarModel::velodyne_hdl64();
   std::vector<RangeProjectionConfig> configs = {projection_for_lidar(os0, 128, 512),
@@ -155,6 +156,11 @@ TEST(RangeProjection, FastAnglesGiveTheReferencePixelEvenAtBoundaries) {
   front.azimuth_left_rad = 45 * kDeg;
   front.azimuth_right_rad = -45 * kDeg;
   configs.push_back(front);
+  RangeProjectionConfig odd = front;  // no column edge at 0 or ±π
+  odd.width = 1000;
+  odd.azimuth_left_rad = 1.0;
+  odd.azimuth_right_rad = -2.0;
+  configs.push_back(odd);
   std::mt19937 rng(3);
   std::uniform_real_distribution<double> az(-std::numbers::pi, std::numbers::pi),
       el(-60 * kDeg, 60 * kDeg), range(0.05, 80.0), u(0, 1);
@@ -184,18 +190,11 @@ TEST(RangeProjection, FastAnglesGiveTheReferencePixelEvenAtBoundaries) {
     for (double e : row_edges) {
       for (double o : offsets) add(az(rng) * 0.2, e + o, 5 + 30 * u(rng));
     }
-    for (const auto& [x, y, z] : std::vector<std::array<float, 3>>{{0, 0, 5},
-                                                                   {0, 0, -5},
-                                                                   {-3, 0, 0},
-                                                                   {-3, -0.f, 0},
-                                                                   {3, 0, 0},
-                                                                   {0, 3, 0},
-                                                                   {0, -3, 0},
-                                                                   {-3, 1e-30f, 0},
-                                                                   {-3, -1e-30f, 0},
-                                                                   {0, 0, 0}}) {
-      cloud.push_back(x, y, z);
-    }
+    const std::vector<std::array<float, 3>> special = {
+        {0, 0, 5},    {0, 0, -5},   {-3, 0, 0},       {-3, -0.f, 0},    {3, 0, 0},
+        {0, 3, 0},    {0, -3, 0},   {-3, 1e-30f, 0},  {-3, -1e-30f, 0}, {0, 0, 0},
+        {-0.f, 0, 5}, {0, -0.f, 5}, {-0.f, -0.f, -5}, {1e-30f, -0.f, 5}};
+    for (const auto& [x, y, z] : special) cloud.push_back(x, y, z);
     const RangeImage img = RangeProjection(cfg).project(cloud);
     std::size_t compared = 0;
     for (std::size_t i = 0; i < cloud.size(); ++i) {

@@ -158,6 +158,7 @@ bool RangeProjection::pixel_of_fast(float x, float y, float z, int ring, float a
   const double r = std::sqrt(static_cast<double>(x) * x + static_cast<double>(y) * y +
                              static_cast<double>(z) * z);
   if (!(r >= c.min_range_m && r <= c.max_range_m)) return false;  // as pixel_of
+  if (x == 0.f && y == 0.f) return exact();  // on the axis: atan2's signed zeros decide
   double d = c.azimuth_left_rad - static_cast<double>(azimuth);
   if (!(d >= 0 && d < kTwoPi)) {
     d = std::fmod(d, kTwoPi);
