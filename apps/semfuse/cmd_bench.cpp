@@ -11,6 +11,7 @@
 
 #include "commands.hpp"
 #include "perception_setup.hpp"
+#include "semfuse/config/model_manifest.hpp"
 #include "semfuse/io/atomic_file.hpp"
 #include "semfuse/io/sources.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
@@ -48,6 +49,18 @@ void run_bench(BenchOptions o) {
   spdlog::info("pre-rendered {} messages ({:.0f} s of data) in {:.1f} s", bs.messages->size(),
                o.seconds, bs.prepare_s);
   o.bench.models_dir = (io::config_dir().parent_path() / "models").string();
+  try {  // the networks configs/default.yaml uses, marked in the comparison with ENet
+    const config::ModelsConfig m = shipped_config("default.yaml").models;
+    const fs::path root = io::resolve_models_root(o.bench.models_root);
+    for (const std::string& path :
+         {m.lidar_segmenter, m.image_segmenter, m.rgb_detector, m.thermal_detector}) {
+      if (!path.empty()) {
+        o.bench.default_models.push_back(config::load_model_manifest(path, root, tax).name);
+      }
+    }
+  } catch (const std::exception& e) {
+    spdlog::warn("configs/default.yaml: its networks are not marked in bench.md: {}", e.what());
+  }
   pipeline::BenchResult r;
   try {
     r = pipeline::run_bench(bs, tax, o.bench, [&](const config::PipelineConfig& cfg) {

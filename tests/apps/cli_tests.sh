@@ -84,6 +84,8 @@ case "$CASE" in
     json_has b/bench.json combinations.lidar,cloud,map.threads.1.stages
     json_has b/bench.json models.simulated-lidar-segmenter.ms_median
     json_has b/bench.json scene.scans
+    grep -q "enet-cityscapes was not timed" b/bench.md ||
+      fail "bench.md does not say that the ENet comparison is missing: $(tail -3 b/bench.md)"
     expect 2 "$SEMFUSE" bench --out c --seconds 1 --combinations "lidar,warp" --no-real-models
     grep -q "warp" err.txt || fail "unknown module not named: $(cat err.txt)"
     [ ! -e c/bench.json ] || fail "a failed bench wrote c/bench.json"

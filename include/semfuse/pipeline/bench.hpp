@@ -40,10 +40,29 @@ struct BenchOptions {
   int model_repeats = 5;
   std::string models_dir;   ///< folder of manifests (*.yaml and NAME/NAME.yaml)
   std::string models_root;  ///< folder of model files (empty: the default root)
+  /// The model every other is compared with (bench.json models.<name>.speedup_vs_enet).
+  std::string reference_model = "enet-cityscapes";
+  /// Names of the networks the default configuration uses (marked in the comparison).
+  std::vector<std::string> default_models;
 };
+
+/// A model's median time against the reference model's, measured in the same run.
+struct SpeedComparison {
+  std::string name;
+  double ms_median = 0;
+  double speedup = 0;       ///< reference ms / this model's ms
+  bool in_default = false;  ///< one of BenchOptions::default_models
+};
+
+/// Speed-ups against `reference` of every model with a positive median (in the given order);
+/// empty when the reference was not timed.
+[[nodiscard]] std::vector<SpeedComparison> compare_with_reference(
+    const std::vector<std::pair<std::string, double>>& medians, const std::string& reference,
+    const std::vector<std::string>& default_models);
 
 struct BenchResult {
   io::Json json;         ///< bench.json: scene, combinations.<modules>.threads.<n>, models.<name>
+                         ///< (ms_median, ms_p95, calls; speedup_vs_enet, default_config)
   std::string markdown;  ///< bench.md
 };
 

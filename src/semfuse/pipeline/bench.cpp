@@ -66,6 +66,8 @@ Frames sort_frames(const BenchScene& scene) {
 struct Report {
   io::Json json;
   std::string md;
+  bool timing_networks = false;                          // set once the simulated ones are done
+  std::vector<std::pair<std::string, double>> networks;  // name, ms median
 
   void model(const std::string& name, const std::string& task, const std::string& input,
              const std::vector<double>& ms) {
@@ -76,6 +78,7 @@ struct Report {
     mj["ms_median"] = median;
     mj["ms_p95"] = p95;
     mj["calls"] = ms.size();
+    if (timing_networks) networks.emplace_back(name, median);
     fmt::print("{:<34} {:<20} {:>10.2f} {:>10.2f}\n", name, task, median, p95);
     md += fmt::format("| {} | {} | {} | {:.2f} | {:.2f} |\n", name, task, input, median, p95);
   }
@@ -255,7 +258,55 @@ void time_network_models(const BenchOptions& o, const Taxonomy& tax, const Frame
   }
 }
 
+/// The reference comparison: bench.json models.<name>.speedup_vs_enet / default_config, a
+/// bench.md table and a stdout summary of the default networks.
+void write_comparison(const BenchOptions& o, Report& r) {
+  const auto rows = compare_with_reference(r.networks, o.reference_model, o.default_models);
+  r.md += fmt::format("\n## Speed against {} (same run, one thread)\n\n", o.reference_model);
+  if (rows.empty()) {
+    r.md += fmt::format("{} was not timed (--no-real-models, or its files are missing).\n",
+                        o.reference_model);
+    return;
+  }
+  r.json["reference_model"] = o.reference_model;
+  r.md += fmt::format(
+      "| model | median ms | × faster than {} | used by configs/default.yaml |\n"
+      "|---|---:|---:|---|\n",
+      o.reference_model);
+  std::string summary;
+  for (const SpeedComparison& c : rows) {
+    io::Json& mj = r.json["models"][c.name];
+    mj["speedup_vs_enet"] = c.speedup;
+    mj["default_config"] = c.in_default;
+    r.md += fmt::format("| {} | {:.2f} | {:.1f} | {} |\n", c.name, c.ms_median, c.speedup,
+                        c.in_default ? "yes" : "");
+    if (c.in_default) {
+      summary += fmt::format("{}{} {:.2f} ms ({:.1f}x)", summary.empty() ? "" : ", ", c.name,
+                             c.ms_median, c.speedup);
+    }
+  }
+  if (!summary.empty()) {
+    fmt::print("\ndefault networks against {}: {}\n", o.reference_model, summary);
+  }
+}
+
 }  // namespace
+
+std::vector<SpeedComparison> compare_with_reference(
+    const std::vector<std::pair<std::string, double>>& medians, const std::string& reference,
+    const std::vector<std::string>& default_models) {
+  const auto ref = std::find_if(medians.begin(), medians.end(),
+                                [&](const auto& m) { return m.first == reference; });
+  std::vector<SpeedComparison> out;
+  if (ref == medians.end() || !(ref->second > 0)) return out;
+  for (const auto& [name, ms] : medians) {
+    if (!(ms > 0)) continue;  // nothing measurable
+    const bool in_default =
+        std::find(default_models.begin(), default_models.end(), name) != default_models.end();
+    out.push_back({name, ms, ref->second / ms, in_default});
+  }
+  return out;
+}
 
 BenchResult run_bench(const BenchScene& scene, const Taxonomy& tax, const BenchOptions& o,
                       const ModelFactory& simulated) {
@@ -281,7 +332,9 @@ BenchResult run_bench(const BenchScene& scene, const Taxonomy& tax, const BenchO
       "|---|---|---|---:|---:|\n";
   fmt::print("\n{:<34} {:<20} {:>10} {:>10}\n", "model", "task", "median ms", "p95 ms");
   time_simulated_models(frames, simulated, o.model_repeats, r);
+  r.timing_networks = true;
   if (o.real_models) time_network_models(o, tax, frames, r);
+  write_comparison(o, r);
   return {std::move(r.json), std::move(r.md)};
 }
 
