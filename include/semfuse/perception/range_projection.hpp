@@ -46,9 +46,9 @@ class RangeProjection {
 
  private:
   [[nodiscard]] int nearest_beam(double elevation) const;
-  /// pixel_of from approximate angles (|error| ≤ kAngleSlack / 10): the exact pixel_of decides
-  /// every point whose approximate angle lies within kAngleSlack of a column or row boundary,
-  /// so the result is pixel_of's.
+  /// pixel_of from approximate angles (error ~1e-7 rad): the exact pixel_of decides every point
+  /// whose approximate angle lies within a 2e-5 rad slack of a column or row boundary, so the
+  /// result is pixel_of's.
   [[nodiscard]] bool pixel_of_fast(float x, float y, float z, int ring, float azimuth,
                                    float elevation, int* row, int* col) const;
 

@@ -29,8 +29,9 @@ inline float atan_unit(float t) {
   return p * t;
 }
 
-/// atan2(y, x) without branches (float, |error| < 1e-6 rad: tested), so that a batch of points
-/// runs as vector loops; atan2(0, 0) gives 0.
+/// atan2(y, x) without branches, so that a batch of points runs as vector loops; atan2(0, 0)
+/// gives 0. Float: |error| about 1e-7 rad, far inside kAngleSlack (the boundary test places points
+/// 3e-5 and 1e-4 rad from every edge, which a larger error would put in the wrong pixel).
 inline float atan2_fast(float y, float x) {
   const float ax = std::abs(x), ay = std::abs(y);
   const float hi = std::max(ax, ay), lo = std::min(ax, ay);
