@@ -61,5 +61,36 @@ TEST(LabelFlipRate, DepthWarpFollowsCameraMotion) {
   EXPECT_GT(same_pixel.rate(), 0.15);
 }
 
+// The same wall seen by a camera whose intrinsics change between frames (a zoom): each frame's
+// pixels are unprojected with its own camera, so the warped comparison still finds no flips.
+TEST(LabelFlipRate, EachFrameIsUnprojectedWithItsOwnCamera) {
+  const int W = 64, H = 8;
+  const double z = 10.0;
+  auto labels_for = [&](double cam_x, double f) {
+    std::vector<Label> l(W * H);
+    for (int v = 0; v < H; ++v) {
+      for (int u = 0; u < W; ++u) {
+        const double x_world = cam_x + (u - 31.5) / f * z;
+        l[v * W + u] = static_cast<Label>(static_cast<int>(std::floor(x_world / 4.0)) & 1);
+      }
+    }
+    return l;
+  };
+  const PinholeCamera narrow(W, H, 32, 32, 31.5, 3.5), wide(W, H, 16, 16, 31.5, 3.5);
+  const std::vector<float> depth(W * H, static_cast<float>(z));
+  const std::vector<Label> gt(W * H, 0);
+  const auto a = labels_for(0.0, 32), b = labels_for(1.0, 32), c = labels_for(2.0, 16),
+             d = labels_for(3.0, 32);
+  LabelFlipRate flips(tax(), {1, 0.05});
+  flips.add({&a, &gt, &depth, W, H, narrow, Pose()});
+  flips.add({&b, &gt, &depth, W, H, narrow, Pose::translation_only({1.0, 0, 0})});
+  const std::uint64_t after_narrow = flips.compared();
+  flips.add({&c, &gt, &depth, W, H, wide, Pose::translation_only({2.0, 0, 0})});
+  flips.add({&d, &gt, &depth, W, H, narrow, Pose::translation_only({3.0, 0, 0})});
+  ASSERT_GT(flips.compared(), after_narrow + 100);
+  EXPECT_LT(flips.rate(), 0.06);  // sub-pixel rounding at stripe edges (the narrow camera's rays
+                                  // for the wide frame: 0.17)
+}
+
 }  // namespace
 }  // namespace semfuse::eval

@@ -57,6 +57,10 @@ class LabelFlipRate {
   PinholeCamera prev_camera_;
   Pose prev_T_W_C_;
   std::uint64_t compared_ = 0, flips_ = 0;
+  // unproject(u, v) of the sampled pixels (every pixel_stride-th), for rays_camera_: the
+  // iterative undistortion runs once per camera, not per frame.
+  std::vector<Eigen::Vector3d> rays_;
+  PinholeCamera rays_camera_;
 };
 
 }  // namespace semfuse::eval

@@ -7,6 +7,15 @@
 
 namespace semfuse::eval {
 
+namespace {
+bool same_model(const PinholeCamera& a, const PinholeCamera& b) {
+  const Distortion &da = a.distortion(), &db = b.distortion();
+  return a.width() == b.width() && a.height() == b.height() && a.fx() == b.fx() &&
+         a.fy() == b.fy() && a.cx() == b.cx() && a.cy() == b.cy() && da.k1 == db.k1 &&
+         da.k2 == db.k2 && da.p1 == db.p1 && da.p2 == db.p2 && da.k3 == db.k3;
+}
+}  // namespace
+
 LabelFlipRate::LabelFlipRate(const Taxonomy& taxonomy, LabelFlipConfig config) : config_(config) {
   ensure<InputError>(config_.pixel_stride >= 1, "label flip: pixel_stride must be >= 1");
   static_class_.resize(taxonomy.size());
@@ -26,6 +35,14 @@ void LabelFlipRate::add(const FlipFrame& f) {
     const Eigen::Matrix3d R = T_Cprev_C.rotation_matrix();
     const Eigen::Vector3d t = T_Cprev_C.translation();
     const int s = config_.pixel_stride;
+    const int nu = (f.width + s - 1) / s;
+    if (depth && (rays_.empty() || !same_model(rays_camera_, f.camera))) {
+      rays_.clear();
+      for (int v = 0; v < f.height; v += s) {
+        for (int u = 0; u < f.width; u += s) rays_.push_back(f.camera.unproject({u, v}));
+      }
+      rays_camera_ = f.camera;
+    }
     for (int v = 0; v < f.height; v += s) {
       for (int u = 0; u < f.width; u += s) {
         const std::size_t i = static_cast<std::size_t>(v) * f.width + u;
@@ -35,7 +52,10 @@ void LabelFlipRate::add(const FlipFrame& f) {
         if (depth) {
           const float z = (*f.depth_m)[i];
           if (!(z > 0.f) || !std::isfinite(z)) continue;
-          const Eigen::Vector3d p_C = f.camera.unproject(Eigen::Vector2d(u, v), z);
+          // = f.camera.unproject({u, v}, z), which is unproject({u, v}) * z
+          const Eigen::Vector3d p_C =
+              rays_[static_cast<std::size_t>(v / s) * nu + static_cast<std::size_t>(u / s)] *
+              static_cast<double>(z);
           const Eigen::Vector3d p_P = R * p_C + t;
           Eigen::Vector2d uv;
           if (!prev_camera_.project(p_P, &uv) || !prev_camera_.in_image(uv)) continue;
