@@ -39,7 +39,8 @@ void LabelFlipRate::add(const FlipFrame& f) {
     if (depth && (rays_.empty() || !same_model(rays_camera_, f.camera))) {
       rays_.clear();
       for (int v = 0; v < f.height; v += s) {
-        for (int u = 0; u < f.width; u += s) rays_.push_back(f.camera.unproject({u, v}));
+        for (int u = 0; u < f.width; u += s)
+          rays_.push_back(f.camera.unproject(Eigen::Vector2d(u, v)));
       }
       rays_camera_ = f.camera;
     }
@@ -52,7 +53,7 @@ void LabelFlipRate::add(const FlipFrame& f) {
         if (depth) {
           const float z = (*f.depth_m)[i];
           if (!(z > 0.f) || !std::isfinite(z)) continue;
-          // = f.camera.unproject({u, v}, z), which is unproject({u, v}) * z
+          // = f.camera.unproject(uv, z), which is unproject(uv) * z
           const Eigen::Vector3d p_C =
               rays_[static_cast<std::size_t>(v / s) * nu + static_cast<std::size_t>(u / s)] *
               static_cast<double>(z);
