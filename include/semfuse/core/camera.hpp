@@ -13,6 +13,7 @@ namespace semfuse {
 struct Distortion {
   double k1 = 0, k2 = 0, p1 = 0, p2 = 0, k3 = 0;
   [[nodiscard]] bool is_zero() const { return k1 == 0 && k2 == 0 && p1 == 0 && p2 == 0 && k3 == 0; }
+  friend bool operator==(const Distortion&, const Distortion&) = default;
 };
 
 /// Pinhole intrinsics + distortion + image size.
@@ -25,6 +26,9 @@ class PinholeCamera {
   /// A distortion-free camera with the given horizontal field of view (rad), centred principal
   /// point.
   static PinholeCamera from_fov(int width, int height, double horizontal_fov_rad);
+
+  /// Same size, intrinsics and distortion.
+  friend bool operator==(const PinholeCamera&, const PinholeCamera&) = default;
 
   [[nodiscard]] int width() const { return width_; }
   [[nodiscard]] int height() const { return height_; }

@@ -7,15 +7,6 @@
 
 namespace semfuse::eval {
 
-namespace {
-bool same_model(const PinholeCamera& a, const PinholeCamera& b) {
-  const Distortion &da = a.distortion(), &db = b.distortion();
-  return a.width() == b.width() && a.height() == b.height() && a.fx() == b.fx() &&
-         a.fy() == b.fy() && a.cx() == b.cx() && a.cy() == b.cy() && da.k1 == db.k1 &&
-         da.k2 == db.k2 && da.p1 == db.p1 && da.p2 == db.p2 && da.k3 == db.k3;
-}
-}  // namespace
-
 LabelFlipRate::LabelFlipRate(const Taxonomy& taxonomy, LabelFlipConfig config) : config_(config) {
   ensure<InputError>(config_.pixel_stride >= 1, "label flip: pixel_stride must be >= 1");
   static_class_.resize(taxonomy.size());
@@ -36,7 +27,7 @@ void LabelFlipRate::add(const FlipFrame& f) {
     const Eigen::Vector3d t = T_Cprev_C.translation();
     const int s = config_.pixel_stride;
     const int nu = (f.width + s - 1) / s;
-    if (depth && (rays_.empty() || !same_model(rays_camera_, f.camera))) {
+    if (depth && (rays_.empty() || rays_camera_ != f.camera)) {
       rays_.clear();
       for (int v = 0; v < f.height; v += s) {
         for (int u = 0; u < f.width; u += s)

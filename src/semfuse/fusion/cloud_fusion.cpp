@@ -14,7 +14,6 @@
 #include <bit>
 #include <chrono>
 #include <cmath>
-#include <cstring>
 #include <limits>
 #include <tuple>
 
@@ -589,13 +588,7 @@ void CloudFusion::project_camera(CameraWork& w, const CameraObservation& cam, bo
 
 void CloudFusion::update_image_bounds(CameraWork& w, const PinholeCamera& camera) {
   // Normalised-plane bounds of the image with a margin: cheap rejection before distortion.
-  const bool same_camera =
-      w.bounds_set && w.bounds_camera.width() == camera.width() &&
-      w.bounds_camera.height() == camera.height() && w.bounds_camera.fx() == camera.fx() &&
-      w.bounds_camera.fy() == camera.fy() && w.bounds_camera.cx() == camera.cx() &&
-      w.bounds_camera.cy() == camera.cy() &&
-      std::memcmp(&w.bounds_camera.distortion(), &camera.distortion(), sizeof(Distortion)) == 0;
-  if (!same_camera) {
+  if (!w.bounds_set || !(w.bounds_camera == camera)) {
     double x0 = 1e30, x1 = -1e30, y0 = 1e30, y1 = -1e30;
     bool ok = true;
     constexpr int kSteps = 32;

@@ -89,14 +89,6 @@ struct RowPass {
   float* depth_cur = nullptr;
 };
 
-bool same_camera(const PinholeCamera& a, const PinholeCamera& b) {
-  const Distortion& da = a.distortion();
-  const Distortion& db = b.distortion();
-  return a.width() == b.width() && a.height() == b.height() && a.fx() == b.fx() &&
-         a.fy() == b.fy() && a.cx() == b.cx() && a.cy() == b.cy() && da.k1 == db.k1 &&
-         da.k2 == db.k2 && da.p1 == db.p1 && da.p2 == db.p2 && da.k3 == db.k3;
-}
-
 void check_detections(const std::vector<Detection>& dets, std::size_t classes, const char* what) {
   for (std::size_t i = 0; i < dets.size(); ++i) {
     const Detection& d = dets[i];
@@ -175,7 +167,7 @@ struct ImageFusion::Impl {
   }
 
   void ensure_rays(const PinholeCamera& cam) {
-    if (!ray_x.empty() && same_camera(cam, ray_camera)) return;
+    if (!ray_x.empty() && cam == ray_camera) return;
     ray_camera = cam;
     const std::size_t n = static_cast<std::size_t>(cam.width()) * cam.height();
     ray_x.resize(n);
