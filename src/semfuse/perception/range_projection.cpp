@@ -54,6 +54,19 @@ void fast_angles(const float* x, const float* y, const float* z, std::size_t n, 
 /// Distance of v to the nearest integer.
 inline double to_integer(double v) { return std::abs(v - std::round(v)); }
 
+/// v wrapped into [0, 2π) (fmod is the identity there, and costly).
+inline double wrap_turn(double v) {
+  if (v >= 0 && v < kTwoPi) return v;
+  v = std::fmod(v, kTwoPi);
+  return v < 0 ? v + kTwoPi : v;
+}
+
+/// Range of a point in double precision, as both pixel functions check it.
+inline double range_of(float x, float y, float z) {
+  return std::sqrt(static_cast<double>(x) * x + static_cast<double>(y) * y +
+                   static_cast<double>(z) * z);
+}
+
 }  // namespace
 
 std::size_t RangeImage::filled() const {
@@ -119,15 +132,11 @@ int RangeProjection::nearest_beam(double elevation) const {
 
 bool RangeProjection::pixel_of(float x, float y, float z, int ring, int* row, int* col) const {
   const auto& c = config_;
-  const double r = std::sqrt(static_cast<double>(x) * x + static_cast<double>(y) * y +
-                             static_cast<double>(z) * z);
+  const double r = range_of(x, y, z);
   if (!(r >= c.min_range_m && r <= c.max_range_m)) return false;  // also rejects NaN
   // Column: clockwise from the left edge of the window.
-  double d = c.azimuth_left_rad - std::atan2(static_cast<double>(y), static_cast<double>(x));
-  if (!(d >= 0 && d < kTwoPi)) {  // fmod is the identity on [0, 2π)
-    d = std::fmod(d, kTwoPi);
-    if (d < 0) d += kTwoPi;
-  }
+  const double d =
+      wrap_turn(c.azimuth_left_rad - std::atan2(static_cast<double>(y), static_cast<double>(x)));
   if (d > window_rad_) return false;
   *col = std::min(c.width - 1, static_cast<int>(d / window_rad_ * c.width));
   // Row
@@ -156,15 +165,10 @@ bool RangeProjection::pixel_of_fast(float x, float y, float z, int ring, float a
                                     float elevation, int* row, int* col) const {
   const auto& c = config_;
   const auto exact = [&] { return pixel_of(x, y, z, ring, row, col); };
-  const double r = std::sqrt(static_cast<double>(x) * x + static_cast<double>(y) * y +
-                             static_cast<double>(z) * z);
+  const double r = range_of(x, y, z);
   if (!(r >= c.min_range_m && r <= c.max_range_m)) return false;  // as pixel_of
   if (x == 0.f && y == 0.f) return exact();  // on the axis: atan2's signed zeros decide
-  double d = c.azimuth_left_rad - static_cast<double>(azimuth);
-  if (!(d >= 0 && d < kTwoPi)) {
-    d = std::fmod(d, kTwoPi);
-    if (d < 0) d += kTwoPi;
-  }
+  const double d = wrap_turn(c.azimuth_left_rad - static_cast<double>(azimuth));
   if (d < kAngleSlack || d > kTwoPi - kAngleSlack || std::abs(d - window_rad_) < kAngleSlack) {
     return exact();  // at the wrap-around or the window's edge
   }
