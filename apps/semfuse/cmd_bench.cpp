@@ -1,6 +1,7 @@
 // `semfuse bench`: the paper's Table II analogue on the default scene — for each module
 // combination and thread count the sustained output rate and CPU load of the pipeline (offline,
-// frames pre-rendered into memory so the simulator is not timed), and per model ms per call.
+// frames pre-rendered into memory so the simulator is not timed) with configs/default.yaml's
+// networks (or, --perception simulated, the simulator's error models), and per model ms per call.
 
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
@@ -27,10 +28,18 @@ struct BenchOptions {
   std::string out = "semfuse-bench";
   double seconds = 4.0;
   std::uint64_t seed = 7;
+  std::string perception = "models";
   pipeline::BenchOptions bench;
 };
 
 void run_bench(BenchOptions o) {
+  for (const std::string& combo : o.bench.combinations) {  // usage errors before any work
+    try {
+      (void)config::parse_modules(combo);
+    } catch (const InputError& e) {
+      throw UsageError(std::string("--combinations: ") + e.what());
+    }
+  }
   const Taxonomy tax = io::default_taxonomy();
   cv::setNumThreads(1);
   sim::SimulatedSceneOptions so;
@@ -49,6 +58,12 @@ void run_bench(BenchOptions o) {
   spdlog::info("pre-rendered {} messages ({:.0f} s of data) in {:.1f} s", bs.messages->size(),
                o.seconds, bs.prepare_s);
   o.bench.models_dir = (io::config_dir().parent_path() / "models").string();
+  o.bench.perception = o.perception == "simulated" ? config::PerceptionKind::kSimulated
+                                                   : config::PerceptionKind::kModels;
+  if (o.bench.perception == config::PerceptionKind::kModels) {  // what demo / run use
+    o.bench.models = shipped_config("default.yaml").models;
+    if (!o.bench.models_root.empty()) o.bench.models.models_root = o.bench.models_root;
+  }
   try {  // the networks configs/default.yaml uses, marked in the comparison with ENet
     const config::ModelsConfig m = shipped_config("default.yaml").models;
     const fs::path root = io::resolve_models_root(o.bench.models_root);
@@ -61,14 +76,9 @@ void run_bench(BenchOptions o) {
   } catch (const std::exception& e) {
     spdlog::warn("configs/default.yaml: its networks are not marked in bench.md: {}", e.what());
   }
-  pipeline::BenchResult r;
-  try {
-    r = pipeline::run_bench(bs, tax, o.bench, [&](const config::PipelineConfig& cfg) {
-      return make_perception_models(cfg, tax, 0);
-    });
-  } catch (const InputError& e) {
-    throw UsageError(std::string("--combinations: ") + e.what());
-  }
+  const pipeline::BenchResult r = pipeline::run_bench(
+      bs, tax, o.bench,
+      [&](const config::PipelineConfig& cfg) { return make_perception_models(cfg, tax, 0); });
   const fs::path out(o.out);
   io::write_file_atomic(out / "bench.json", r.json.dump());
   io::write_file_atomic(out / "bench.md", r.markdown);
@@ -88,6 +98,12 @@ void add_bench_command(CLI::App& app) {
       ->check(CLI::Range(1.0, 120.0))
       ->capture_default_str();
   cmd->add_option("--seed", opt->seed, "Scene seed")->capture_default_str();
+  cmd->add_option("--perception", opt->perception,
+                  "Perception of the module combinations: models (configs/default.yaml's "
+                  "networks, as demo and run) or simulated (the simulator's error models on "
+                  "ground truth: an ablation)")
+      ->check(CLI::IsMember({"models", "simulated"}))
+      ->capture_default_str();
   cmd->add_option("--combinations", opt->bench.combinations,
                   "Module combinations (each a comma list like lidar,cloud,map)")
       ->delimiter(';')

@@ -86,6 +86,16 @@ case "$CASE" in
     json_has b/bench.json scene.scans
     grep -q "enet-cityscapes was not timed" b/bench.md ||
       fail "bench.md does not say that the ENet comparison is missing: $(tail -3 b/bench.md)"
+    # The combinations run what demo and run use by default: configs/default.yaml's networks.
+    grep -q "perception: real networks (lidar: rangeds-os0-128x512" b/bench.md ||
+      fail "bench.md does not name the default networks: $(head -3 b/bench.md)"
+    json_has b/bench.json combinations.lidar.threads.1.stages.lidar_segmentation.processed
+    expect 0 "$SEMFUSE" bench --out s --seconds 1 --combinations "lidar" --threads 1 \
+      --model-repeats 1 --no-real-models --perception simulated
+    grep -q "perception: SIMULATED perception .* an ablation" s/bench.md ||
+      fail "a simulated bench is not labelled as such: $(head -3 s/bench.md)"
+    expect 2 "$SEMFUSE" bench --out s2 --perception sim --no-real-models
+    grep -q "perception" err.txt || fail "a bad --perception is not named: $(cat err.txt)"
     expect 2 "$SEMFUSE" bench --out c --seconds 1 --combinations "lidar,warp" --no-real-models
     grep -q "warp" err.txt || fail "unknown module not named: $(cat err.txt)"
     [ ! -e c/bench.json ] || fail "a failed bench wrote c/bench.json"

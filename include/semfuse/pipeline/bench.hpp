@@ -1,7 +1,9 @@
 #pragma once
 /// The `semfuse bench` harness (the paper's Table II analogue): for each module combination and
 /// thread count the sustained output rate and CPU load of the runtime over pre-recorded
-/// messages (so producing them is not timed), and per perception model the ms per call.
+/// messages (so producing them is not timed) with the perception users run (the default
+/// configuration's networks, or the simulated perception as an ablation), and per perception
+/// model the ms per call.
 
 #include <cstdint>
 #include <functional>
@@ -18,7 +20,8 @@
 
 namespace semfuse::pipeline {
 
-/// Makes the perception a config asks for (the front-end's factory: it may own a simulator).
+/// Makes the perception a config asks for (the front-end's factory: it may own a simulator):
+/// the networks of `config.models`, or the simulated perception.
 using ModelFactory = std::function<data::PerceptionModels(const config::PipelineConfig&)>;
 
 /// Messages recorded once and replayed from memory for every run.
@@ -36,7 +39,11 @@ struct BenchOptions {
                                            "image,detect,thermal,imagefusion",
                                            "image,detect,thermal,cloud,map", "all"};
   std::vector<int> threads = {1, 2};
-  bool real_models = true;  ///< also time every manifest in models_dir
+  /// Perception of the module combinations: the networks of `models` (what `semfuse demo` and
+  /// `run` use by default), or the simulator's error models (an ablation, labelled so).
+  config::PerceptionKind perception = config::PerceptionKind::kModels;
+  config::ModelsConfig models;  ///< the networks (perception kModels)
+  bool real_models = true;      ///< also time every manifest in models_dir
   int model_repeats = 5;
   std::string models_dir;   ///< folder of manifests (*.yaml and NAME/NAME.yaml)
   std::string models_root;  ///< folder of model files (empty: the default root)
@@ -66,10 +73,11 @@ struct BenchResult {
   std::string markdown;  ///< bench.md
 };
 
-/// Runs every combination with `simulated` models (the scene's own perception), then times
-/// `simulated`'s models and (options.real_models) each network manifest. Rows are printed to
-/// stdout as they complete; a bad combination throws InputError naming it.
+/// Runs every combination with `factory`'s perception for options.perception / models, then
+/// times the simulated perception's models and (options.real_models) each network manifest.
+/// Rows are printed to stdout as they complete; a bad combination or a network that does not
+/// load throws InputError naming it.
 [[nodiscard]] BenchResult run_bench(const BenchScene& scene, const Taxonomy& taxonomy,
-                                    const BenchOptions& options, const ModelFactory& simulated);
+                                    const BenchOptions& options, const ModelFactory& factory);
 
 }  // namespace semfuse::pipeline

@@ -84,22 +84,25 @@ struct Report {
   }
 };
 
-void write_header(const BenchScene& scene, const Frames& frames, Report& r) {
+void write_header(const BenchScene& scene, const Frames& frames, const std::string& perception,
+                  Report& r) {
   r.json["scene"]["seconds"] = scene.seconds;
   r.json["scene"]["seed"] = scene.seed;
   r.json["scene"]["scans"] = frames.scans.size();
   r.json["scene"]["rgb_frames"] = frames.rgb.size();
   r.json["scene"]["messages"] = scene.messages->size();
-  r.json["perception"] = "simulated (sim::Simulated*), frames pre-rendered into memory";
+  r.json["perception"] = perception;
   r.json["mode"] = "offline (every message processed; rate = sustained throughput)";
   r.md = fmt::format(
       "# semfuse bench\n\nDefault scene, seed {}, {:.0f} s of data ({} scans, {} RGB frames); "
-      "simulated perception; offline mode, frames pre-rendered into memory (rendering took {:.1f} "
+      "perception: {}; offline mode, frames pre-rendered into memory (rendering took {:.1f} "
       "s and is not timed). `rate_hz`: LiDAR scans (or RGB frames when no scan stage runs) "
       "processed per second of wall time; `cpu_percent`: whole-process CPU / wall (100 = one "
       "core).\n\n| modules | threads | rate (Hz) | CPU (%) | wall (s) "
       "|\n|---|---:|---:|---:|---:|\n",
-      scene.seed, scene.seconds, frames.scans.size(), frames.rgb.size(), scene.prepare_s);
+      scene.seed, scene.seconds, frames.scans.size(), frames.rgb.size(), perception,
+      scene.prepare_s);
+  fmt::print("perception: {}\n", perception);
   fmt::print("{:<36} {:>7} {:>10} {:>8} {:>8}\n", "modules", "threads", "rate Hz", "CPU %",
              "wall s");
 }
@@ -107,11 +110,11 @@ void write_header(const BenchScene& scene, const Frames& frames, Report& r) {
 /// One module combination at one thread count: the replay's sustained rate and CPU load.
 void bench_combination(const BenchScene& scene, const Taxonomy& tax, const Frames& frames,
                        config::PipelineConfig cfg, const std::string& combo, int threads,
-                       const ModelFactory& simulated, Report& r) {
+                       const ModelFactory& factory, Report& r) {
   cfg.runtime.threads = threads;
   auto src = io::make_memory_source(scene.messages, scene.calibration, scene.trajectory,
                                     "pre-recorded scene", true);
-  Pipeline p(cfg, tax, simulated(cfg));
+  Pipeline p(cfg, tax, factory(cfg));
   RunOptions ro;
   ro.progress = false;
   const eval::RunReport s = p.run(*src, {}, ro).report;
@@ -131,10 +134,10 @@ void bench_combination(const BenchScene& scene, const Taxonomy& tax, const Frame
                       s.timing.process_cpu_percent, s.timing.wall_s);
 }
 
-void time_simulated_models(const Frames& frames, const ModelFactory& simulated, int n, Report& r) {
+void time_simulated_models(const Frames& frames, const ModelFactory& factory, int n, Report& r) {
   config::PipelineConfig cfg;
   cfg.perception = config::PerceptionKind::kSimulated;
-  data::PerceptionModels sm = simulated(cfg);
+  data::PerceptionModels sm = factory(cfg);
   if (!frames.scans.empty() && sm.lidar) {
     r.model("simulated-lidar-segmenter", "lidar_segmentation", "OS0-128 scan",
             time_calls(n, [&](std::size_t i) {
@@ -309,29 +312,37 @@ std::vector<SpeedComparison> compare_with_reference(
 }
 
 BenchResult run_bench(const BenchScene& scene, const Taxonomy& tax, const BenchOptions& o,
-                      const ModelFactory& simulated) {
+                      const ModelFactory& factory) {
   ensure<InputError>(scene.messages && scene.calibration, "bench: no recorded messages");
+  config::PipelineConfig base;  // the perception of every combination
+  base.perception = o.perception;
+  if (o.perception == config::PerceptionKind::kModels) base.models = o.models;
+  base.eval.enabled = false;
+  base.output.report = false;
   std::vector<config::PipelineConfig> configs;  // every combination parsed before any run
   for (const auto& combo : o.combinations) {
-    config::PipelineConfig& cfg = configs.emplace_back();
-    cfg.perception = config::PerceptionKind::kSimulated;
+    config::PipelineConfig& cfg = configs.emplace_back(base);
     cfg.modules = config::parse_modules(combo);
-    cfg.eval.enabled = false;
-    cfg.output.report = false;
+  }
+  config::PipelineConfig every = base;  // loads each network once, before anything is timed
+  every.modules = config::parse_modules("all");
+  std::string perception = factory(every).description;
+  if (o.perception == config::PerceptionKind::kSimulated) {
+    perception += " — an ablation, not what semfuse runs by default";
   }
   const Frames frames = sort_frames(scene);
   Report r;
-  write_header(scene, frames, r);
+  write_header(scene, frames, perception, r);
   for (std::size_t c = 0; c < configs.size(); ++c) {
     for (const int t : o.threads) {
-      bench_combination(scene, tax, frames, configs[c], o.combinations[c], t, simulated, r);
+      bench_combination(scene, tax, frames, configs[c], o.combinations[c], t, factory, r);
     }
   }
   r.md +=
       "\n## Models (ms per call, one thread)\n\n| model | task | input | median | p95 |\n"
       "|---|---|---|---:|---:|\n";
   fmt::print("\n{:<34} {:<20} {:>10} {:>10}\n", "model", "task", "median ms", "p95 ms");
-  time_simulated_models(frames, simulated, o.model_repeats, r);
+  time_simulated_models(frames, factory, o.model_repeats, r);
   r.timing_networks = true;
   if (o.real_models) time_network_models(o, tax, frames, r);
   write_comparison(o, r);
