@@ -114,7 +114,8 @@ void add_bench_command(CLI::App& app) {
   cmd->add_option("--model-repeats", opt->bench.model_repeats, "Calls per model")
       ->check(CLI::Range(1, 1000))
       ->capture_default_str();
-  cmd->add_flag("!--no-real-models", opt->bench.real_models, "Skip timing the real networks");
+  cmd->add_flag("!--no-real-models", opt->bench.real_models,
+                "Skip timing each model manifest (the combinations still run --perception)");
   cmd->add_option("--models-root", opt->bench.models_root, "Folder with the model files");
   cmd->callback([opt] { run_bench(*opt); });
 }
