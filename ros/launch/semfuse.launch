@@ -3,7 +3,7 @@
      config:=$PWD/configs/default.yaml, then rosbag play with the clock option (use_sim_time).
      Topic names follow ros/src/topics.hpp; remap them for your drivers below. -->
 <launch>
-  <arg name="config" default="" doc="pipeline YAML (configs/default.yaml documents it); empty: defaults"/>
+  <arg name="config" default="" doc="pipeline YAML (configs/default.yaml documents it); empty: configs/default.yaml for simulator data, else configs/real-networks.yaml"/>
   <arg name="calibration" doc="the data folder the bag came from, or a rig.yaml (docs/own-data.md)"/>
   <arg name="perception" default="" doc="simulated | models; empty: as the config says"/>
   <arg name="models_root" default="" doc="folder with the model files (perception models)"/>

@@ -1,6 +1,7 @@
 #include "node_params.hpp"
 
 #include <fmt/format.h>
+#include <ros/console.h>
 
 #include <filesystem>
 
@@ -62,13 +63,34 @@ std::map<std::string, CameraTopics> camera_topics(const ros::NodeHandle& pnh,
   return out;
 }
 
+/// The shipped config for a node started without ~config, as `semfuse run` without --config
+/// chooses: a folder the simulator recorded gets configs/default.yaml (its networks are trained on
+/// the simulator), any other calibration (a real data folder, a rig.yaml)
+/// configs/real-networks.yaml.
+std::string shipped_config_for(const std::string& calibration) {
+  bool simulated = false;
+  if (!calibration.empty() && fs::is_directory(calibration)) {
+    const config::PipelineConfig defaults;
+    simulated = io::open_source(calibration, defaults.format, io::default_taxonomy())->simulated();
+  }
+  return (io::config_dir() / (simulated ? "default.yaml" : "real-networks.yaml")).string();
+}
+
 config::PipelineConfig load_pipeline(const ros::NodeHandle& pnh) {
   const std::string file = param<std::string>(pnh, "config", "");
-  config::PipelineConfig cfg =
-      file.empty() ? config::PipelineConfig{} : config::load_pipeline_config(file);
   const std::string perception = param<std::string>(pnh, "perception", "");
   ensure<InputError>(perception.empty() || perception == "simulated" || perception == "models",
                      "parameter ~perception: '{}' (expected simulated or models)", perception);
+  config::PipelineConfig cfg;  // ~perception simulated alone: the built-in defaults (the paper's
+                               // fusion weights, which the simulated error models were made for)
+  if (!file.empty()) {
+    cfg = config::load_pipeline_config(file);
+  } else if (perception != "simulated") {
+    const std::string shipped = shipped_config_for(param<std::string>(pnh, "calibration", ""));
+    cfg = config::load_pipeline_config(shipped);
+    cfg.perception = config::PerceptionKind::kModels;
+    ROS_INFO("semfuse: no ~config: the networks of %s", shipped.c_str());
+  }
   if (!perception.empty()) {
     cfg.perception = perception == "models" ? config::PerceptionKind::kModels
                                             : config::PerceptionKind::kSimulated;

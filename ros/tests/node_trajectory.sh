@@ -9,7 +9,9 @@
 #   3. ros/launch/semfuse.launch started with roslaunch (rviz:=true, on an Xvfb display): the node comes
 #      up as /semfuse, publishes clouds from the played bag, and RViz, loading
 #      ros/rviz/semfuse.rviz, subscribes to every topic the config names with the message type
-#      the node advertises on it, and logs no error.
+#      the node advertises on it, and logs no error;
+#   4. the node without ~config on the simulated folder: it runs configs/default.yaml's networks
+#      (as `semfuse run` without --config), not the simulated perception of the built-in defaults.
 # Everything it starts is stopped on exit. Usage: node_trajectory.sh BUILD_DIR WORK_DIR
 set -euo pipefail
 # shellcheck source=ros_test_lib.sh
@@ -97,5 +99,15 @@ if grep -rq "ERROR\|failed to load\|datatype/md5sum" launch.log "$ROS_LOG_DIR"/*
   fail "errors while RViz loaded the config: $(grep -rh "ERROR\|failed to load\|datatype/md5sum" launch.log "$ROS_LOG_DIR")"
 fi
 
+# 4. No ~config: the data decides, as for `semfuse run` (simulator data: configs/default.yaml).
+start noconfig "$BUILD/semfuse_node" __name:=noconfig "_calibration:=$WORK/seq"
+NOCONFIG_PID=$LAST_PID
+wait_for 60 "the node without ~config to subscribe" bash -c "rostopic info /lidar/points | grep -q '/noconfig '"
+stop "$NOCONFIG_PID" TERM
+grep -q "no ~config: the networks of .*configs/default.yaml" noconfig.log ||
+  fail "without ~config the node did not take configs/default.yaml: $(cat noconfig.log)"
+grep -q "perception: real networks (.*rangeds" noconfig.log ||
+  fail "without ~config the node does not run the LiDAR network: $(cat noconfig.log)"
+
 stop "$MASTER_PID" TERM
-echo "PASS: Odometry poses give the offline clouds; tf error names the frames; launch file + RViz config"
+echo "PASS: Odometry poses give the offline clouds; tf error names the frames; launch file + RViz config; no ~config = the networks"
