@@ -95,9 +95,13 @@ stop "$REC_PID" INT
 wait_for 20 "the recorder's launch.bag" bash -c "[ -f launch.bag ] && [ ! -f launch.bag.active ]"
 "$BUILD/semfuse-ros-check" --bag launch.bag --topic /semfuse/semantic_cloud --data seq \
   --min-clouds $((SCANS / 2)) || fail "too few clouds from the launched node (log: $WORK/launch.log)"
-if grep -rq "ERROR\|failed to load\|datatype/md5sum" launch.log "$ROS_LOG_DIR"/*/rviz*.log 2>/dev/null; then
-  fail "errors while RViz loaded the config: $(grep -rh "ERROR\|failed to load\|datatype/md5sum" launch.log "$ROS_LOG_DIR")"
-fi
+# (Not the node's own tf error: on a loaded machine a scan can wait out ~max_wait_s for its poses,
+# the degradation step 2 tests; here the clouds are counted above.)
+rviz_errors() {
+  grep -rh "ERROR\|failed to load\|datatype/md5sum" launch.log "$ROS_LOG_DIR"/*/rviz*.log 2>/dev/null |
+    grep -v "semfuse: no transform" || true
+}
+[ -z "$(rviz_errors)" ] || fail "errors while RViz loaded the config: $(rviz_errors)"
 
 # 4. No ~config: the data decides, as for `semfuse run` (simulator data: configs/default.yaml).
 start noconfig "$BUILD/semfuse_node" __name:=noconfig "_calibration:=$WORK/seq"
