@@ -26,6 +26,8 @@ walls = [float(r["wall_s"]) for r in rows]
 assert walls == sorted(walls) and walls[-1] >= 5.0, walls         # real time: 6 s of data
 PY
 grep -q "looped (6 s, stamps continuing" "$WORK/soak.log" || fail "the run did not loop the data"
+grep -q "perception: real networks" "$WORK/soak.log" ||
+  fail "the soak does not run the networks (configs/soak.yaml): $(grep -m1 perception "$WORK/soak.log")"
 grep -q "^RSS after warm-up" "$WORK/soak.txt" || fail "no RSS figure in soak.txt"
 grep -q "^latency first" "$WORK/soak.txt" || fail "no latency figure in soak.txt"
 grep -q "<polyline" "$WORK/soak.svg" || fail "the chart has no lines"
