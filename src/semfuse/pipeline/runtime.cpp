@@ -750,6 +750,10 @@ struct Runtime::Impl {
   }
 
   void deliver_cloud(CloudOut& o) {
+    // The scan-to-cloud latency ends here, where the fused cloud reaches the sinks: before the
+    // image overlay, which only the evaluation needs (the image_overlay_fov ablation; a flight
+    // computes none) and which would otherwise count a second fusion of the scan.
+    const auto at_sinks = std::chrono::steady_clock::now();
     const SemanticCloud& cloud = o.fused.cloud;
     digest_cloud = fnv1a(digest_cloud, cloud.labels.data(), cloud.labels.size());
     const std::optional<fusion::CloudFusionResult> overlay = image_overlay(o);
@@ -761,11 +765,9 @@ struct Runtime::Impl {
       u.changed = o.changed.get();
       for (Sink* k : sinks) k->on_map(u);
     }
-    const double now_s =
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - run_start).count();
+    const double now_s = std::chrono::duration<double>(at_sinks - run_start).count();
     const double latency_ms =
-        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - o.scan->pushed)
-            .count();
+        std::chrono::duration<double, std::milli>(at_sinks - o.scan->pushed).count();
     if (st_e2e.processed() == 0) e2e_first_s = now_s;
     e2e_last_s = now_s;
     st_e2e.record(latency_ms, 0.0);
