@@ -1,13 +1,6 @@
 # The soak test's pipeline config (scripts/soak.sh, docs/soak.md): what a UAV runs for hours.
-# Fields not given here keep the defaults of configs/default.yaml.
-perception: models      # the networks of configs/default.yaml, what a flight runs (the soak
-                        # replays a simulator recording; `simulated` = the error-model ablation)
-models:
-  lidar_segmenter: models/rangeds-os0-128x512/rangeds-os0-128x512.yaml
-  image_segmenter: models/imageds-sim-384x224/imageds-sim-384x224.yaml
-  rgb_detector: models/tinydet-sim-224x128/tinydet-sim-224x128.yaml
-  thermal_detector: ""  # "" = the RGB detector also runs on thermal images
-
+base: default.yaml      # what `semfuse run` runs on simulator data (its networks and fusion);
+                        # the fields below go on top
 runtime:
   realtime: true        # paced by the stamps; a stage that falls behind drops its oldest input
 

@@ -3,6 +3,7 @@
 
 #include <cctype>
 #include <filesystem>
+#include <fstream>
 #include <functional>
 #include <set>
 
@@ -141,6 +142,51 @@ TEST(PipelineConfig, ACopyOfTheDefaultYamlElsewhereFindsTheShippedModels) {
   fs::current_path(cwd);
   EXPECT_TRUE(fs::is_regular_file(c.models.lidar_segmenter)) << c.models.lidar_segmenter;
   EXPECT_TRUE(fs::is_regular_file(c.models.image_segmenter)) << c.models.image_segmenter;
+  fs::remove_all(dir);
+}
+
+TEST(PipelineConfig, ABaseConfigIsReadFirstAndTheFileOverridesWhatItNames) {
+  const fs::path dir = fs::temp_directory_path() / "semfuse-config-base";
+  fs::remove_all(dir);
+  fs::create_directories(dir / "sub");
+  const auto write = [](const fs::path& p, const std::string& text) { std::ofstream(p) << text; };
+  write(dir / "b.yaml", "cloud_fusion: {w_img: 0.25}\nruntime: {threads: 5, max_scans: 7}\n");
+  write(dir / "sub" / "c.yaml", "base: ../b.yaml\nruntime: {threads: 3}\n");
+  const PipelineConfig c = load_pipeline_config(dir / "sub" / "c.yaml");
+  EXPECT_FLOAT_EQ(c.cloud_fusion.w_img, 0.25f);  // from the base, found relative to the file
+  EXPECT_EQ(c.runtime.max_scans, 7);             // from the base
+  EXPECT_EQ(c.runtime.threads, 3);               // the file's own value wins
+  EXPECT_EQ(c.source, (dir / "sub" / "c.yaml").string());
+  // The shipped soak config: configs/default.yaml's networks and fusion, its own runtime.
+  const PipelineConfig d =
+      load_pipeline_config(std::string(SEMFUSE_SOURCE_DIR) + "/configs/default.yaml");
+  const PipelineConfig s =
+      load_pipeline_config(std::string(SEMFUSE_SOURCE_DIR) + "/configs/soak.yaml");
+  EXPECT_EQ(s.models.lidar_segmenter, d.models.lidar_segmenter);
+  EXPECT_FALSE(s.models.lidar_segmenter.empty());
+  EXPECT_NE(d.cloud_fusion.pooling, PipelineConfig{}.cloud_fusion.pooling);  // so this tells
+  EXPECT_EQ(s.cloud_fusion.pooling, d.cloud_fusion.pooling);
+  EXPECT_EQ(s.cloud_fusion.fuse_detections, d.cloud_fusion.fuse_detections);
+  EXPECT_TRUE(s.runtime.realtime);
+  EXPECT_FALSE(d.runtime.realtime);
+  // Errors name the field and the file: a missing base, an empty one, a cycle.
+  write(dir / "missing.yaml", "base: nowhere.yaml\n");
+  write(dir / "empty.yaml", "base: \"\"\n");
+  write(dir / "x.yaml", "base: y.yaml\n");
+  write(dir / "y.yaml", "base: x.yaml\n");
+  const auto error = [](const fs::path& p) {
+    try {
+      (void)load_pipeline_config(p);
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  const std::string m = error(dir / "missing.yaml");
+  EXPECT_NE(m.find("missing.yaml:1"), std::string::npos) << m;
+  EXPECT_NE(m.find("nowhere.yaml"), std::string::npos) << m;
+  EXPECT_NE(error(dir / "empty.yaml").find("'base' is empty"), std::string::npos);
+  EXPECT_NE(error(dir / "x.yaml").find("a cycle?"), std::string::npos) << error(dir / "x.yaml");
   fs::remove_all(dir);
 }
 

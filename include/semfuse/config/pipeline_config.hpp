@@ -118,7 +118,8 @@ struct PipelineConfig {
 
 /// Reads a pipeline config file; unknown keys, wrong types and out-of-range values are
 /// InputErrors naming file, line and key. Relative paths inside are resolved against the file's
-/// folder (manifests also against the repository root).
+/// folder (manifests also against the repository root). `base: FILE` (resolved the same way)
+/// starts from that config instead of the built-in defaults; the file's own fields go on top.
 [[nodiscard]] PipelineConfig load_pipeline_config(const std::filesystem::path& path);
 /// Parses YAML text (`source` names it in errors; relative paths resolve against `base_dir`).
 [[nodiscard]] PipelineConfig parse_pipeline_config(const std::string& text,

@@ -334,8 +334,13 @@ void read_eval(const Reader& r, const YAML::Node& n, EvalConfig& e) {
 
 namespace {
 
+/// How many `base:` files a config may stand on (a longer chain is a cycle).
+constexpr int kMaxBaseDepth = 8;
+
+PipelineConfig load_at_depth(const fs::path& path, int depth);
+
 PipelineConfig parse_pipeline_config_checked(const std::string& text, const std::string& source,
-                                             const fs::path& base_dir) {
+                                             const fs::path& base_dir, int depth) {
   const YamlDocument doc = parse_yaml(text, source);
   const YAML::Node& root = doc.root;
   PipelineConfig c;
@@ -344,9 +349,22 @@ PipelineConfig parse_pipeline_config_checked(const std::string& text, const std:
   const Reader r{doc.source};
   ensure<InputError>(root.IsMap(), "{}: a pipeline config is a map of sections", source);
   check_keys(root,
-             {"taxonomy", "format", "perception", "sim_perception", "models", "modules", "runtime",
-              "cloud_fusion", "image_fusion", "map", "output", "eval"},
+             {"base", "taxonomy", "format", "perception", "sim_perception", "models", "modules",
+              "runtime", "cloud_fusion", "image_fusion", "map", "output", "eval"},
              doc.source, "pipeline config");
+  if (const YAML::Node n = root["base"]) {  // the fields below are read on top of the base's
+    std::string base;
+    r.path(root, "base", base);
+    ensure<InputError>(!base.empty(), "{}: field 'base' is empty", where(doc.source, n));
+    ensure<InputError>(depth < kMaxBaseDepth,
+                       "{}: field 'base' = '{}': more than {} configs deep (a cycle?)",
+                       where(doc.source, n), base, kMaxBaseDepth);
+    const fs::path file = resolve(base, base_dir);
+    ensure<InputError>(fs::is_regular_file(file), "{}: field 'base' = '{}': no such file {}",
+                       where(doc.source, n), base, file.string());
+    c = load_at_depth(file, depth + 1);
+    c.source = source;
+  }
   r.path(root, "taxonomy", c.taxonomy);
   c.taxonomy = resolve(c.taxonomy, base_dir);
   r.text(root, "format", c.format);
@@ -375,20 +393,27 @@ PipelineConfig parse_pipeline_config_checked(const std::string& text, const std:
   return c;
 }
 
-}  // namespace
-
-PipelineConfig parse_pipeline_config(const std::string& text, const std::string& source,
-                                     const fs::path& base_dir) {
-  return with_yaml_errors(source,
-                          [&] { return parse_pipeline_config_checked(text, source, base_dir); });
+PipelineConfig parse_at_depth(const std::string& text, const std::string& source,
+                              const fs::path& base_dir, int depth) {
+  return with_yaml_errors(
+      source, [&] { return parse_pipeline_config_checked(text, source, base_dir, depth); });
 }
 
-PipelineConfig load_pipeline_config(const fs::path& path) {
+PipelineConfig load_at_depth(const fs::path& path, int depth) {
   const std::string text = read_text_file(path);
   // A bare file name ("my.yaml") lives in the working folder: its paths resolve like those of any
   // other file (an empty base would leave them unresolved, without the repository fallback).
   const fs::path dir = path.parent_path().empty() ? fs::path(".") : path.parent_path();
-  return parse_pipeline_config(text, path.string(), dir);
+  return parse_at_depth(text, path.string(), dir, depth);
 }
+
+}  // namespace
+
+PipelineConfig parse_pipeline_config(const std::string& text, const std::string& source,
+                                     const fs::path& base_dir) {
+  return parse_at_depth(text, source, base_dir, 0);
+}
+
+PipelineConfig load_pipeline_config(const fs::path& path) { return load_at_depth(path, 0); }
 
 }  // namespace semfuse::config
