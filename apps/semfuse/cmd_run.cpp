@@ -73,8 +73,8 @@ void choose_perception(const RunOptions& o, const data::Source& source,
   // (--perception simulated keeps the built-in defaults: the paper's fusion weights, which the
   // simulated perception's error models were made for.)
   if (o.config.empty() && o.perception != "simulated") {
-    const std::string file = source.simulated() ? "default.yaml" : "real-networks.yaml";
-    cfg = shipped_config(file);
+    const std::filesystem::path file = io::shipped_config_for(source.simulated());
+    cfg = config::load_pipeline_config(file);
     apply_options(o, cfg);
     if (o.perception.empty()) cfg.perception = config::PerceptionKind::kModels;
     const auto& m = cfg.models;
@@ -85,8 +85,8 @@ void choose_perception(const RunOptions& o, const data::Source& source,
         "perception: {} (the data is {} the simulator; no --config, so the networks of {}: "
         "lidar {}, image {}, boxes {})",
         cfg.perception == config::PerceptionKind::kModels ? "models" : "simulated",
-        source.simulated() ? "from" : "not from", (io::config_dir() / file).string(),
-        name(m.lidar_segmenter), name(m.image_segmenter), name(m.rgb_detector));
+        source.simulated() ? "from" : "not from", file.string(), name(m.lidar_segmenter),
+        name(m.image_segmenter), name(m.rgb_detector));
   }
   if (cfg.perception == config::PerceptionKind::kSimulated && !source.simulated()) {
     throw UsageError(fmt::format(

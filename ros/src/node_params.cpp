@@ -63,17 +63,14 @@ std::map<std::string, CameraTopics> camera_topics(const ros::NodeHandle& pnh,
   return out;
 }
 
-/// The shipped config for a node started without ~config, as `semfuse run` without --config
-/// chooses: a folder the simulator recorded gets configs/default.yaml (its networks are trained on
-/// the simulator), any other calibration (a real data folder, a rig.yaml)
-/// configs/real-networks.yaml.
+/// The shipped config for a node started without ~config, chosen as for `semfuse run` without
+/// --config: by the ~calibration folder (a rig.yaml is not the simulator's).
 std::string shipped_config_for(const std::string& calibration) {
-  bool simulated = false;
-  if (!calibration.empty() && fs::is_directory(calibration)) {
-    const config::PipelineConfig defaults;
-    simulated = io::open_source(calibration, defaults.format, io::default_taxonomy())->simulated();
-  }
-  return (io::config_dir() / (simulated ? "default.yaml" : "real-networks.yaml")).string();
+  const config::PipelineConfig defaults;
+  const bool simulated =
+      !calibration.empty() && fs::is_directory(calibration) &&
+      io::open_source(calibration, defaults.format, io::default_taxonomy())->simulated();
+  return io::shipped_config_for(simulated).string();
 }
 
 config::PipelineConfig load_pipeline(const ros::NodeHandle& pnh) {

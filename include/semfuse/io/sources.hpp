@@ -40,6 +40,12 @@ namespace semfuse::io {
     const std::filesystem::path& dir, const std::string& format, const Taxonomy& taxonomy,
     const std::filesystem::path& semantic_kitti_yaml = {});
 
+/// The shipped pipeline config for data run without a config of its own (`semfuse run` without
+/// --config, semfuse_node without ~config): configs/default.yaml for what the simulator recorded
+/// (`Source::simulated()`: its networks are trained on the simulator),
+/// configs/real-networks.yaml for other sensors.
+[[nodiscard]] std::filesystem::path shipped_config_for(bool simulator_data);
+
 /// Replays messages held in memory (benchmarks: no rendering or decoding in the timed run).
 [[nodiscard]] std::unique_ptr<data::Source> make_memory_source(
     std::shared_ptr<const std::vector<data::SourceMessage>> messages,

@@ -9,6 +9,10 @@
 namespace semfuse::io {
 namespace fs = std::filesystem;
 
+fs::path shipped_config_for(bool simulator_data) {
+  return config_dir() / (simulator_data ? "default.yaml" : "real-networks.yaml");
+}
+
 std::unique_ptr<data::Source> open_source(const fs::path& dir, const std::string& format,
                                           const Taxonomy& taxonomy, const fs::path& sk_yaml) {
   if (format.empty() && is_nuscenes_root(dir)) {
