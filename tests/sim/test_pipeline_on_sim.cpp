@@ -148,6 +148,12 @@ TEST_F(PipelineOnSim, WritesEveryOutputAndFusionBeatsLidarOnlyInTheFov) {
   EXPECT_GT(num(m["timing"]["scan_to_cloud_latency_ms_median"]), 0.0);
   EXPECT_GE(num(m["timing"]["scan_to_cloud_latency_ms_p99"]),
             num(m["timing"]["scan_to_cloud_latency_ms_median"]));
+  // Each scan's map update reaches the outputs after its cloud (the map works beside the sinks).
+  EXPECT_EQ(m["timing"]["map_updates"].as<std::size_t>(), s.report.counts.scans);
+  EXPECT_GT(num(m["timing"]["scan_to_map_latency_ms_median"]),
+            num(m["timing"]["scan_to_cloud_latency_ms_median"]));
+  EXPECT_GE(num(m["timing"]["scan_to_map_latency_ms_p99"]),
+            num(m["timing"]["scan_to_map_latency_ms_median"]));
   EXPECT_GT(num(m["cloud"]["fov_camera_coverage"]), 0.8);
   EXPECT_LE(num(m["cloud"]["fov_camera_coverage"]), 1.0);
   EXPECT_GT(m["counts"]["fov_points"].as<std::size_t>(), 10000u);
@@ -294,12 +300,17 @@ TEST_F(PipelineOnSim, GtVoxelMapBuiltBeforeTheRunEqualsTheOneBuiltOnTheWay) {
 class RecordingSink final : public Sink {
  public:
   void on_scan(const FusedScan& s) override {
+    // Scans in order, each before its map update (the map does not delay the cloud, so it may
+    // be a few scans behind).
+    if (s.seq != scans || map_updates > s.seq) ++out_of_order;
     ++scans;
     points += s.cloud->size();
     ids.push_back(s.id);
+    if (s.points_W == nullptr || s.latency_ms <= 0) ++incomplete;
   }
   void on_frame(const FusedFrame& f) override { frames += f.labels != nullptr ? 1 : 0; }
   void on_map(const MapUpdate& u) override {
+    if (u.scan_seq != map_updates || u.scan_seq >= scans) ++out_of_order;
     ++map_updates;
     changed += u.changed != nullptr ? u.changed->size() : 0;
   }
@@ -309,6 +320,7 @@ class RecordingSink final : public Sink {
     map_voxels = e.map != nullptr ? e.map->size() : 0;
   }
   std::size_t scans = 0, frames = 0, points = 0, map_updates = 0, changed = 0, stats = 0;
+  std::size_t out_of_order = 0, incomplete = 0;
   std::size_t map_voxels = 0;
   bool finished = false;
   std::vector<std::string> ids;
@@ -343,6 +355,8 @@ TEST_F(PipelineOnSim, PushedMessagesReachEverySinkAndMatchTheReplay) {
     EXPECT_EQ(s->scans, t.scans);
     EXPECT_GT(s->frames, 10u);
     EXPECT_EQ(s->map_updates, t.scans);
+    EXPECT_EQ(s->out_of_order, 0u) << "each scan's on_scan before its on_map, in scan order";
+    EXPECT_EQ(s->incomplete, 0u) << "every scan with world points and a latency";
     EXPECT_GT(s->changed, 1000u);
     EXPECT_GE(s->stats, 1u);
     EXPECT_TRUE(s->finished);

@@ -54,6 +54,7 @@ struct RunTiming {
   double data_s = 0.0;               ///< time span of the data processed
   double process_cpu_percent = 0.0;  ///< whole process CPU / wall × 100
   EndToEndTiming scan_to_cloud;      ///< scan arrival → fused cloud at the outputs
+  EndToEndTiming scan_to_map;        ///< scan arrival → its map update at the outputs (map on)
 };
 
 /// What was read, skipped and written.

@@ -47,6 +47,7 @@ struct RuntimeOptions {
 struct RuntimeTotals {
   std::vector<eval::StageTiming> stages;  ///< enabled stages in pipeline order
   eval::EndToEndTiming scan_to_cloud;     ///< scan pushed → fused cloud at the sinks
+  eval::EndToEndTiming scan_to_map;       ///< scan pushed → its map update at the sinks
   /// Points in the segmented RGB cameras' view and those a camera informed (coverage_counted:
   /// cloud fusion and image segmentation on, with at least one RGB camera in use).
   fusion::CameraCoverage camera_coverage;

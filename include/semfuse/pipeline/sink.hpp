@@ -24,7 +24,8 @@
 
 namespace semfuse::pipeline {
 
-/// One LiDAR scan after cloud fusion (and the map step).
+/// One LiDAR scan after cloud fusion. It reaches the sinks before the map integrates it (the
+/// scan's MapUpdate follows), so the map never delays the fused cloud.
 struct FusedScan {
   std::size_t seq = 0;  ///< scan number in the run
   std::string id;       ///< output name ("000042")
@@ -37,10 +38,12 @@ struct FusedScan {
   /// The cloud labelled from the RGB segmentation alone (RuntimeOptions::image_overlay; null when
   /// off or no RGB camera saw the scan).
   const SemanticCloud* image_overlay = nullptr;
-  const PointCloud* points_W = nullptr;  ///< points in the world frame (null when not computed)
+  /// Points in the world frame (null when not computed: map and RuntimeOptions::world_points off,
+  /// or the trajectory does not cover the sweep).
+  const PointCloud* points_W = nullptr;
   const Trajectory* trajectory = nullptr;
   /// Wall time from Runtime::push of the scan to this delivery: the scan-to-cloud latency
-  /// (perception, fusion, map, queues).
+  /// (perception, fusion, queues; not the map).
   double latency_ms = 0.0;
   /// The share of the segmented cameras' view that a camera informed (null when not counted).
   const fusion::CameraCoverage* coverage = nullptr;
@@ -60,8 +63,9 @@ struct FusedFrame {
   const Trajectory* trajectory = nullptr;
 };
 
-/// The map after integrating one scan (delivered just before that scan's on_scan). The map itself
-/// is not handed out while the run goes on (its thread may be integrating the next scan).
+/// The map after integrating one scan (delivered after that scan's on_scan, in scan order; a scan
+/// the map skipped or dropped has none). The map itself is not handed out while the run goes on
+/// (its thread may be integrating the next scan).
 struct MapUpdate {
   std::size_t scan_seq = 0;
   Stamp stamp = 0;

@@ -53,6 +53,12 @@ class StageTimer {
  public:
   explicit StageTimer(StageStats& stats)
       : stats_(stats), wall0_(std::chrono::steady_clock::now()), cpu0_(thread_cpu_seconds()) {}
+  /// Adds work done for the same input before this timer started (e.g. on another thread): its
+  /// wall and CPU time are recorded with this scope's by finish().
+  void include(double wall_ms, double cpu_seconds) {
+    extra_ms_ += wall_ms;
+    extra_cpu_s_ += cpu_seconds;
+  }
   /// Records the measurement (once).
   void finish();
 
@@ -60,6 +66,7 @@ class StageTimer {
   StageStats& stats_;
   std::chrono::steady_clock::time_point wall0_;
   double cpu0_;
+  double extra_ms_ = 0.0, extra_cpu_s_ = 0.0;
   bool done_ = false;
 };
 

@@ -25,6 +25,10 @@ std::string end_to_end_line(const RunTiming& t, const RunCounts& c) {
       fmt::format("{} fused clouds at {} Hz, scan-to-cloud latency median {} ms (p95 {}, p99 {})",
                   e.clouds, num(e.rate_hz, "{:.2f}"), num(e.latency_ms_median),
                   num(e.latency_ms_p95), num(e.latency_ms_p99));
+  if (t.scan_to_map.clouds > 0) {
+    s += fmt::format("; map updated {} ms after the scan (median)",
+                     num(t.scan_to_map.latency_ms_median));
+  }
   if (c.coverage_counted) {
     s += fmt::format("; a camera informed {} % of the points in the RGB cameras' view",
                      num(100 * c.fov_camera_coverage()));
@@ -90,6 +94,13 @@ io::Json RunReport::to_json(const Taxonomy& taxonomy) const {
   tm["scan_to_cloud_latency_ms_median"] = e2e.latency_ms_median;
   tm["scan_to_cloud_latency_ms_p95"] = e2e.latency_ms_p95;
   tm["scan_to_cloud_latency_ms_p99"] = e2e.latency_ms_p99;
+  if (timing.scan_to_map.clouds > 0) {
+    const EndToEndTiming& m2 = timing.scan_to_map;
+    tm["map_updates"] = m2.clouds;
+    tm["scan_to_map_latency_ms_median"] = m2.latency_ms_median;
+    tm["scan_to_map_latency_ms_p95"] = m2.latency_ms_p95;
+    tm["scan_to_map_latency_ms_p99"] = m2.latency_ms_p99;
+  }
   io::Json& c = m["counts"];
   c["scans"] = counts.scans;
   c["images"] = counts.images;

@@ -125,6 +125,7 @@ RunSummary Pipeline::run(data::Source& source, const fs::path& out_dir, const Ru
   rep.timing.data_s = span.seconds();
   rep.timing.process_cpu_percent = totals.process_cpu_percent;
   rep.timing.scan_to_cloud = totals.scan_to_cloud;
+  rep.timing.scan_to_map = totals.scan_to_map;
   rep.counts.coverage_counted = totals.coverage_counted;
   rep.counts.fov_points = totals.camera_coverage.in_fov;
   rep.counts.fov_points_covered = totals.camera_coverage.covered;

@@ -80,14 +80,19 @@ struct Scan {
 };
 using ScanPtr = std::shared_ptr<Scan>;
 
-/// A fused scan on its way to the map and the sink.
+/// A fused scan on its way to the sinks and the map. The cloud stage fills everything but
+/// `changed` and hands it to both at once: from then on the sink and the map stage only read it,
+/// and the map stage writes `changed` before it hands the map update on.
 struct CloudOut {
   ScanPtr scan;
   fusion::CloudFusionResult fused;
   std::vector<FramePtr> frames;  ///< the camera frames used (kept alive for evaluation)
   std::vector<fusion::CameraObservation> observations;
-  PointCloud points_W;  ///< filled by the map stage
+  PointCloud
+      points_W;  ///< the scan in the world frame (cloud stage, when the map or a sink needs it)
   bool have_points_W = false;
+  /// Wall and CPU time of computing points_W (the map's share of eq. 1, counted as map time).
+  double world_ms = 0.0, world_cpu_s = 0.0;
   std::shared_ptr<const std::vector<map::VoxelInfo>> changed;  ///< map voxels after integration
   fusion::CameraCoverage coverage;  ///< of the RGB cameras' field of view (cloud stage)
 };
@@ -102,9 +107,19 @@ struct ImageOut {
 };
 using ImagePtr = std::shared_ptr<ImageOut>;
 
+/// One delivery of the sink stage: a fused scan (on_scan), the map after a scan (on_map) or a
+/// frame (on_frame). A scan goes to the sinks as soon as it is fused and its map update follows
+/// once the map stage has integrated it, so the map never delays the fused cloud.
 struct SinkItem {
-  CloudPtr cloud;
-  ImagePtr image;
+  CloudPtr cloud;  ///< on_scan
+  CloudPtr map;    ///< on_map (the same CloudOut, after integration)
+  ImagePtr image;  ///< on_frame
+
+  static SinkItem scan(CloudPtr c) { return {std::move(c), nullptr, nullptr}; }
+  static SinkItem map_update(CloudPtr c) { return {nullptr, std::move(c), nullptr}; }
+  static SinkItem frame(ImagePtr i) { return {nullptr, nullptr, std::move(i)}; }
+  /// Scans and map updates go before frames in real time (and frames are dropped first).
+  [[nodiscard]] bool urgent() const { return cloud != nullptr || map != nullptr; }
 };
 
 /// Per-camera store of completed frames, with the watermarks that make offline selection
@@ -165,9 +180,11 @@ struct Runtime::Impl {
   StageStats st_lidar{"lidar_segmentation"}, st_seg{"image_segmentation"}, st_det{"rgb_detection"},
       st_therm{"thermal_detection"}, st_cloud{"cloud_fusion"}, st_ifuse{"image_fusion"},
       st_map{"map"}, st_sink{"evaluation_output"};
-  // Scan push → fused cloud at the sinks (sink thread only).
+  // Scan push → fused cloud at the sinks, and → its map update at the sinks (sink thread only).
   StageStats st_e2e{"scan_to_cloud"};  ///< latency only (bounded sample for hours-long runs)
+  StageStats st_e2e_map{"scan_to_map"};
   double e2e_first_s = 0.0, e2e_last_s = 0.0;
+  double e2e_map_first_s = 0.0, e2e_map_last_s = 0.0;
   Stamp first_scan_mid = kMinStamp;  ///< the first fused scan's mid-time (cloud stage only)
   fusion::CameraCoverage coverage_total;
 
@@ -304,7 +321,7 @@ struct Runtime::Impl {
     // Real time: clouds before images (a fused cloud does not wait behind frames being
     // written), and a full queue drops images first. Offline: one FIFO, nothing dropped.
     q_sink = realtime ? std::make_unique<BoundedQueue<SinkItem>>(
-                            qcap + kSinkBurst, [](const SinkItem& s) { return s.cloud != nullptr; })
+                            qcap + kSinkBurst, [](const SinkItem& s) { return s.urgent(); })
                       : std::make_unique<BoundedQueue<SinkItem>>(unbounded);
   }
 
@@ -386,7 +403,7 @@ struct Runtime::Impl {
     } else {
       auto item = std::make_shared<ImageOut>();
       item->frame = f;
-      to_sink({nullptr, item});
+      to_sink(SinkItem::frame(item));
     }
   }
 
@@ -552,6 +569,12 @@ struct Runtime::Impl {
       }
       c.update_labels();
     }
+    if (semantic_map || options.world_points) compute_world_points(*outp);
+    // The fused cloud is a result of its own: the sinks get it now, the map integrates it beside
+    // them (on a slow 2-core machine the map took 50–70 ms of the scan-to-cloud latency when it
+    // came first).
+    to_sink(SinkItem::scan(outp));
+    if (!semantic_map) return;
     if (threaded) {
       push(*q_map, outp, st_map);
     } else {
@@ -597,37 +620,54 @@ struct Runtime::Impl {
     o.have_points_W = true;
   }
 
-  void process_map(const CloudPtr& o) {
+  /// points_W of the scan; a failure (the trajectory does not cover the sweep) leaves it out
+  /// and the map skips the scan.
+  void compute_world_points(CloudOut& o) {
+    const auto wall0 = std::chrono::steady_clock::now();
+    const double cpu0 = thread_cpu_seconds();
     try {
-      if (semantic_map) {
-        StageTimer timer(st_map);
-        transform_to_world(*o);
-        std::span<const float> weights;
-        if (map_weighting.enabled) {
-          // Ranges in the LiDAR frame; the camera bits tell which points a camera confirmed.
-          // Without a segmented camera fused into the clouds no point can have one: then the
-          // camera factor would only scale every weight alike, and is left out.
-          const std::span<const std::uint16_t> sources =
-              coverage_cams.empty() ? std::span<const std::uint16_t>{}
-                                    : std::span<const std::uint16_t>(o->fused.cloud.sources);
-          map::observation_weights(o->scan->scan->cloud, sources, map_weighting, map_weights);
-          weights = map_weights;
-        }
-        const map::IntegrateResult res =
-            semantic_map->integrate(o->points_W, o->fused.cloud.probabilities, weights,
-                                    o->scan->seq, o->scan->scan->cloud.stamp);
-        map_points_skipped += res.points_skipped();
-        timer.finish();
-        if (options.map_updates) o->changed = changed_voxels(o->points_W);
-      } else if (options.world_points) {
-        transform_to_world(*o);
+      transform_to_world(o);
+    } catch (const std::exception& e) {
+      st_map.add_failure();
+      ++failures;
+      warn(semantic_map ? fmt::format("map integration failed on scan {}: {} (skipped)", o.scan->id,
+                                      e.what())
+                        : fmt::format("no world points for scan {}: {}", o.scan->id, e.what()));
+    }
+    o.world_ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - wall0).count();
+    o.world_cpu_s = thread_cpu_seconds() - cpu0;
+  }
+
+  void process_map(const CloudPtr& o) {
+    if (!o->have_points_W) return;  // compute_world_points said why
+    try {
+      StageTimer timer(st_map);
+      timer.include(o->world_ms, o->world_cpu_s);
+      std::span<const float> weights;
+      if (map_weighting.enabled) {
+        // Ranges in the LiDAR frame; the camera bits tell which points a camera confirmed.
+        // Without a segmented camera fused into the clouds no point can have one: then the
+        // camera factor would only scale every weight alike, and is left out.
+        const std::span<const std::uint16_t> sources =
+            coverage_cams.empty() ? std::span<const std::uint16_t>{}
+                                  : std::span<const std::uint16_t>(o->fused.cloud.sources);
+        map::observation_weights(o->scan->scan->cloud, sources, map_weighting, map_weights);
+        weights = map_weights;
       }
+      const map::IntegrateResult res =
+          semantic_map->integrate(o->points_W, o->fused.cloud.probabilities, weights, o->scan->seq,
+                                  o->scan->scan->cloud.stamp);
+      map_points_skipped += res.points_skipped();
+      timer.finish();
+      if (options.map_updates) o->changed = changed_voxels(o->points_W);
     } catch (const std::exception& e) {
       st_map.add_failure();
       ++failures;
       warn(fmt::format("map integration failed on scan {}: {} (skipped)", o->scan->id, e.what()));
+      return;
     }
-    to_sink({o, nullptr});
+    to_sink(SinkItem::map_update(o));
   }
 
   // ---------------------------------------------------------------- image fusion
@@ -696,7 +736,7 @@ struct Runtime::Impl {
                          f->id, e.what()));
       }
     }
-    to_sink({nullptr, item});
+    to_sink(SinkItem::frame(item));
   }
 
   // ---------------------------------------------------------------- sinks
@@ -725,6 +765,7 @@ struct Runtime::Impl {
     StageTimer timer(st_sink);
     try {
       if (item.cloud) deliver_cloud(*item.cloud);
+      if (item.map) deliver_map(*item.map);
       if (item.image) deliver_image(*item.image);
       maybe_stats(false);
     } catch (const std::exception& e) {
@@ -749,7 +790,7 @@ struct Runtime::Impl {
     return overlay;
   }
 
-  void deliver_cloud(CloudOut& o) {
+  void deliver_cloud(const CloudOut& o) {
     // The scan-to-cloud latency ends here, where the fused cloud reaches the sinks: before the
     // image overlay, which only the evaluation needs (the image_overlay_fov ablation; a flight
     // computes none) and which would otherwise count a second fusion of the scan.
@@ -757,14 +798,6 @@ struct Runtime::Impl {
     const SemanticCloud& cloud = o.fused.cloud;
     digest_cloud = fnv1a(digest_cloud, cloud.labels.data(), cloud.labels.size());
     const std::optional<fusion::CloudFusionResult> overlay = image_overlay(o);
-    if (semantic_map && o.have_points_W) {
-      MapUpdate u;
-      u.scan_seq = o.scan->seq;
-      u.stamp = o.scan->scan->cloud.stamp;
-      u.points_W = &o.points_W;
-      u.changed = o.changed.get();
-      for (Sink* k : sinks) k->on_map(u);
-    }
     const double now_s = std::chrono::duration<double>(at_sinks - run_start).count();
     const double latency_ms =
         std::chrono::duration<double, std::milli>(at_sinks - o.scan->pushed).count();
@@ -787,6 +820,21 @@ struct Runtime::Impl {
     fs.points_W = o.have_points_W ? &o.points_W : nullptr;
     fs.trajectory = o.scan->traj.get();
     for (Sink* k : sinks) k->on_scan(fs);
+  }
+
+  void deliver_map(const CloudOut& o) {
+    const auto at_sinks = std::chrono::steady_clock::now();
+    const double now_s = std::chrono::duration<double>(at_sinks - run_start).count();
+    if (st_e2e_map.processed() == 0) e2e_map_first_s = now_s;
+    e2e_map_last_s = now_s;
+    st_e2e_map.record(std::chrono::duration<double, std::milli>(at_sinks - o.scan->pushed).count(),
+                      0.0);
+    MapUpdate u;
+    u.scan_seq = o.scan->seq;
+    u.stamp = o.scan->scan->cloud.stamp;
+    u.points_W = &o.points_W;
+    u.changed = o.changed.get();
+    for (Sink* k : sinks) k->on_map(u);
   }
 
   void deliver_image(ImageOut& o) {
@@ -1052,6 +1100,8 @@ struct Runtime::Impl {
     r.stages = end.stats.stages;
     r.scan_to_cloud = eval::summarize_end_to_end(st_e2e.latency_sample(), st_e2e.processed(),
                                                  e2e_first_s, e2e_last_s);
+    r.scan_to_map = eval::summarize_end_to_end(st_e2e_map.latency_sample(), st_e2e_map.processed(),
+                                               e2e_map_first_s, e2e_map_last_s);
     r.camera_coverage = coverage_total;
     r.coverage_counted = !coverage_cams.empty();
     r.scans = scans_seen;

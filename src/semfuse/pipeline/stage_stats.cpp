@@ -65,7 +65,7 @@ void StageTimer::finish() {
   done_ = true;
   const double ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - wall0_).count();
-  stats_.record(ms, thread_cpu_seconds() - cpu0_);
+  stats_.record(ms + extra_ms_, thread_cpu_seconds() - cpu0_ + extra_cpu_s_);
 }
 
 }  // namespace semfuse::pipeline
