@@ -45,6 +45,23 @@ TEST(BoundedQueue, UrgentItemsGoFirstAndAFullQueueDropsTheOthersFirst) {
   EXPECT_EQ(rest, (std::vector<int>{7, 9, 11}));
 }
 
+TEST(BoundedQueue, ThreeLanesPopHighestFirstAndDropLowestFirst) {
+  // The real-time sink: priority 2 = scans (v % 3 == 2), 1 = map updates, 0 = frames.
+  BoundedQueue<int> q(4, [](const int& v) { return v % 3; });
+  std::vector<int> dropped;
+  const auto on_drop = [&](int v) { dropped.push_back(v); };
+  for (const int v : {1, 3, 2, 4}) q.push_drop_oldest(v, on_drop);  // map, frame, scan, map
+  q.push_drop_oldest(5, on_drop);                                   // full: the frame goes
+  EXPECT_EQ(dropped, std::vector<int>{3});
+  q.push_drop_oldest(8, on_drop);  // full, no frame: the oldest map update goes
+  EXPECT_EQ(dropped, (std::vector<int>{3, 1}));
+  std::vector<int> order;
+  for (int i = 0; i < 4; ++i) order.push_back(*q.pop());
+  EXPECT_EQ(order, (std::vector<int>{2, 5, 8, 4}));  // scans in order, then the map update
+  for (const int v : {2, 5, 8, 11, 14}) q.push_drop_oldest(v, on_drop);  // only scans
+  EXPECT_EQ(dropped, (std::vector<int>{3, 1, 2}));
+}
+
 TEST(BoundedQueue, BlockingPushWaitsForTheConsumerAndCloseDrains) {
   BoundedQueue<int> q(1);
   std::vector<int> got;

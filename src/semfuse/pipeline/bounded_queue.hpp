@@ -3,7 +3,6 @@
 /// mode (back-pressure, nothing lost), drop-oldest push for real-time mode (a stage that falls
 /// behind works on the newest data and counts what it skipped).
 
-#include <algorithm>
 #include <condition_variable>
 #include <cstddef>
 #include <deque>
@@ -15,14 +14,15 @@
 namespace semfuse::pipeline {
 
 /// Bounded FIFO queue; close() wakes every waiter and makes pop() drain then return nullopt.
-/// With an `urgent` predicate it has two lanes: urgent items are popped before the others (each
-/// lane in FIFO order), and a full drop-oldest push drops the oldest other item first (the
-/// real-time sink: a fused cloud does not wait behind images being written).
+/// With a `priority` function it has lanes: items of a higher priority are popped before the
+/// others (each lane in FIFO order), and a full drop-oldest push drops the oldest item of the
+/// lowest priority first (the real-time sink: a fused cloud does not wait behind map updates
+/// and images, and is the last to be dropped).
 template <typename T>
 class BoundedQueue {
  public:
-  explicit BoundedQueue(std::size_t capacity, std::function<bool(const T&)> urgent = {})
-      : capacity_(capacity < 1 ? 1 : capacity), urgent_(std::move(urgent)) {}
+  explicit BoundedQueue(std::size_t capacity, std::function<int(const T&)> priority = {})
+      : capacity_(capacity < 1 ? 1 : capacity), priority_(std::move(priority)) {}
 
   /// Waits while the queue is full, then appends. Returns false when the queue was closed.
   bool push_blocking(T item) {
@@ -44,10 +44,10 @@ class BoundedQueue {
       if (closed_) return 0;
       if (items_.size() >= capacity_) {
         auto victim = items_.begin();
-        if (urgent_) {
-          const auto other =
-              std::find_if(items_.begin(), items_.end(), [&](const T& t) { return !urgent_(t); });
-          if (other != items_.end()) victim = other;
+        if (priority_) {  // the first (oldest) of the lowest priority
+          for (auto it = items_.begin(); it != items_.end(); ++it) {
+            if (priority_(*it) < priority_(*victim)) victim = it;
+          }
         }
         dropped.emplace(std::move(*victim));
         items_.erase(victim);
@@ -68,9 +68,10 @@ class BoundedQueue {
     not_empty_.wait(lock, [&] { return closed_ || !items_.empty(); });
     if (items_.empty()) return std::nullopt;
     auto next = items_.begin();
-    if (urgent_) {
-      const auto u = std::find_if(items_.begin(), items_.end(), urgent_);
-      if (u != items_.end()) next = u;
+    if (priority_) {  // the first (oldest) of the highest priority
+      for (auto it = items_.begin(); it != items_.end(); ++it) {
+        if (priority_(*it) > priority_(*next)) next = it;
+      }
     }
     T item = std::move(*next);
     items_.erase(next);
@@ -94,7 +95,7 @@ class BoundedQueue {
 
  private:
   const std::size_t capacity_;
-  const std::function<bool(const T&)> urgent_;
+  const std::function<int(const T&)> priority_;
   mutable std::mutex mutex_;
   std::condition_variable not_empty_, not_full_;
   std::deque<T> items_;

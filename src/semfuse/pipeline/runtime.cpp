@@ -118,8 +118,10 @@ struct SinkItem {
   static SinkItem scan(CloudPtr c) { return {std::move(c), nullptr, nullptr}; }
   static SinkItem map_update(CloudPtr c) { return {nullptr, std::move(c), nullptr}; }
   static SinkItem frame(ImagePtr i) { return {nullptr, nullptr, std::move(i)}; }
-  /// Scans and map updates go before frames in real time (and frames are dropped first).
-  [[nodiscard]] bool urgent() const { return cloud != nullptr || map != nullptr; }
+  /// Real time: scans go first, then map updates, then frames; a full queue drops the oldest
+  /// frame, else the oldest map update, a scan last (map updates in the scans' lane pushed
+  /// scans out when the outputs fell behind).
+  [[nodiscard]] int priority() const { return cloud ? 2 : (map ? 1 : 0); }
 };
 
 /// Per-camera store of completed frames, with the watermarks that make offline selection
@@ -318,10 +320,11 @@ struct Runtime::Impl {
     // soak test found the map queue growing by 350 MiB a minute on an overloaded machine). The
     // sinks get a few items more: results arrive in bursts (a scan and several frames at once).
     q_map = std::make_unique<BoundedQueue<CloudPtr>>(realtime ? qcap : unbounded);
-    // Real time: clouds before images (a fused cloud does not wait behind frames being
-    // written), and a full queue drops images first. Offline: one FIFO, nothing dropped.
+    // Real time: clouds before map updates before images (a fused cloud does not wait behind
+    // frames being written), and a full queue drops images first, clouds last. Offline: one
+    // FIFO, nothing dropped.
     q_sink = realtime ? std::make_unique<BoundedQueue<SinkItem>>(
-                            qcap + kSinkBurst, [](const SinkItem& s) { return s.urgent(); })
+                            qcap + kSinkBurst, [](const SinkItem& s) { return s.priority(); })
                       : std::make_unique<BoundedQueue<SinkItem>>(unbounded);
   }
 
