@@ -88,8 +88,7 @@ struct CloudOut {
   fusion::CloudFusionResult fused;
   std::vector<FramePtr> frames;  ///< the camera frames used (kept alive for evaluation)
   std::vector<fusion::CameraObservation> observations;
-  PointCloud
-      points_W;  ///< the scan in the world frame (cloud stage, when the map or a sink needs it)
+  PointCloud points_W;  ///< the scan in W (cloud stage, when the map or a sink needs it)
   bool have_points_W = false;
   /// Wall and CPU time of computing points_W (the map's share of eq. 1, counted as map time).
   double world_ms = 0.0, world_cpu_s = 0.0;
