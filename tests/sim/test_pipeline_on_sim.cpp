@@ -2,6 +2,7 @@
 // memory and replayed). They live with the simulator's tests: only the simulator's folders and
 // apps/ include simulator headers.
 
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <yaml-cpp/yaml.h>
 
@@ -243,6 +244,18 @@ TEST_F(PipelineOnSim, RealtimeModeDropsOldestWhenBehindAndCompletes) {
   for (const auto& st : s.report.timing.stages) drops += st.drops;
   EXPECT_GT(drops, 0u);
   EXPECT_GT(s.report.cloud.fused.evaluated, 0u);
+  // 50 times faster than recorded loses scans, and the run says how many and where, with every
+  // lost scan accounted for (a drop of a stage queue or the outputs' queue, or a failure).
+  const std::size_t scans = s.report.counts.scans, clouds = s.report.timing.scan_to_cloud.clouds;
+  ASSERT_LT(clouds, scans);
+  const std::string said =
+      fmt::format("{} of {} scans did not reach the outputs", scans - clouds, scans);
+  std::string lost;
+  for (const auto& w : s.report.warnings) {
+    if (w.find(said) != std::string::npos) lost = w;
+  }
+  EXPECT_FALSE(lost.empty()) << said;
+  EXPECT_EQ(lost.find("unaccounted"), std::string::npos) << lost;
 }
 
 TEST_F(PipelineOnSim, RealtimeRunWithoutCameraInputSaysSoInWarningsAndMetrics) {

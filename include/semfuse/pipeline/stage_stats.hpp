@@ -32,6 +32,7 @@ class StageStats {
   void add_failure();
   [[nodiscard]] const std::string& name() const { return name_; }
   [[nodiscard]] std::uint64_t drops() const;
+  [[nodiscard]] std::uint64_t failures() const;
   [[nodiscard]] std::uint64_t processed() const;
   /// The latencies kept (all, or the uniform sample once there are more than kLatencySample).
   [[nodiscard]] std::vector<double> latency_sample() const;

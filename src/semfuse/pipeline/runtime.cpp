@@ -215,6 +215,7 @@ struct Runtime::Impl {
   std::atomic<std::size_t> scans_seen{0};
   std::size_t images_seen = 0;
   std::atomic<std::size_t> map_points_skipped{0};  // NaN / Inf / out of range / bad rows
+  std::atomic<std::size_t> sink_scan_drops{0}, sink_map_drops{0};  // real time: the outputs' queue
 
   // Warnings (any thread).
   std::mutex warn_mutex;
@@ -468,7 +469,11 @@ struct Runtime::Impl {
   }
   void on_drop(ScanPtr, StageStats& stats) { stats.add_drop(); }
   void on_drop(CloudPtr, StageStats& stats) { stats.add_drop(); }
-  void on_drop(SinkItem, StageStats& stats) { stats.add_drop(); }
+  void on_drop(SinkItem item, StageStats& stats) {
+    stats.add_drop();
+    if (item.cloud) ++sink_scan_drops;
+    if (item.map) ++sink_map_drops;
+  }
 
   void to_sink(SinkItem item) {
     if (threaded) {
@@ -1112,6 +1117,7 @@ struct Runtime::Impl {
     r.failed_messages = failures.load();
     r.label_digest = fnv1a(digest_cloud, &digest_image, sizeof(digest_image));
     warn_low_coverage();
+    warn_lost_scans();
     {
       std::lock_guard lock(warn_mutex);
       r.warnings = warnings;
@@ -1130,6 +1136,34 @@ struct Runtime::Impl {
         "{:.0f} ms median per frame)",
         100 * share, coverage_total.covered, coverage_total.in_fov, st_seg.drops(),
         st_seg.summary(1.0).latency_ms_median));
+  }
+
+  /// A real-time run that fused or delivered fewer clouds than it got scans says how many and
+  /// where they went (a stage queue or the outputs' queue dropped them, or fusion failed).
+  void warn_lost_scans() {
+    const std::size_t scans = scans_seen.load();
+    const std::size_t delivered = st_e2e.processed();
+    const std::size_t map_drops = st_map.drops() + sink_map_drops.load();
+    if (realtime && delivered < scans) {
+      const std::size_t lidar = st_lidar.drops(), cloud = st_cloud.drops();
+      const std::size_t sink = sink_scan_drops.load(), failed = st_cloud.failures();
+      const std::size_t known = lidar + cloud + sink + failed;
+      warn(fmt::format(
+          "real time: {} of {} scans did not reach the outputs as fused clouds (dropped before "
+          "LiDAR segmentation {}, before cloud fusion {}, at the outputs {}; fusion failed {}{}): "
+          "the pipeline or the outputs fell behind the data",
+          scans - delivered, scans, lidar, cloud, sink, failed,
+          known == scans - delivered
+              ? ""
+              : fmt::format("; unaccounted {}", static_cast<long long>(scans - delivered) -
+                                                    static_cast<long long>(known))));
+    }
+    if (realtime && map_drops > 0) {
+      warn(
+          fmt::format("real time: the map left out {} scan(s) its queue dropped, and the outputs "
+                      "{} map update(s) (behind the data)",
+                      st_map.drops(), sink_map_drops.load()));
+    }
   }
 
   void shutdown(std::vector<std::thread>& threads) {

@@ -44,6 +44,11 @@ std::uint64_t StageStats::drops() const {
   return drops_;
 }
 
+std::uint64_t StageStats::failures() const {
+  std::lock_guard lock(mutex_);
+  return failures_;
+}
+
 std::uint64_t StageStats::processed() const {
   std::lock_guard lock(mutex_);
   return processed_;
