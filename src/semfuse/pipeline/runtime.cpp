@@ -1143,7 +1143,6 @@ struct Runtime::Impl {
   void warn_lost_scans() {
     const std::size_t scans = scans_seen.load();
     const std::size_t delivered = st_e2e.processed();
-    const std::size_t map_drops = st_map.drops() + sink_map_drops.load();
     if (realtime && delivered < scans) {
       const std::size_t lidar = st_lidar.drops(), cloud = st_cloud.drops();
       const std::size_t sink = sink_scan_drops.load(), failed = st_cloud.failures();
@@ -1158,11 +1157,18 @@ struct Runtime::Impl {
               : fmt::format("; unaccounted {}", static_cast<long long>(scans - delivered) -
                                                     static_cast<long long>(known))));
     }
-    if (realtime && map_drops > 0) {
+    if (realtime && st_map.drops() > 0) {
       warn(
-          fmt::format("real time: the map left out {} scan(s) its queue dropped, and the outputs "
-                      "{} map update(s) (behind the data)",
-                      st_map.drops(), sink_map_drops.load()));
+          fmt::format("real time: the map's queue dropped {} scan(s), left out of the map (the "
+                      "map stage fell behind the data)",
+                      st_map.drops()));
+    }
+    if (realtime && sink_map_drops > 0) {
+      warn(
+          fmt::format("real time: the outputs dropped {} map update(s) (the map has those scans; "
+                      "a viewer or the ROS map topic missed their voxel changes until the voxels "
+                      "change again)",
+                      sink_map_drops.load()));
     }
   }
 
