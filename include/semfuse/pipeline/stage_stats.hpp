@@ -49,25 +49,40 @@ class StageStats {
   std::uint64_t drops_ = 0, failures_ = 0;
 };
 
+/// Wall and thread CPU time of some work.
+struct WorkTime {
+  double wall_ms = 0.0;
+  double cpu_seconds = 0.0;
+};
+
+/// Wall and thread CPU time since construction.
+class Stopwatch {
+ public:
+  Stopwatch() : wall0_(std::chrono::steady_clock::now()), cpu0_(thread_cpu_seconds()) {}
+  [[nodiscard]] WorkTime elapsed() const;
+
+ private:
+  std::chrono::steady_clock::time_point wall0_;
+  double cpu0_;
+};
+
 /// Measures wall and thread CPU time of a scope and records it into a StageStats on finish().
 class StageTimer {
  public:
-  explicit StageTimer(StageStats& stats)
-      : stats_(stats), wall0_(std::chrono::steady_clock::now()), cpu0_(thread_cpu_seconds()) {}
-  /// Adds work done for the same input before this timer started (e.g. on another thread): its
-  /// wall and CPU time are recorded with this scope's by finish().
-  void include(double wall_ms, double cpu_seconds) {
-    extra_ms_ += wall_ms;
-    extra_cpu_s_ += cpu_seconds;
+  explicit StageTimer(StageStats& stats) : stats_(stats) {}
+  /// Adds work done for the same input before this timer started (e.g. on another thread): it is
+  /// recorded with this scope's time by finish().
+  void include(const WorkTime& t) {
+    extra_.wall_ms += t.wall_ms;
+    extra_.cpu_seconds += t.cpu_seconds;
   }
   /// Records the measurement (once).
   void finish();
 
  private:
   StageStats& stats_;
-  std::chrono::steady_clock::time_point wall0_;
-  double cpu0_;
-  double extra_ms_ = 0.0, extra_cpu_s_ = 0.0;
+  Stopwatch watch_;
+  WorkTime extra_;
   bool done_ = false;
 };
 

@@ -67,6 +67,29 @@ struct Frame {
 };
 using FramePtr = std::shared_ptr<Frame>;
 
+/// End-to-end latencies of one kind of delivery (fused clouds, map updates): from a scan's push
+/// to its result at the sinks, and the wall times of the first and the last delivery.
+struct Deliveries {
+  explicit Deliveries(std::string name) : stats(std::move(name)) {}
+  /// One delivery at `at` of a scan pushed at `pushed`; returns the latency (ms).
+  double record(std::chrono::steady_clock::time_point at,
+                std::chrono::steady_clock::time_point pushed,
+                std::chrono::steady_clock::time_point run_start) {
+    const double now_s = std::chrono::duration<double>(at - run_start).count();
+    if (stats.processed() == 0) first_s = now_s;
+    last_s = now_s;
+    const double ms = std::chrono::duration<double, std::milli>(at - pushed).count();
+    stats.record(ms, 0.0);
+    return ms;
+  }
+  [[nodiscard]] eval::EndToEndTiming summary() const {
+    return eval::summarize_end_to_end(stats.latency_sample(), stats.processed(), first_s, last_s);
+  }
+
+  StageStats stats;  ///< latency only (bounded sample for hours-long runs)
+  double first_s = 0.0, last_s = 0.0;
+};
+
 /// One LiDAR scan moving through the pipeline.
 struct Scan {
   std::size_t seq = 0;
@@ -90,8 +113,7 @@ struct CloudOut {
   std::vector<fusion::CameraObservation> observations;
   PointCloud points_W;  ///< the scan in W (cloud stage, when the map or a sink needs it)
   bool have_points_W = false;
-  /// Wall and CPU time of computing points_W (the map's share of eq. 1, counted as map time).
-  double world_ms = 0.0, world_cpu_s = 0.0;
+  WorkTime world_time;  ///< of computing points_W (the map's share of eq. 1, counted as map time)
   std::shared_ptr<const std::vector<map::VoxelInfo>> changed;  ///< map voxels after integration
   fusion::CameraCoverage coverage;  ///< of the RGB cameras' field of view (cloud stage)
 };
@@ -182,10 +204,7 @@ struct Runtime::Impl {
       st_therm{"thermal_detection"}, st_cloud{"cloud_fusion"}, st_ifuse{"image_fusion"},
       st_map{"map"}, st_sink{"evaluation_output"};
   // Scan push → fused cloud at the sinks, and → its map update at the sinks (sink thread only).
-  StageStats st_e2e{"scan_to_cloud"};  ///< latency only (bounded sample for hours-long runs)
-  StageStats st_e2e_map{"scan_to_map"};
-  double e2e_first_s = 0.0, e2e_last_s = 0.0;
-  double e2e_map_first_s = 0.0, e2e_map_last_s = 0.0;
+  Deliveries to_cloud{"scan_to_cloud"}, to_map{"scan_to_map"};
   Stamp first_scan_mid = kMinStamp;  ///< the first fused scan's mid-time (cloud stage only)
   fusion::CameraCoverage coverage_total;
 
@@ -630,8 +649,7 @@ struct Runtime::Impl {
   /// points_W of the scan; a failure (the trajectory does not cover the sweep) leaves it out
   /// and the map skips the scan.
   void compute_world_points(CloudOut& o) {
-    const auto wall0 = std::chrono::steady_clock::now();
-    const double cpu0 = thread_cpu_seconds();
+    const Stopwatch watch;
     try {
       transform_to_world(o);
     } catch (const std::exception& e) {
@@ -641,16 +659,14 @@ struct Runtime::Impl {
                                       e.what())
                         : fmt::format("no world points for scan {}: {}", o.scan->id, e.what()));
     }
-    o.world_ms =
-        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - wall0).count();
-    o.world_cpu_s = thread_cpu_seconds() - cpu0;
+    o.world_time = watch.elapsed();
   }
 
   void process_map(const CloudPtr& o) {
     if (!o->have_points_W) return;  // compute_world_points said why
     try {
       StageTimer timer(st_map);
-      timer.include(o->world_ms, o->world_cpu_s);
+      timer.include(o->world_time);
       std::span<const float> weights;
       if (map_weighting.enabled) {
         // Ranges in the LiDAR frame; the camera bits tell which points a camera confirmed.
@@ -805,12 +821,7 @@ struct Runtime::Impl {
     const SemanticCloud& cloud = o.fused.cloud;
     digest_cloud = fnv1a(digest_cloud, cloud.labels.data(), cloud.labels.size());
     const std::optional<fusion::CloudFusionResult> overlay = image_overlay(o);
-    const double now_s = std::chrono::duration<double>(at_sinks - run_start).count();
-    const double latency_ms =
-        std::chrono::duration<double, std::milli>(at_sinks - o.scan->pushed).count();
-    if (st_e2e.processed() == 0) e2e_first_s = now_s;
-    e2e_last_s = now_s;
-    st_e2e.record(latency_ms, 0.0);
+    const double latency_ms = to_cloud.record(at_sinks, o.scan->pushed, run_start);
     coverage_total += o.coverage;
     FusedScan fs;
     fs.seq = o.scan->seq;
@@ -830,12 +841,7 @@ struct Runtime::Impl {
   }
 
   void deliver_map(const CloudOut& o) {
-    const auto at_sinks = std::chrono::steady_clock::now();
-    const double now_s = std::chrono::duration<double>(at_sinks - run_start).count();
-    if (st_e2e_map.processed() == 0) e2e_map_first_s = now_s;
-    e2e_map_last_s = now_s;
-    st_e2e_map.record(std::chrono::duration<double, std::milli>(at_sinks - o.scan->pushed).count(),
-                      0.0);
+    (void)to_map.record(std::chrono::steady_clock::now(), o.scan->pushed, run_start);
     MapUpdate u;
     u.scan_seq = o.scan->seq;
     u.stamp = o.scan->scan->cloud.stamp;
@@ -1105,10 +1111,8 @@ struct Runtime::Impl {
       }
     }
     r.stages = end.stats.stages;
-    r.scan_to_cloud = eval::summarize_end_to_end(st_e2e.latency_sample(), st_e2e.processed(),
-                                                 e2e_first_s, e2e_last_s);
-    r.scan_to_map = eval::summarize_end_to_end(st_e2e_map.latency_sample(), st_e2e_map.processed(),
-                                               e2e_map_first_s, e2e_map_last_s);
+    r.scan_to_cloud = to_cloud.summary();
+    r.scan_to_map = to_map.summary();
     r.camera_coverage = coverage_total;
     r.coverage_counted = !coverage_cams.empty();
     r.scans = scans_seen;
@@ -1142,7 +1146,7 @@ struct Runtime::Impl {
   /// where they went (a stage queue or the outputs' queue dropped them, or fusion failed).
   void warn_lost_scans() {
     const std::size_t scans = scans_seen.load();
-    const std::size_t delivered = st_e2e.processed();
+    const std::size_t delivered = to_cloud.stats.processed();
     if (realtime && delivered < scans) {
       const std::size_t lidar = st_lidar.drops(), cloud = st_cloud.drops();
       const std::size_t sink = sink_scan_drops.load(), failed = st_cloud.failures();

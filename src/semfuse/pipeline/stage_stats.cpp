@@ -65,12 +65,17 @@ eval::StageTiming StageStats::summary(double wall_seconds) const {
                                wall_seconds);
 }
 
+WorkTime Stopwatch::elapsed() const {
+  return {
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - wall0_).count(),
+      thread_cpu_seconds() - cpu0_};
+}
+
 void StageTimer::finish() {
   if (done_) return;
   done_ = true;
-  const double ms =
-      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - wall0_).count();
-  stats_.record(ms + extra_ms_, thread_cpu_seconds() - cpu0_ + extra_cpu_s_);
+  const WorkTime t = watch_.elapsed();
+  stats_.record(t.wall_ms + extra_.wall_ms, t.cpu_seconds + extra_.cpu_seconds);
 }
 
 }  // namespace semfuse::pipeline
