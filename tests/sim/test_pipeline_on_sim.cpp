@@ -8,6 +8,8 @@
 
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <stdexcept>
 
 #include "semfuse/core/yaml_util.hpp"
 #include "semfuse/eval/gt_voxel_map.hpp"
@@ -277,6 +279,45 @@ TEST_F(PipelineOnSim, RealtimeRunWithoutCameraInputSaysSoInWarningsAndMetrics) {
     warned = warned || w.find("a camera informed only 0 %") != std::string::npos;
   EXPECT_TRUE(warned);
   EXPECT_DOUBLE_EQ(num(YAML::Load(s.metrics.dump())["cloud"]["fov_camera_coverage"]), 0.0);
+}
+
+/// Fails on every other frame of each camera: those frames complete with their boxes only, as a
+/// frame does whose segmentation a real-time run dropped.
+class EveryOtherFrameFails : public data::ImageSegmentationModel {
+ public:
+  explicit EveryOtherFrameFails(std::unique_ptr<data::ImageSegmentationModel> inner)
+      : inner_(std::move(inner)) {}
+  ProbabilityImage segment(const data::CameraFrame& image,
+                           const data::CameraCalibration& camera) override {
+    if (calls_[image.camera]++ % 2 == 1) throw std::runtime_error("test: no segmentation");
+    return inner_->segment(image, camera);
+  }
+  [[nodiscard]] std::string name() const override { return inner_->name(); }
+
+ private:
+  std::unique_ptr<data::ImageSegmentationModel> inner_;
+  std::map<std::string, int> calls_;
+};
+
+TEST_F(PipelineOnSim, AScanTakesTheNearestSegmentedFrameNotABoxesOnlyOneNearer) {
+  // Every other frame of each camera has boxes but no segmentation. Cloud fusion (boxes not
+  // fused) must take the segmented frame within the tolerance: the cameras inform as many in-view
+  // points as with every frame segmented, within the few points a 67 ms older or newer view
+  // sees differently. Before, the nearer boxes-only frame was taken and the camera gave nothing.
+  config::PipelineConfig c = config(1);
+  c.cloud_fusion.fuse_detections = false;
+  const RunSummary all = run(c);
+  auto models = make_perception_models(c, *tax_, 0);
+  models.image = std::make_unique<EveryOtherFrameFails>(std::move(models.image));
+  Pipeline p(c, *tax_, std::move(models));
+  RunOptions ro;
+  ro.progress = false;
+  auto src = replay();
+  const RunSummary half = p.run(*src, {}, ro);
+  const double full = all.report.counts.fov_camera_coverage();
+  ASSERT_GT(full, 0.8);
+  EXPECT_GT(half.report.counts.fov_camera_coverage(), full - 0.03)
+      << half.report.counts.fov_points_covered << " of " << half.report.counts.fov_points;
 }
 
 TEST_F(PipelineOnSim, GtVoxelMapBuiltBeforeTheRunEqualsTheOneBuiltOnTheWay) {

@@ -459,18 +459,32 @@ struct Runtime::Impl {
     return cs.completed == cs.emitted && (source_done || source_watermark > t);
   }
 
-  /// Nearest completed frame of camera k within the tolerance of t.
-  [[nodiscard]] FramePtr nearest_locked(std::size_t k, Stamp t) const {
-    FramePtr best;
-    Stamp best_dt = std::numeric_limits<Stamp>::max();
+  /// Nearest completed frame of camera k within the tolerance of t that has a segmentation or
+  /// boxes (image fusion's thermal boxes: `for_cloud` false).
+  ///
+  /// For a scan (`for_cloud`), a frame with a segmentation comes first, and one with boxes alone
+  /// only when cloud fusion fuses boxes: in real time a frame whose segmentation was dropped still
+  /// completes with its boxes, and taking it because it was nearest cost the scan that camera's
+  /// contribution although a segmented frame lay within the tolerance (about one scan in twenty
+  /// per camera, the real-time coverage gap below the offline ceiling).
+  [[nodiscard]] FramePtr nearest_locked(std::size_t k, Stamp t, bool for_cloud) const {
+    FramePtr best, best_segmented;
+    Stamp best_dt = std::numeric_limits<Stamp>::max(), best_segmented_dt = best_dt;
     for (const auto& f : cam_state[k].done) {
       const Stamp dt = std::abs(f->image->stamp - t);
-      if (dt <= tolerance_ns && dt < best_dt && (f->probabilities || f->detections)) {
+      if (dt > tolerance_ns) continue;
+      if (f->probabilities && dt < best_segmented_dt) {
+        best_segmented = f;
+        best_segmented_dt = dt;
+      }
+      if ((f->probabilities || f->detections) && dt < best_dt) {
         best = f;
         best_dt = dt;
       }
     }
-    return best;
+    if (!for_cloud) return best;
+    if (best_segmented) return best_segmented;
+    return cloud_fusion && cloud_fusion->config().fuse_detections ? best : nullptr;
   }
 
   template <typename T, typename S>
@@ -531,7 +545,7 @@ struct Runtime::Impl {
       std::lock_guard lock(store_mutex);
       if (first_scan_mid == kMinStamp) first_scan_mid = s->t_mid;
       for (const auto k : cams) {
-        FramePtr f = nearest_locked(k, s->t_mid);
+        FramePtr f = nearest_locked(k, s->t_mid, true);
         CameraState& cs = cam_state[k];
         const auto& cc = s->calib->cameras[k];
         if (!f) {
@@ -720,7 +734,7 @@ struct Runtime::Impl {
     FramePtr tf;
     {
       std::lock_guard lock(store_mutex);
-      if (th) tf = nearest_locked(*th, t);
+      if (th) tf = nearest_locked(*th, t, false);
       consumed_ifuse = std::max(consumed_ifuse, t);
       prune_locked();
     }
