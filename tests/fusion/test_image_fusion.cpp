@@ -1,3 +1,4 @@
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -415,6 +416,78 @@ TEST(ImageFusion, RgbBoxesAtLowerProbabilityResolution) {
   }
   // Columns 20..39 (centres 40.5..78.5) and rows 10..49 are inside the box.
   EXPECT_EQ(r.counters.rgb_detection_pixels, 20u * 40u);
+}
+
+TEST(ImageFusion, ForegroundClusteringPaintsOnlyTheObjectNotWhatIsBehindIt) {
+  // A person (depth 6 m) in front of a wall (20 m), a few pixels without depth: with
+  // foreground_clustering a loose RGB box and a thermal box give their class to the person's
+  // pixels only (the box's 25 % depth quantile lies on the person), the paper's eq. 5 to every
+  // pixel of the box.
+  const PinholeCamera cam = small_camera();
+  const PinholeCamera tcam(256, 204, 200.0, 200.0, 127.5, 101.5);
+  const Pose T_B_T = Pose::from_rpy(0.0, 0.0, 0.0, {0.05, 0.0, 0.0});
+  cv::Mat depth(cam.height(), cam.width(), CV_16UC1, cv::Scalar(20000));  // mm
+  const cv::Rect person(130, 70, 40, 120);  // inside both boxes, most of their area
+  depth(person).setTo(6000);
+  depth(cv::Rect(115, 60, 5, 5)).setTo(0);  // no depth, inside the RGB box
+  const ProbabilityImage p(cam.width(), cam.height(), kClasses, 1.f / kClasses);
+  const std::vector<Detection> rgb{box(110.f, 55.f, 190.f, 200.f, kPerson, 0.9f)};
+  // The thermal box: where the person's corners land in the thermal image, widened by 12 px.
+  const Pose T_T_C = T_B_T.inverse();
+  Eigen::Vector2d a, b;
+  ASSERT_TRUE(tcam.project(
+      Eigen::Vector3d(T_T_C * cam.unproject(Eigen::Vector2d(person.x, person.y), 6.0)), &a));
+  ASSERT_TRUE(tcam.project(
+      Eigen::Vector3d(
+          T_T_C *
+          cam.unproject(Eigen::Vector2d(person.x + person.width, person.y + person.height), 6.0)),
+      &b));
+  const std::vector<Detection> thermal{
+      box(static_cast<float>(a.x()) - 12.f, static_cast<float>(a.y()) - 12.f,
+          static_cast<float>(b.x()) + 12.f, static_cast<float>(b.y()) + 12.f, kCar, 0.9f)};
+  for (const bool fg : {false, true}) {
+    for (const bool use_thermal : {false, true}) {
+      SCOPED_TRACE(fmt::format("foreground_clustering {} thermal {}", fg, use_thermal));
+      ImageFusionConfig cfg = default_config();
+      cfg.temporal_smoothing = false;
+      cfg.foreground_clustering = fg;
+      ImageFusion fusion(cfg, kClasses);
+      ImageFusionInput in = make_input(0, cam, &p, &depth, use_thermal ? nullptr : &rgb);
+      if (use_thermal) in.thermal = ImageFusionInput::Thermal{tcam, T_B_T, 0, &thermal};
+      const Label label = use_thermal ? kCar : kPerson;
+      const ImageFusionResult r = fusion.fuse(in);
+      std::size_t person_painted = 0, wall_painted = 0, wall_in_box = 0;
+      for (int v = 0; v < cam.height(); ++v) {
+        for (int u = 0; u < cam.width(); ++u) {
+          const float c = r.probabilities.at(u, v)[label];
+          const bool painted = c > 1.f / kClasses + 1e-4f;
+          if (person.contains(cv::Point(u, v))) {
+            person_painted += painted;
+          } else {
+            wall_painted += painted;
+            if (!use_thermal && rgb[0].box.contains(u, v)) ++wall_in_box;
+          }
+        }
+      }
+      const auto person_px = static_cast<std::size_t>(person.area());
+      EXPECT_GE(person_painted, person_px * 99 / 100);
+      if (fg) {
+        EXPECT_EQ(wall_painted, 0u);
+      } else {
+        EXPECT_GT(wall_painted, person_px / 4);  // the paper's eq. 5 paints the wall as well
+        if (!use_thermal) EXPECT_EQ(wall_painted, wall_in_box);
+      }
+      EXPECT_EQ(
+          r.counters.pixels_with_depth,
+          static_cast<std::size_t>(cam.width()) * static_cast<std::size_t>(cam.height()) - 25u);
+    }
+  }
+  ImageFusionConfig bad = default_config();
+  bad.foreground_quantile = 1.5f;
+  EXPECT_THROW(ImageFusion(bad, kClasses), InputError);
+  bad = default_config();
+  bad.depth_gap_m = 0.f;
+  EXPECT_THROW(ImageFusion(bad, kClasses), InputError);
 }
 
 // ----- Fast path vs naive reference -----

@@ -54,6 +54,16 @@ struct ImageFusionConfig {
   bool warp_invalid_depth_at_infinity = true;
   /// Eq. 5 on/off (RGB and thermal boxes).
   bool detection_fusion = true;
+  /// Eq. 5 only on a box's foreground (needs depth): the pixels of a box, an RGB box or the RGB
+  /// pixels a thermal box covers, are split into clusters at gaps in depth, and only the cluster
+  /// that holds the box's depth quantile takes the detection — cloud fusion's Fig. 7 selection
+  /// (depth_cluster.hpp) on the depth image. Off = the paper's eq. 5: the box's Gaussian paints
+  /// whatever lies behind the object as well. Pixels without valid depth take no detection.
+  bool foreground_clustering = false;
+  /// Depth quantile whose cluster is the foreground.
+  float foreground_quantile = 0.25f;
+  /// Depth gap that splits clusters (m).
+  float depth_gap_m = 0.5f;
   /// Temporal state element type (compact storage: see docs/image-fusion.md for the error bound).
   ImageStateStorage storage = ImageStateStorage::kUint8;
   /// Write the float fused probabilities into the result (24 MB per 848×480×15 frame, the largest

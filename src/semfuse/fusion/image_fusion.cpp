@@ -10,6 +10,7 @@
 
 #include "semfuse/core/error.hpp"
 #include "semfuse/core/fork_join_edges.hpp"
+#include "semfuse/fusion/depth_cluster.hpp"
 #include "semfuse/fusion/detection_weight.hpp"
 #include "semfuse/fusion/simd/image_kernels.hpp"
 
@@ -51,11 +52,19 @@ struct RowScratch {
   ImageFusionCounters counters;
 };
 
+/// Depths [lo, hi] (m) that take a box's detection: all of them, or its foreground cluster.
+struct DepthRange {
+  float lo = -std::numeric_limits<float>::infinity();
+  float hi = std::numeric_limits<float>::infinity();
+  [[nodiscard]] bool contains(float z) const { return z >= lo && z <= hi; }
+};
+
 /// An RGB box prepared for the separable Gaussian of eq. 5 at the fused image's resolution.
 struct PreparedBox {
   Detection det;
   int u0 = 0, u1 = 0;  ///< columns whose centre lies in the box, [u0, u1)
   std::size_t wu = 0;  ///< offset of exp(−½ du²) for columns u0..u1 in the shared table
+  DepthRange depths;   ///< foreground_clustering: the box's foreground
 };
 
 /// What fuse() derives from one frame's input before the per-row pass.
@@ -78,6 +87,9 @@ struct FramePlan {
   CameraF thermal_cam;
   Box2f thermal_union{std::numeric_limits<float>::max(), std::numeric_limits<float>::max(),
                       std::numeric_limits<float>::lowest(), std::numeric_limits<float>::lowest()};
+  bool foreground = false;            ///< boxes take their detection on their foreground only
+  bool depth_gathered = false;        ///< depth of every row already at the fused resolution
+  std::size_t pixels_with_depth = 0;  ///< counted by that gathering
 };
 
 /// Buffers and blend parameters of the per-row pass of one frame.
@@ -135,6 +147,8 @@ struct ImageFusion::Impl {
   std::vector<PreparedBox> rgb_boxes;
   std::vector<float> wu_table;
   std::vector<Detection> thermal_boxes;
+  std::vector<DepthRange> thermal_depths;      ///< per thermal box (foreground_clustering)
+  std::vector<std::vector<float>> box_depths;  ///< per box: depths of its pixels (reused)
   std::vector<RowScratch> scratch;
   std::vector<std::string> issued_warnings;
 
@@ -144,6 +158,7 @@ struct ImageFusion::Impl {
   void prepare_frame(const ImageFusionInput& in, FramePlan& f, ImageFusionResult* result);
   void prepare_rgb_boxes(const ImageFusionInput& in, FramePlan& f);
   void prepare_thermal_boxes(const ImageFusionInput& in, FramePlan& f, ImageFusionResult* result);
+  void select_foreground(FramePlan& f);
   void fuse_rows(const FramePlan& f, ImageFusionResult* result);
   void keep_as_history(const ImageFusionInput& in, const FramePlan& f);
   // Steps of fuse_rows(), per row block and per row.
@@ -243,6 +258,11 @@ ImageFusion::ImageFusion(ImageFusionConfig config, std::size_t num_classes)
   ensure<InputError>(config.max_time_gap_ns > 0, "image fusion: max_time_gap_ns must be > 0");
   ensure<InputError>(config.threads >= 1, "image fusion: threads must be >= 1, got {}",
                      config.threads);
+  ensure<InputError>(config.foreground_quantile >= 0.f && config.foreground_quantile <= 1.f,
+                     "image fusion: foreground_quantile must be in [0, 1], got {}",
+                     config.foreground_quantile);
+  ensure<InputError>(config.depth_gap_m > 0.f, "image fusion: depth_gap_m must be > 0, got {}",
+                     config.depth_gap_m);
   Impl& m = *impl_;
   m.config = std::move(config);
   m.classes = num_classes;
@@ -321,6 +341,7 @@ void ImageFusion::fuse(const ImageFusionInput& in, ImageFusionResult* result) {
   m.prepare_frame(in, f, result);
   m.prepare_rgb_boxes(in, f);
   m.prepare_thermal_boxes(in, f, result);
+  m.select_foreground(f);
   m.fuse_rows(f, result);
   m.keep_as_history(in, f);
 }
@@ -517,6 +538,77 @@ void ImageFusion::Impl::prepare_thermal_boxes(const ImageFusionInput& in, FrameP
   result->thermal_applied = f.thermal_active;
 }
 
+void ImageFusion::Impl::select_foreground(FramePlan& f) {
+  // Fig. 7 on the depth image: every row's depth first (the row pass then skips it), the depths
+  // of each box's pixels, and per box the depth cluster that holds the quantile.
+  thermal_depths.assign(thermal_boxes.size(), DepthRange{});
+  if (!config.foreground_clustering || !f.has_depth || (rgb_boxes.empty() && !f.thermal_active)) {
+    return;
+  }
+  f.foreground = true;
+  const int W = f.W, H = f.H;
+  float* z_all = depth[cur].data();
+  RowScratch& s = scratch[0];
+  s.counters = {};
+  for (int v = 0; v < H; ++v) gather_row_depth(s, f, v, z_all + static_cast<std::size_t>(v) * W);
+  f.pixels_with_depth = s.counters.pixels_with_depth;
+  f.depth_gathered = true;
+  const std::size_t n_rgb = rgb_boxes.size();
+  box_depths.resize(std::max(box_depths.size(), n_rgb + thermal_boxes.size()));
+  for (auto& d : box_depths) d.clear();
+  for (std::size_t b = 0; b < n_rgb; ++b) {
+    const PreparedBox& pb = rgb_boxes[b];
+    for (int v = 0; v < H; ++v) {
+      const float vc = (v + 0.5f) * f.box_sy - 0.5f;  // the rows compose_row_detections paints
+      if (!(vc >= pb.det.box.y0 && vc < pb.det.box.y1)) continue;
+      const float* z = z_all + static_cast<std::size_t>(v) * W;
+      for (int u = pb.u0; u < pb.u1; ++u) {
+        if (z[u] > 0.f) box_depths[b].push_back(z[u]);
+      }
+    }
+  }
+  if (f.thermal_active) {
+    s.tu.resize(static_cast<std::size_t>(W));
+    s.tv.resize(static_cast<std::size_t>(W));
+    s.selected.resize(static_cast<std::size_t>(W));
+    for (int v = 0; v < H; ++v) {
+      const std::size_t row0 = static_cast<std::size_t>(v) * W;
+      const float* z = z_all + row0;
+      simd::project_row(ray_x.data() + row0, ray_y.data() + row0, z, W, f.T_t_rgb, f.thermal_cam,
+                        s.tu.data(), s.tv.data());
+      if (simd::select_in_box_row(s.tu.data(), s.tv.data(), W, f.thermal_union,
+                                  s.selected.data()) == 0) {
+        continue;
+      }
+      for (std::size_t k = 0; k < thermal_boxes.size(); ++k) {
+        const int n_in = simd::select_in_box_row(s.tu.data(), s.tv.data(), W, thermal_boxes[k].box,
+                                                 s.selected.data());
+        for (int i = 0; i < n_in; ++i) {
+          const float zu = z[s.selected[static_cast<std::size_t>(i)]];
+          if (zu > 0.f) box_depths[n_rgb + k].push_back(zu);
+        }
+      }
+    }
+  }
+  const auto foreground_of = [&](std::vector<float>& d) {
+    DepthRange r;
+    if (d.empty()) {  // no pixel with depth: nothing takes the detection
+      r.lo = std::numeric_limits<float>::infinity();
+      r.hi = -std::numeric_limits<float>::infinity();
+      return r;
+    }
+    std::sort(d.begin(), d.end());
+    const DepthCluster c = foreground_cluster(d, config.foreground_quantile, config.depth_gap_m);
+    r.lo = d[c.begin];
+    r.hi = d[c.end - 1];
+    return r;
+  };
+  for (std::size_t b = 0; b < n_rgb; ++b) rgb_boxes[b].depths = foreground_of(box_depths[b]);
+  for (std::size_t k = 0; k < thermal_boxes.size(); ++k) {
+    thermal_depths[k] = foreground_of(box_depths[n_rgb + k]);
+  }
+}
+
 void ImageFusion::Impl::fuse_rows(const FramePlan& f, ImageFusionResult* result) {
   // Per row: warp (eq. 4 history) → blend (eq. 4) → boxes (eq. 5) → labels and state.
   const ImageFusionConfig& cfg = config;
@@ -569,6 +661,7 @@ void ImageFusion::Impl::fuse_rows(const FramePlan& f, ImageFusionResult* result)
   }
   ImageFusionCounters& c = result->counters;
   c.pixels = f.n;
+  c.pixels_with_depth += f.pixels_with_depth;
   for (int b = 0; b < blocks; ++b) {
     const ImageFusionCounters& s = scratch[static_cast<std::size_t>(b)].counters;
     c.pixels_with_depth += s.pixels_with_depth;
@@ -599,7 +692,7 @@ void ImageFusion::Impl::fuse_row_block(int block, int v_begin, int v_end, const 
   for (int v = v_begin; v < v_end; ++v) {
     const std::size_t row0 = static_cast<std::size_t>(v) * W;
     float* z = p.depth_cur + row0;
-    if (f.has_depth) gather_row_depth(s, f, v, z);
+    if (f.has_depth && !f.depth_gathered) gather_row_depth(s, f, v, z);
     if (f.history) find_row_history(s, f, p, row0, z);
     compose_row_detections(s, f, v, row0, z);
     blend_row(s, f, p, row0, result);
@@ -652,6 +745,7 @@ void ImageFusion::Impl::compose_row_detections(RowScratch& s, const FramePlan& f
     const float wv = b.det.score * std::exp(-0.5f * dv * dv);
     const float* wu = wu_table.data() + b.wu - b.u0;
     for (int u = b.u0; u < b.u1; ++u) {
+      if (f.foreground && !b.depths.contains(z[u])) continue;  // not the box's foreground
       const float w = wv * wu[u];  // eq. 5: w_det = score · Gaussian(row) · Gaussian(column)
       if (w > 0.f) add_detection(u, b.det.label, w, 1);
     }
@@ -662,11 +756,14 @@ void ImageFusion::Impl::compose_row_detections(RowScratch& s, const FramePlan& f
     // Box by box (the order of eq. 5 per pixel), only the pixels that land inside the box.
     if (simd::select_in_box_row(s.tu.data(), s.tv.data(), W, f.thermal_union, s.selected.data()) >
         0) {
-      for (const Detection& d : thermal_boxes) {
+      for (std::size_t k = 0; k < thermal_boxes.size(); ++k) {
+        const Detection& d = thermal_boxes[k];
+        const DepthRange& range = thermal_depths[k];
         const int n_in =
             simd::select_in_box_row(s.tu.data(), s.tv.data(), W, d.box, s.selected.data());
         for (int i = 0; i < n_in; ++i) {
           const int u = s.selected[static_cast<std::size_t>(i)];
+          if (f.foreground && !range.contains(z[u])) continue;
           const float w = detection_weight(d, s.tu[u], s.tv[u]);  // eq. 5: w_det
           if (w > 0.f) add_detection(u, d.label, w, 2);
         }
