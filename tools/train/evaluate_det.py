@@ -5,10 +5,14 @@ writes its manifest.
   /usr/bin/python3 tools/train/evaluate_det.py --ckpt tools/train/runs/det/last.pt \
       --name tinydet-sim-224x128 --models models [--cpp-seq DIR --cpp-frames 10]
 
-AP at IoU 0.5 per class (VOC all-point) on rgb0 + rgb1 frames of the test seed at the network
-input scale (GT boxes with both sides >= 3 input px, about 11 px at 848x480; smaller ones are
-ignored). --cpp-seq runs `semfuse detect` (the C++ Detector: nanodet decode + NMS) on frames of
-a `semfuse sim --seed 11` folder and scores recall / precision at IoU 0.5 against boxes_gt.csv.
+AP at IoU 0.5 per class (VOC all-point) on the test seed's frames of the cameras the checkpoint
+was trained on (rgb0 + rgb1, or thermal) at the network input scale (GT boxes with both sides >= 3
+input px, about 11 px at 848x480; smaller ones are ignored). --cpp-seq runs `semfuse detect` (the
+C++ Detector: nanodet decode + NMS) on frames of a `semfuse sim --seed 11` folder and scores
+recall / precision at IoU 0.5 against boxes_gt.csv.
+
+  /usr/bin/python3 tools/train/evaluate_det.py --ckpt tools/train/runs/det_thermal/last.pt \
+      --data tools/train/data_thermal --name tinydet-thermal-sim-192x160 --models models
 """
 import argparse
 import json
@@ -79,6 +83,8 @@ def main():
     args = ap.parse_args()
     torch.set_num_threads(1)
     ck = torch.load(args.ckpt)
+    td.set_input(*ck.get("input", [td.IN_W, td.IN_H]), ck.get("cameras", td.CAMERAS))
+    thermal = td.CAMERAS == ("thermal",)
     model = TinyDet(len(td.DET_CLASSES), reg_max=td.REG_MAX)
     model.load_state_dict(ck["model"])
     model.eval()
@@ -96,7 +102,7 @@ def main():
     size = os.path.getsize(onnx_path)
     f = lambda v: ", ".join(f"{x:.4f}" for x in v.flatten().tolist())
     man = MANIFEST.format(
-        name=args.name, desc=f"Tiny RGB detector (person, bicycle, car, truck), {td.IN_W}x"
+        name=args.name, desc=f"Tiny {'thermal' if thermal else 'RGB'} detector (person, bicycle, car, truck), {td.IN_W}x"
         f"{td.IN_H} input, NanoDet-style GFL heads at strides 8/16, trained on the semfuse simulator",
         seeds=" ".join(map(str, ck.get("train_seeds", []))),
         licence="same as the semfuse repository (trained from scratch here on simulated data, "
@@ -113,12 +119,13 @@ def main():
     I, B, _ = td.load(args.data, seeds=[args.test_seed])
     mAP, per = td.average_precision(model, I, B, mean, std)
     res = {"ckpt": args.ckpt, "test_seed": args.test_seed, "frames": int(len(I)),
+           "cameras": list(td.CAMERAS), "input": [td.IN_W, td.IN_H],
            "map50": mAP, "per_class": per, "onnx_bytes": size}
     print(f"seed {args.test_seed}: {len(I)} frames: mAP50 {mAP:.2f} {per}")
     if args.cpp_seq:
         stats = {c: [0, 0, 0] for c in td.DET_CLASSES}   # gt, tp, detections
         n = 0
-        for cam in ("rgb0", "rgb1"):
+        for cam in td.CAMERAS:
             frames = sorted(os.listdir(os.path.join(args.cpp_seq, cam, "image")))
             gtb = sd.read_boxes(os.path.join(args.cpp_seq, cam, "boxes_gt.csv"))
             step = max(1, len(frames) // args.cpp_frames)
@@ -153,7 +160,8 @@ def main():
         res["cpp_check"] = {"frames": n, "min_gt_side_px": 12, "iou": 0.5,
                             "per_class": {c: {"gt": v[0], "tp": v[1], "detections": v[2]}
                                           for c, v in stats.items()}}
-        print(f"C++ semfuse detect on {n} frames (848x480, GT sides >= 12 px):")
+        print(f"C++ semfuse detect on {n} frames of {', '.join(td.CAMERAS)} (camera resolution, "
+              "GT sides >= 12 px):")
         for c, v in stats.items():
             print(f"  {c:<8} GT {v[0]:4d}  found {v[1]:4d}  detections {v[2]:4d}")
     outp = os.path.join(os.path.dirname(args.ckpt), f"eval_seed{args.test_seed}.json")

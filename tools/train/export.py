@@ -61,6 +61,20 @@ def randomised_config(seed):
     }
 
 
+def thermal_config(seed, rate_hz):
+    """randomised_config for a thermal detector's data: the thermal camera at rate_hz with its
+    noise (NETD) and automatic gain control drawn per seed, the RGB cameras at a token rate."""
+    cfg = randomised_config(seed)
+    r = np.random.default_rng(3000 + seed)
+    u = lambda a, b: float(np.round(r.uniform(a, b), 3))
+    cfg["cameras"] = [{"name": "rgb0", "rate_hz": 0.5}, {"name": "rgb1", "rate_hz": 0.5},
+                      {"name": "thermal", "rate_hz": rate_hz,
+                       "thermal_noise_sigma_k": u(0.03, 0.12),
+                       "agc_low_percentile": u(0.2, 2.0), "agc_high_percentile": u(98.0, 99.8),
+                       "agc_equalization": u(0.2, 0.8)}]
+    return cfg
+
+
 def kitti_like_config(seed):
     """randomised_config with KITTI's sensor: a Velodyne HDL-64E at a car's roof height (about
     1.7 m above the road, KITTI's mount is 1.73 m) instead of the UAV's OS0-128 (cameras at a
@@ -161,6 +175,9 @@ def main():
         p.add_argument("--threads", type=int, default=1)
         p.add_argument("--rgb-size", type=int, nargs=2, metavar=("W", "H"),
                        default=CAM_SIZE["rgb"], help="downscaled RGB frames (default 212 120)")
+        p.add_argument("--thermal-size", type=int, nargs=2, metavar=("W", "H"),
+                       default=CAM_SIZE["thermal"],
+                       help="downscaled thermal frames (default 160 128)")
         p.add_argument("--cams-only", action="store_true",
                        help="write only cams_seedN.npz (e.g. a second resolution in another --data)")
         p.add_argument("--lidar-only", action="store_true", help="write only lidar_seedN.npz")
@@ -168,6 +185,9 @@ def main():
         p.add_argument("--scan-stride", type=int, default=1, help="keep every k-th scan")
     a.add_argument("--kitti-like", action="store_true",
                    help="with --randomise: HDL-64E at 1.55-1.95 m (kitti_like_config)")
+    a.add_argument("--thermal-rate", type=float, default=0.0,
+                   help="with --randomise: the thermal camera at this rate with randomised "
+                   "noise / AGC, RGB at 0.5 Hz (thermal_config)")
     args = ap.parse_args()
     os.makedirs(args.data, exist_ok=True)
     jobs = []
@@ -184,7 +204,12 @@ def main():
             if args.randomise:
                 cfg_path = os.path.join(args.data, f"sim_seed{seed}.yaml")
                 with open(cfg_path, "w") as f:
-                    cfg = kitti_like_config(seed) if args.kitti_like else randomised_config(seed)
+                    if args.kitti_like:
+                        cfg = kitti_like_config(seed)
+                    elif args.thermal_rate > 0:
+                        cfg = thermal_config(seed, args.thermal_rate)
+                    else:
+                        cfg = randomised_config(seed)
                     yaml.safe_dump(cfg, f, sort_keys=False)
                 cmd += ["--config", cfg_path]
             subprocess.run(cmd, check=True)
@@ -194,7 +219,7 @@ def main():
             n = export_lidar(seq, os.path.join(args.data, f"lidar_seed{seed}.npz"),
                              args.keep_points, args.scan_stride, args.lidar_width)
         if not args.lidar_only:
-            size = dict(CAM_SIZE, rgb=tuple(args.rgb_size))
+            size = dict(CAM_SIZE, rgb=tuple(args.rgb_size), thermal=tuple(args.thermal_size))
             export_cams(seq, os.path.join(args.data, f"cams_seed{seed}.npz"), args.frame_stride,
                         size)
         if made:

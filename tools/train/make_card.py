@@ -59,7 +59,8 @@ def main():
         in_w, in_h = stats.get("input", [224, 128])
         fwd = run([os.path.join(ROOT, "build", "time_onnx"), onnx, "1", "3", str(in_h), str(in_w),
                    str(args.repeats)])
-        d = os.path.join(args.seq, "rgb0", "image")
+        cam = "thermal" if stats.get("cameras") == ["thermal"] else "rgb0"
+        d = os.path.join(args.seq, cam, "image")
         imgs = [os.path.join(d, f) for f in sorted(os.listdir(d))[::10][:5]]
         stage = run([os.path.join(ROOT, "build", "time_stage"), manifest, args.models, "10"]
                     + imgs)
@@ -175,19 +176,34 @@ def main():
               f"{c['miou']:.1f}, per-point label agreement with the Python evaluation "
               f"{100 * c['agreement_with_python']:.2f} %.\n")
     elif args.kind == "det":
-        w(f"# {args.name}: tiny RGB detector (simulated)\n")
+        cams = stats.get("cameras", ["rgb0", "rgb1"])
+        thermal = cams == ["thermal"]
+        in_w, in_h = stats.get("input", [224, 128])
+        w(f"# {args.name}: tiny {'thermal' if thermal else 'RGB'} detector (simulated)\n")
         w("`TinyDet` (`tools/train/models.py`): ImageDSNet's depthwise-separable encoder, a 1x1 "
           "top-down path to stride 8, and NanoDet-style heads at strides 8 and 16 (sigmoid class "
           "scores, GFL side distributions with reg_max 7) — the `nanodet` head of "
-          "`perception::Detector` decodes them (C++ decode + NMS). Input 224x128 (BGR, "
+          "`perception::Detector` decodes them (C++ decode + NMS). Input "
+          f"{in_w}x{in_h} ({'8-bit gray thermal, replicated to three channels' if thermal else 'BGR'}, "
           f"stretched). Classes person, bicycle, car, truck. {stats['params']} parameters, ONNX "
           f"{size_mb:.2f} MB.\n")
         w("## Data\n")
-        w(f"- Training: rgb0 + rgb1 frames of `semfuse sim` seeds {sorted(stats['train_seeds'])} "
-          f"(randomised configs, cameras at 3 Hz), {stats['frames']} frames at 212x120, GT boxes "
-          f"(visible extent) per class {dict(zip(stats['classes'], stats['boxes_per_class']))}.\n")
-        w(f"- Test (held out): seed {ev['test_seed']}, default config, every 3rd frame of 20 s, "
-          f"{ev['frames']} frames.\n")
+        if thermal:
+            w(f"- Training: thermal frames of `semfuse sim` seeds {sorted(stats['train_seeds'])} "
+              "(randomised configs, `export.py --thermal-rate 5`: the thermal camera at 5 Hz with "
+              "its noise and automatic gain control drawn per seed), "
+              f"{stats['frames']} frames area-downscaled 640x512 -> {in_w}x{in_h}, GT boxes "
+              f"(visible extent) per class {dict(zip(stats['classes'], stats['boxes_per_class']))}.\n")
+            w(f"- Test (held out): seed {ev['test_seed']}, default config, every 2nd thermal frame "
+              f"of 20 s, {ev['frames']} frames.\n")
+            w("- Augmentation: mirror, brightness, contrast, gamma, noise (the three channels "
+              "stay equal).\n")
+        else:
+            w(f"- Training: rgb0 + rgb1 frames of `semfuse sim` seeds {sorted(stats['train_seeds'])} "
+              f"(randomised configs, cameras at 3 Hz), {stats['frames']} frames at 212x120, GT boxes "
+              f"(visible extent) per class {dict(zip(stats['classes'], stats['boxes_per_class']))}.\n")
+            w(f"- Test (held out): seed {ev['test_seed']}, default config, every 3rd frame of 20 s, "
+              f"{ev['frames']} frames.\n")
         w("## Training\n")
         w(f"CPU, one thread, nice 19, batch {stats['args']['batch']}, AdamW lr "
           f"{stats['args']['lr']}, cosine over the wall-time budget; focal loss + GIoU + DFL: "
@@ -195,7 +211,7 @@ def main():
         w("```\n" + (args.command or "see tools/train/README.md") + "\n```\n")
         w(f"## Accuracy on the held-out seed {ev['test_seed']}\n")
         w("AP at IoU 0.5 (VOC all-point) at the network scale, GT boxes with both sides >= 3 "
-          "input px (about 11 px at 848x480):\n")
+          "input px" + ("" if thermal else " (about 11 px at 848x480)") + ":\n")
         w("| class | AP50 | recall | GT boxes |\n|---|---:|---:|---:|")
         pc = ev["per_class"]
         for n in stats["classes"]:
@@ -204,7 +220,8 @@ def main():
         w(f"| **mAP50** | **{ev['map50']:.1f}** | | |\n")
         if "cpp_check" in ev:
             c = ev["cpp_check"]
-            w(f"C++ check (`semfuse detect` at 848x480, manifest threshold) on {c['frames']} "
+            w(f"C++ check (`semfuse detect` at {'640x512' if thermal else '848x480'}, manifest "
+              f"threshold) on {c['frames']} "
               f"frames of the first 3 s of seed 11, GT sides >= {c['min_gt_side_px']} px, IoU {c['iou']}: " +
               "; ".join(f"{k} {v['tp']}/{v['gt']} found, {v['detections']} detections"
                         for k, v in c["per_class"].items()) + ".\n")
@@ -255,7 +272,7 @@ def main():
                      "normalisation, network, C++ softmax, back-projection, taxonomy mapping)",
             "rgb": "the whole `ImageSegmenter::segment` call on 5 848x480 test frames x 10 "
                    "(resize, normalisation, network, softmax, mapping, resize to 424x240)",
-            "det": "the whole `Detector::detect` call on 5 848x480 test frames x 10 (resize, "
+            "det": "the whole `Detector::detect` call on 5 test frames x 10 (resize, "
                    "network, nanodet decode, NMS)"}[args.kind]
     w("Forward: `build/time_onnx` (tools/train/time_onnx.cpp, OpenCV DNN, DNN_BACKEND_OPENCV / "
       "CPU, 3 warm-up calls). Stage: `build/time_stage` (tools/train/time_stage.cpp): " + what +

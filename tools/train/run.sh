@@ -6,6 +6,7 @@
 #   tools/train/run.sh lidar512 [MINUTES]  # models/rangeds-os0-128x512/ (default 50 + 20 + 30 min)
 #   tools/train/run.sh rgb [MINUTES]       # models/imageds-sim-224x128/      (default 50 min)
 #   tools/train/run.sh det [MINUTES]       # models/tinydet-sim-224x128/      (default 35 min)
+#   tools/train/run.sh det-thermal [MINUTES]  # models/tinydet-thermal-sim-192x160/ (default 40 min)
 #   tools/train/run.sh rgb384 [MINUTES]    # models/imageds-sim-384x224/      (default 65 min)
 #   tools/train/run.sh hdl64 [MINUTES]     # models/rangeds-hdl64-64x1024/    (default 55 min)
 #   tools/train/run.sh data                # only the dataset export (tools/train/data/)
@@ -14,7 +15,7 @@
 #   nohup tools/train/run.sh lidar > /tmp/train-lidar.log 2>&1 &
 set -e
 cd "$(dirname "$0")/../.."
-KIND=${1:?usage: tools/train/run.sh lidar|lidar512|rgb|det|rgb384|hdl64|data [MINUTES]}
+KIND=${1:?usage: tools/train/run.sh lidar|lidar512|rgb|det|det-thermal|rgb384|hdl64|data [MINUTES]}
 PY="nice -n 19 /usr/bin/python3"
 DATA=tools/train/data
 TRAIN_SEEDS="1 2 3 4 5 6 7 8 9 10 12 13 14 15 16 17 18 19 21 22 23 24 25 26"
@@ -27,8 +28,8 @@ fi
 [ -x build/time_stage ] || nice -n 10 tools/train/build_tools.sh
 
 # Data: 24 randomised training seeds (10 s), validation seed 20 and test seed 11 (default config).
-# (rgb384 and hdl64 export their own data below.)
-case "$KIND" in rgb384|hdl64) ;; *)
+# (rgb384, hdl64 and det-thermal export their own data below.)
+case "$KIND" in rgb384|hdl64|det-thermal) ;; *)
   missing=""
   for s in $TRAIN_SEEDS; do [ -f $DATA/lidar_seed$s.npz ] || missing="$missing $s"; done
   [ -z "$missing" ] || $PY tools/train/export.py sim --seeds $missing --seconds 10 --randomise --threads 2
@@ -144,5 +145,25 @@ $CMD3"
       --models models --cpp-seq $SEQ --cpp-frames 10
     $PY tools/train/make_card.py det --run tools/train/runs/det --name tinydet-sim-224x128 --command "$CMD"
     ;;
-  *) echo "unknown kind $KIND (lidar | lidar512 | rgb | det | rgb384 | hdl64 | data)" >&2; exit 2 ;;
+  det-thermal)
+    # The detector for the thermal camera: its own frames (640x512 area-downscaled to the
+    # 192x160 network input, the camera's aspect), the thermal camera at 5 Hz with randomised
+    # noise and gain control (export.py thermal_config), the RGB cameras at a token rate.
+    MIN=${2:-40}
+    D=tools/train/data_thermal
+    E="--cams-only --thermal-size 192 160 --data $D --tmp /tmp/seqth --threads 2"
+    [ -f $D/cams_seed20.npz ] || $PY tools/train/export.py sim --seeds 20 --seconds 10 $E
+    [ -f $D/cams_seed11.npz ] || $PY tools/train/export.py sim --seeds 11 --seconds 20 --frame-stride 2 $E
+    missing=""
+    for s in $TRAIN_SEEDS; do [ -f $D/cams_seed$s.npz ] || missing="$missing $s"; done
+    [ -z "$missing" ] || $PY tools/train/export.py sim --seeds $missing --seconds 10 --randomise --thermal-rate 5 $E
+    R=tools/train/runs/det_thermal
+    CMD="nice -n 19 /usr/bin/python3 tools/train/train_det.py --data $D --cameras thermal --input 192 160 --out $R --minutes $MIN"
+    eval "$CMD"
+    seq11
+    $PY tools/train/evaluate_det.py --ckpt $R/last.pt --data $D --name tinydet-thermal-sim-192x160 \
+      --models models --cpp-seq $SEQ11 --cpp-frames 10
+    $PY tools/train/make_card.py det --run $R --name tinydet-thermal-sim-192x160 --command "$CMD"
+    ;;
+  *) echo "unknown kind $KIND (lidar | lidar512 | rgb | det | det-thermal | rgb384 | hdl64 | data)" >&2; exit 2 ;;
 esac

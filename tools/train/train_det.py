@@ -1,8 +1,12 @@
 #!/usr/bin/env python3
-"""Trains the tiny RGB detector (models.TinyDet, NanoDet output contract) on exported simulator
-frames (rgb0 + rgb1, 212x120 -> 224x128 network input) for person, bicycle, car, truck.
+"""Trains the tiny detector (models.TinyDet, NanoDet output contract) on exported simulator
+frames for person, bicycle, car, truck: by default RGB (rgb0 + rgb1, 212x120 -> 224x128 network
+input); `--cameras thermal --input 192 160` trains the thermal one (8-bit gray frames, given to
+the network as three equal channels, as the C++ Detector replicates them).
 
   nice -n 19 /usr/bin/python3 tools/train/train_det.py --minutes 40 --out tools/train/runs/det
+  nice -n 19 /usr/bin/python3 tools/train/train_det.py --data tools/train/data_thermal \
+      --cameras thermal --input 192 160 --minutes 35 --out tools/train/runs/det_thermal
 
 Targets: each GT box (visible extent) is assigned to stride 8 (longer side <= 64 input px) or 16;
 cells whose centre lies in the box's central region (radius 1.5 strides around the centre) are
@@ -28,21 +32,40 @@ from models import TinyDet, count_params  # noqa: E402
 
 DET_CLASSES = ["person", "bicycle", "car", "truck"]
 TAX2DET = {sd.CLASSES.index(n): k for k, n in enumerate(DET_CLASSES)}
-IN_W, IN_H = 224, 128
+IN_W, IN_H = 224, 128   # network input (--input); set_input() changes it
+CAMERAS = ("rgb0", "rgb1")   # --cameras
 STRIDES = (8, 16)
 REG_MAX = 7
 MIN_SIDE = 3.0   # input px; smaller GT boxes are ignored
 
 
+def set_input(width, height, cameras):
+    """Network input size and the cameras whose frames are loaded (module-wide: targets(),
+    to_input() and the evaluation use them)."""
+    global IN_W, IN_H, CAMERAS
+    assert width % 16 == 0 and height % 16 == 0, "input sides must be multiples of 16"
+    IN_W, IN_H, CAMERAS = width, height, tuple(cameras)
+
+
+def add_cli(ap):
+    ap.add_argument("--cameras", default=",".join(CAMERAS),
+                    help="comma-separated cameras whose frames train / evaluate (rgb0,rgb1 | thermal)")
+    ap.add_argument("--input", type=int, nargs=2, metavar=("W", "H"), default=(IN_W, IN_H),
+                    help="network input (multiples of 16)")
+
+
 def load(data_dir, seeds=None, exclude=()):
+    """Frames (F,h,w,3) uint8 BGR (gray frames as three equal channels) and boxes per frame."""
     I, B, used = [], [], []
     for f in sorted(glob.glob(os.path.join(data_dir, "cams_seed*.npz"))):
         seed = int(os.path.basename(f)[len("cams_seed"):-4])
         if (seeds is not None and seed not in seeds) or seed in exclude:
             continue
         z = np.load(f)
-        for cam in ("rgb0", "rgb1"):
+        for cam in CAMERAS:
             img, bx, (W, H) = z[f"{cam}_img"], z[f"{cam}_boxes"], z[f"{cam}_size"]
+            if img.ndim == 3:
+                img = np.repeat(img[..., None], 3, axis=3)
             for k in range(len(img)):
                 b = bx[bx[:, 0] == k]
                 keep = [i for i in range(len(b)) if int(b[i, 1]) in TAX2DET]
@@ -60,16 +83,20 @@ def load(data_dir, seeds=None, exclude=()):
     return np.stack(I), B, used
 
 
-def photometric(x, rng):
+def photometric(x, rng, colour=True):
+    """Brightness / contrast / gamma / noise; with colour also saturation and per-channel gains
+    (off for thermal frames, whose three channels stay equal)."""
     B = x.shape[0]
     g = lambda a, b, shape=(B, 1, 1, 1): torch.from_numpy(rng.uniform(a, b, shape)).float()
-    gray = x.mean(1, keepdim=True)
-    x = gray + (x - gray) * g(0.5, 1.5)
-    x = x * g(0.85, 1.15, (B, 3, 1, 1))
+    if colour:
+        gray = x.mean(1, keepdim=True)
+        x = gray + (x - gray) * g(0.5, 1.5)
+        x = x * g(0.85, 1.15, (B, 3, 1, 1))
     m = x.mean((1, 2, 3), keepdim=True)
     x = (x - m) * g(0.6, 1.4) + m * g(0.5, 1.5)
     x = x.clamp(0, 1) ** g(0.7, 1.4)
-    x = x + torch.randn_like(x) * g(0, 0.025)
+    noise = torch.randn_like(x[:, :1] if not colour else x) * g(0, 0.025)
+    x = x + noise
     return x.clamp(0, 1)
 
 
@@ -266,7 +293,11 @@ def average_precision(model, I, Bx, mean, std, min_side=MIN_SIDE, thr=0.05):
 
 
 def main():
-    args = tc.training_parser("det", minutes=40, batch=16).parse_args()
+    ap = tc.training_parser("det", minutes=40, batch=16)
+    add_cli(ap)
+    args = ap.parse_args()
+    set_input(args.input[0], args.input[1], args.cameras.split(","))
+    colour = CAMERAS != ("thermal",)
     rng = tc.start_training(args)
     I, Bx, seeds = load(args.data, exclude=(args.test_seed, args.val_seed))
     Iv, Bv, _ = load(args.data, seeds=[args.val_seed])
@@ -280,13 +311,14 @@ def main():
     info = {"train_seeds": seeds, "frames": int(len(I)), "boxes_per_class": counts.tolist(),
             "classes": DET_CLASSES, "mean_bgr": mean.flatten().tolist(),
             "std_bgr": std.flatten().tolist(), "params": count_params(model),
-            "input": [IN_W, IN_H], "strides": STRIDES, "reg_max": REG_MAX, "args": vars(args)}
+            "input": [IN_W, IN_H], "cameras": list(CAMERAS), "strides": STRIDES, "reg_max": REG_MAX, "args": vars(args)}
     print(json.dumps(info), flush=True)
     opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=1e-4)
     budget, t0, it, hist = args.minutes * 60, time.time(), 0, []
     next_eval = args.eval_every_min * 60
     save = lambda: torch.save({"model": model.state_dict(), "mean": mean, "std": std, "it": it,
-                               "train_seeds": seeds}, os.path.join(args.out, "last.pt"))
+                               "train_seeds": seeds, "input": [IN_W, IN_H],
+                               "cameras": list(CAMERAS)}, os.path.join(args.out, "last.pt"))
     while time.time() - t0 < budget:
         el = time.time() - t0
         lr = args.lr * min(1.0, it / 100) * (0.02 + 0.98 * 0.5 * (1 + math.cos(math.pi * el / budget)))
@@ -300,7 +332,7 @@ def main():
             x[k] = x[k].flip(2)
             b = boxes[k]
             b[:, 1], b[:, 3] = IN_W - b[:, 3], IN_W - b[:, 1]
-        x = photometric(x, rng)
+        x = photometric(x, rng, colour)
         loss, parts = loss_fn(model, (x - mean) / std, targets(boxes))
         opt.zero_grad()
         loss.backward()
