@@ -22,8 +22,11 @@ models:                 # the networks (perception: models); "" = that model is 
                         #   else ../shared/data next to the repository
   lidar_segmenter: models/rangeds-os0-128x512/rangeds-os0-128x512.yaml  # range-image network
   image_segmenter: models/imageds-sim-384x224/imageds-sim-384x224.yaml  # run at 448x256 (224x128: lighter)
-  rgb_detector: models/tinydet-sim-224x128/tinydet-sim-224x128.yaml
-  thermal_detector: ""  # "" = the RGB detector also runs on thermal images
+  rgb_detector: models/tinydet-sim-224x128/tinydet-sim-224x128.yaml  # boxes on the overlays, ROS
+  thermal_detector: models/tinydet-thermal-sim-192x160/tinydet-thermal-sim-192x160.yaml
+                        # ("" = the RGB detector also on thermal images: the RGB-trained one found
+                        #   0 of 6 people and 0 of 19 cars in 10 thermal frames of seed 11 with 34
+                        #   false boxes; this one 5 of 6 and 14 of 19, 2 false: MODEL_CARD.md)
   threads: 1            # inference threads per network (OpenCV DNN), 1..64
 
 modules:                # which stages run (the paper's Table II combinations); --modules overrides
@@ -63,7 +66,9 @@ cloud_fusion:           # paper eq. 1-3 (see docs/cloud-fusion.md)
                         #   0.3 / 0.7: 77.7 / 79.7 log-linear, 76.5 / 77.9 linear)
   camera_combination: mean   # mean | sequential: several cameras seeing one point
   fuse_detections: false     # eq. 3; built-in default true. Off for the default networks:
-                             #   tinydet's boxes cost 9 fused-FoV mIoU on the validation seed 20
+                             #   tinydet's boxes cost 9 fused-FoV mIoU on the validation seed 20;
+                             #   with the thermal detector trained on thermal frames still 4.5 /
+                             #   4.8 / 3.1 on seeds 20 / 27 / 28 (person 18.9 -> 16.2 on 20)
   foreground_clustering: true  # only the foreground depth cluster of a box takes the detection
   foreground_quantile: 0.25    # depth quantile whose cluster is the foreground
   depth_gap_m: 0.5             # depth gap that splits clusters
@@ -88,7 +93,15 @@ image_fusion:           # paper eq. 4-5 (see docs/image-fusion.md)
   max_depth_m: 40.0
   depth_consistency_rel: 0.1
   warp_invalid_depth_at_infinity: true
-  detection_fusion: true       # eq. 5 (RGB and thermal boxes)
+  detection_fusion: false      # eq. 5 (RGB and thermal boxes); built-in default true. Off for the
+                               #   default networks: on the validation seeds 20 / 27 / 28 the fused
+                               #   image's mIoU is 70.6 / 70.6 / 75.6 without boxes, 66.9 / 66.0 /
+                               #   72.0 with both detectors' boxes (foreground only), 69.7 / 70.4 /
+                               #   75.1 with the thermal ones alone: the segmentation already finds
+                               #   the cars, the boxes add false positives (label flips 2x as well)
+  foreground_clustering: true  # with detection_fusion: a box only on its depth foreground
+  foreground_quantile: 0.25    #   (cloud fusion's Fig. 7 on the depth image; +0.2-0.4 mIoU above)
+  depth_gap_m: 0.5
   storage: uint8               # uint8 | uint16 | float32: temporal state precision
 
 map:                    # paper eq. 6-13 (see docs/map.md)
