@@ -180,7 +180,8 @@ void add_demo_command(CLI::App& app) {
   cmd->add_option("--perception", opt->perception,
                   "models (networks: by default those of configs/default.yaml, trained on this "
                   "simulator: models/rangeds-os0-128x512, imageds-sim-384x224, "
-                  "tinydet-sim-224x128, tinydet-thermal-sim-192x160; --config picks others), simulated (the simulator's error "
+                  "tinydet-sim-224x128, tinydet-thermal-sim-192x160; --config picks others), "
+                  "simulated (the simulator's error "
                   "models applied to ground truth: an ablation) or both (one comparison table)")
       ->check(CLI::IsMember({"simulated", "models", "both"}))
       ->capture_default_str();

@@ -44,7 +44,8 @@ struct BenchOptions {
   config::PerceptionKind perception = config::PerceptionKind::kModels;
   config::ModelsConfig models;  ///< the networks (perception kModels)
   bool real_models = true;      ///< also time every manifest in models_dir
-  int model_repeats = 5;
+  /// Timed calls per model after one warm-up call (the median of an odd count is a call).
+  int model_repeats = 7;
   std::string models_dir;   ///< folder of manifests (*.yaml and NAME/NAME.yaml)
   std::string models_root;  ///< folder of model files (empty: the default root)
   /// The model every other is compared with (bench.json models.<name>.speedup_vs_enet).

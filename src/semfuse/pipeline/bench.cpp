@@ -175,7 +175,7 @@ void time_lidar_network(const config::ModelManifest& mf, const fs::path& root, c
     r.model(mf.name, "lidar_segmentation",
             fmt::format("scene {} scan ({} pts) at {}x{}", frames.rig->lidar.name, scan(0).size(),
                         mf.lidar_input_height, mf.lidar_input_width),
-            time_calls(std::max(2, n / 2), [&](std::size_t i) { (void)net.segment(scan(i)); }));
+            time_calls(n, [&](std::size_t i) { (void)net.segment(scan(i)); }));
     return;
   }
   const fs::path scan_file = root / "kitti_object_samples" / "velodyne" / "000002.bin";
@@ -195,7 +195,7 @@ void time_lidar_network(const config::ModelManifest& mf, const fs::path& root, c
   r.model(mf.name, "lidar_segmentation",
           fmt::format("KITTI HDL-64 scan ({} pts) at {}x{}", scan.size(), mf.lidar_input_height,
                       mf.lidar_input_width),
-          time_calls(std::max(2, n / 2), [&](std::size_t) { (void)net.segment(scan); }));
+          time_calls(n, [&](std::size_t) { (void)net.segment(scan); }));
 }
 
 /// An image network (segmenter or detector) on the scene's RGB or thermal frames.
@@ -226,10 +226,11 @@ void time_camera_network(const config::ModelManifest& mf, const fs::path& manife
     cfg.models.image_segmenter = manifest.string();
     cfg.modules = config::parse_modules("image");
     auto pm = make_network_models(cfg, tax);
+    (void)pm.image->segment(*m0->image, frames.camera(m0));  // warm-up
     r.model(mf.name, "image_segmentation",
             fmt::format("{} at {}x{}", input, mf.image_segmenter.input.width,
                         mf.image_segmenter.input.height),
-            time_calls(std::max(2, n / 2), [&](std::size_t i) {
+            time_calls(n, [&](std::size_t i) {
               (void)pm.image->segment(*frame(i)->image, frames.camera(frame(i)));
             }));
   }
