@@ -475,7 +475,9 @@ TEST(ImageFusion, ForegroundClusteringPaintsOnlyTheObjectNotWhatIsBehindIt) {
         EXPECT_EQ(wall_painted, 0u);
       } else {
         EXPECT_GT(wall_painted, person_px / 4);  // the paper's eq. 5 paints the wall as well
-        if (!use_thermal) EXPECT_EQ(wall_painted, wall_in_box);
+        if (!use_thermal) {
+          EXPECT_EQ(wall_painted, wall_in_box);
+        }
       }
       EXPECT_EQ(
           r.counters.pixels_with_depth,
