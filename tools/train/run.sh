@@ -5,7 +5,7 @@
 #   tools/train/run.sh lidar [MINUTES]     # models/rangeds-os0-128/  (default 65 + 25 min)
 #   tools/train/run.sh lidar512 [MINUTES]  # models/rangeds-os0-128x512/ (default 50 + 20 + 30 min)
 #   tools/train/run.sh rgb [MINUTES]       # models/imageds-sim-224x128/      (default 50 min)
-#   tools/train/run.sh det [MINUTES]       # models/tinydet-sim-224x128/      (default 35 min)
+#   tools/train/run.sh det [MINUTES]       # models/tinydet-sim-224x128/      (default 40 min)
 #   tools/train/run.sh det-thermal [MINUTES]  # models/tinydet-thermal-sim-192x160/ (default 40 min)
 #   tools/train/run.sh rgb384 [MINUTES]    # models/imageds-sim-384x224/      (default 65 min)
 #   tools/train/run.sh hdl64 [MINUTES]     # models/rangeds-hdl64-64x1024/    (default 55 min)
@@ -136,7 +136,7 @@ $CMD3"
     $PY tools/train/make_card.py rgb --run tools/train/runs/rgb --name imageds-sim-224x128 --command "$CMD"
     ;;
   det)
-    MIN=${2:-35}
+    MIN=${2:-40}
     CMD="nice -n 19 /usr/bin/python3 tools/train/train_det.py --out tools/train/runs/det --minutes $MIN"
     $PY tools/train/train_det.py --out tools/train/runs/det --minutes "$MIN"
     SEQ=/tmp/semfuse-seed11-3s
