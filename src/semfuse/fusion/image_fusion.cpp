@@ -65,6 +65,13 @@ struct PreparedBox {
   int u0 = 0, u1 = 0;  ///< columns whose centre lies in the box, [u0, u1)
   std::size_t wu = 0;  ///< offset of exp(−½ du²) for columns u0..u1 in the shared table
   DepthRange depths;   ///< foreground_clustering: the box's foreground
+
+  /// Whether fused row v (its centre in camera rows: `box_sy` camera rows per fused row) lies
+  /// in the box.
+  [[nodiscard]] bool covers_row(int v, float box_sy) const {
+    const float vc = (v + 0.5f) * box_sy - 0.5f;
+    return vc >= det.box.y0 && vc < det.box.y1;
+  }
 };
 
 /// What fuse() derives from one frame's input before the per-row pass.
@@ -559,8 +566,7 @@ void ImageFusion::Impl::select_foreground(FramePlan& f) {
   for (std::size_t b = 0; b < n_rgb; ++b) {
     const PreparedBox& pb = rgb_boxes[b];
     for (int v = 0; v < H; ++v) {
-      const float vc = (v + 0.5f) * f.box_sy - 0.5f;  // the rows compose_row_detections paints
-      if (!(vc >= pb.det.box.y0 && vc < pb.det.box.y1)) continue;
+      if (!pb.covers_row(v, f.box_sy)) continue;
       const float* z = z_all + static_cast<std::size_t>(v) * W;
       for (int u = pb.u0; u < pb.u1; ++u) {
         if (z[u] > 0.f) box_depths[b].push_back(z[u]);
@@ -740,7 +746,7 @@ void ImageFusion::Impl::compose_row_detections(RowScratch& s, const FramePlan& f
   };
   const float vc = (v + 0.5f) * f.box_sy - 0.5f;
   for (const PreparedBox& b : rgb_boxes) {
-    if (!(vc >= b.det.box.y0 && vc < b.det.box.y1)) continue;
+    if (!b.covers_row(v, f.box_sy)) continue;
     const float dv = (vc - b.det.box.cy()) / (0.5f * b.det.box.height());
     const float wv = b.det.score * std::exp(-0.5f * dv * dv);
     const float* wu = wu_table.data() + b.wu - b.u0;

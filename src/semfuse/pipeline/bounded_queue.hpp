@@ -7,6 +7,7 @@
 #include <cstddef>
 #include <deque>
 #include <functional>
+#include <iterator>
 #include <mutex>
 #include <optional>
 #include <utility>
@@ -44,11 +45,7 @@ class BoundedQueue {
       if (closed_) return 0;
       if (items_.size() >= capacity_) {
         auto victim = items_.begin();
-        if (priority_) {  // the first (oldest) of the lowest priority
-          for (auto it = items_.begin(); it != items_.end(); ++it) {
-            if (priority_(*it) < priority_(*victim)) victim = it;
-          }
-        }
+        if (priority_) victim = first_of(std::less<>{});  // the oldest of the lowest priority
         dropped.emplace(std::move(*victim));
         items_.erase(victim);
       }
@@ -68,11 +65,7 @@ class BoundedQueue {
     not_empty_.wait(lock, [&] { return closed_ || !items_.empty(); });
     if (items_.empty()) return std::nullopt;
     auto next = items_.begin();
-    if (priority_) {  // the first (oldest) of the highest priority
-      for (auto it = items_.begin(); it != items_.end(); ++it) {
-        if (priority_(*it) > priority_(*next)) next = it;
-      }
-    }
+    if (priority_) next = first_of(std::greater<>{});  // the oldest of the highest priority
     T item = std::move(*next);
     items_.erase(next);
     not_full_.notify_one();
@@ -94,6 +87,21 @@ class BoundedQueue {
   [[nodiscard]] std::size_t capacity() const { return capacity_; }
 
  private:
+  /// The first item whose priority no other item's beats under `better` (lock held, not empty).
+  template <typename Better>
+  typename std::deque<T>::iterator first_of(Better better) {
+    auto best = items_.begin();
+    int best_p = priority_(*best);
+    for (auto it = std::next(best); it != items_.end(); ++it) {
+      const int p = priority_(*it);
+      if (better(p, best_p)) {
+        best = it;
+        best_p = p;
+      }
+    }
+    return best;
+  }
+
   const std::size_t capacity_;
   const std::function<int(const T&)> priority_;
   mutable std::mutex mutex_;

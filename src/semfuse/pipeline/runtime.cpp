@@ -145,6 +145,13 @@ struct SinkItem {
   [[nodiscard]] int priority() const { return cloud ? 2 : (map ? 1 : 0); }
 };
 
+/// What a consumer takes from a camera frame (the cloud stage: the segmentation, boxes when
+/// cloud fusion fuses them; image fusion: the thermal camera's boxes).
+struct FrameTakes {
+  bool segmentation = false;
+  bool boxes = false;
+};
+
 /// Per-camera store of completed frames, with the watermarks that make offline selection
 /// deterministic.
 struct CameraState {
@@ -194,6 +201,7 @@ struct Runtime::Impl {
 
   // Stages.
   std::unique_ptr<fusion::CloudFusion> cloud_fusion, overlay_fusion;
+  FrameTakes cloud_takes{true, false};  ///< what a scan takes from each camera's frames
   std::vector<std::unique_ptr<fusion::ImageFusion>> image_fusion;  ///< per camera
   std::unique_ptr<map::SemanticMap> semantic_map;
   map::ObservationWeighting map_weighting;
@@ -301,6 +309,7 @@ struct Runtime::Impl {
       cf.fuse_detections =
           cf.fuse_detections && (cfg.modules.rgb_detection || cfg.modules.thermal_detection);
       cloud_fusion = std::make_unique<fusion::CloudFusion>(cf, C);
+      cloud_takes.boxes = cf.fuse_detections;
     }
     if (options.image_overlay) {
       fusion::CloudFusionConfig ef = cf;
@@ -459,32 +468,27 @@ struct Runtime::Impl {
     return cs.completed == cs.emitted && (source_done || source_watermark > t);
   }
 
-  /// Nearest completed frame of camera k within the tolerance of t that has a segmentation or
-  /// boxes (image fusion's thermal boxes: `for_cloud` false).
-  ///
-  /// For a scan (`for_cloud`), a frame with a segmentation comes first, and one with boxes alone
-  /// only when cloud fusion fuses boxes: in real time a frame whose segmentation was dropped still
-  /// completes with its boxes, and taking it because it was nearest cost the scan that camera's
-  /// contribution although a segmented frame lay within the tolerance (about one scan in twenty
-  /// per camera, the real-time coverage gap below the offline ceiling).
-  [[nodiscard]] FramePtr nearest_locked(std::size_t k, Stamp t, bool for_cloud) const {
-    FramePtr best, best_segmented;
-    Stamp best_dt = std::numeric_limits<Stamp>::max(), best_segmented_dt = best_dt;
+  /// Nearest completed frame of camera k within the tolerance of t that has what the consumer
+  /// takes, a segmentation before boxes alone: in real time a frame whose segmentation was dropped
+  /// still completes with its boxes, and taking it because it was nearest cost a scan that
+  /// camera's contribution although a segmented frame lay within the tolerance (about one scan in
+  /// twenty per camera, the real-time coverage gap below the offline ceiling).
+  [[nodiscard]] FramePtr nearest_locked(std::size_t k, Stamp t, FrameTakes takes) const {
+    FramePtr segmented, boxed;
+    Stamp segmented_dt = std::numeric_limits<Stamp>::max(), boxed_dt = segmented_dt;
     for (const auto& f : cam_state[k].done) {
       const Stamp dt = std::abs(f->image->stamp - t);
       if (dt > tolerance_ns) continue;
-      if (f->probabilities && dt < best_segmented_dt) {
-        best_segmented = f;
-        best_segmented_dt = dt;
+      if (takes.segmentation && f->probabilities && dt < segmented_dt) {
+        segmented = f;
+        segmented_dt = dt;
       }
-      if ((f->probabilities || f->detections) && dt < best_dt) {
-        best = f;
-        best_dt = dt;
+      if (takes.boxes && f->detections && dt < boxed_dt) {
+        boxed = f;
+        boxed_dt = dt;
       }
     }
-    if (!for_cloud) return best;
-    if (best_segmented) return best_segmented;
-    return cloud_fusion && cloud_fusion->config().fuse_detections ? best : nullptr;
+    return segmented ? segmented : boxed;
   }
 
   template <typename T, typename S>
@@ -545,7 +549,7 @@ struct Runtime::Impl {
       std::lock_guard lock(store_mutex);
       if (first_scan_mid == kMinStamp) first_scan_mid = s->t_mid;
       for (const auto k : cams) {
-        FramePtr f = nearest_locked(k, s->t_mid, true);
+        FramePtr f = nearest_locked(k, s->t_mid, cloud_takes);
         CameraState& cs = cam_state[k];
         const auto& cc = s->calib->cameras[k];
         if (!f) {
@@ -734,7 +738,7 @@ struct Runtime::Impl {
     FramePtr tf;
     {
       std::lock_guard lock(store_mutex);
-      if (th) tf = nearest_locked(*th, t, false);
+      if (th) tf = nearest_locked(*th, t, FrameTakes{false, true});  // image fusion: thermal boxes
       consumed_ifuse = std::max(consumed_ifuse, t);
       prune_locked();
     }
@@ -1159,9 +1163,10 @@ struct Runtime::Impl {
   /// A real-time run that fused or delivered fewer clouds than it got scans says how many and
   /// where they went (a stage queue or the outputs' queue dropped them, or fusion failed).
   void warn_lost_scans() {
+    if (!realtime) return;
     const std::size_t scans = scans_seen.load();
     const std::size_t delivered = to_cloud.stats.processed();
-    if (realtime && delivered < scans) {
+    if (delivered < scans) {
       const std::size_t lidar = st_lidar.drops(), cloud = st_cloud.drops();
       const std::size_t sink = sink_scan_drops.load(), failed = st_cloud.failures();
       const std::size_t known = lidar + cloud + sink + failed;
@@ -1175,13 +1180,13 @@ struct Runtime::Impl {
               : fmt::format("; unaccounted {}", static_cast<long long>(scans - delivered) -
                                                     static_cast<long long>(known))));
     }
-    if (realtime && st_map.drops() > 0) {
+    if (st_map.drops() > 0) {
       warn(
           fmt::format("real time: the map's queue dropped {} scan(s), left out of the map (the "
                       "map stage fell behind the data)",
                       st_map.drops()));
     }
-    if (realtime && sink_map_drops > 0) {
+    if (sink_map_drops > 0) {
       warn(
           fmt::format("real time: the outputs dropped {} map update(s) (the map has those scans; "
                       "a viewer or the ROS map topic missed their voxel changes until the voxels "
