@@ -6,7 +6,7 @@ the network as three equal channels, as the C++ Detector replicates them).
 
   nice -n 19 /usr/bin/python3 tools/train/train_det.py --minutes 40 --out tools/train/runs/det
   nice -n 19 /usr/bin/python3 tools/train/train_det.py --data tools/train/data_thermal \
-      --cameras thermal --input 192 160 --minutes 35 --out tools/train/runs/det_thermal
+      --cameras thermal --input 192 160 --minutes 40 --out tools/train/runs/det_thermal
 
 Targets: each GT box (visible extent) is assigned to stride 8 (longer side <= 64 input px) or 16;
 cells whose centre lies in the box's central region (radius 1.5 strides around the centre) are
