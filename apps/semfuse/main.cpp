@@ -13,6 +13,7 @@
 #include <string>
 
 #include "commands.hpp"
+#include "semfuse/core/allocator.hpp"
 
 namespace {
 
@@ -27,6 +28,8 @@ void one_line_error(const std::string& message) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // Every frame allocates outputs of several MB: reuse freed pages instead of faulting in new ones.
+  (void)semfuse::reuse_freed_memory();
   CLI::App app{
       "semfuse — real-time multi-modal semantic fusion (LiDAR, RGB-D, thermal) for robots "
       "and UAVs",

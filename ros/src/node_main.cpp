@@ -11,6 +11,7 @@
 #include <thread>
 
 #include "node.hpp"
+#include "semfuse/core/allocator.hpp"
 
 namespace {
 
@@ -21,6 +22,8 @@ void on_signal(int /*signal*/) { g_stop = true; }
 }  // namespace
 
 int main(int argc, char** argv) {
+  // Every frame allocates outputs of several MB: reuse freed pages instead of faulting in new ones.
+  (void)semfuse::reuse_freed_memory();
   // roscpp's own SIGINT handler would shut the node down before it can publish its last results.
   ros::init(argc, argv, "semfuse_node", ros::init_options::NoSigintHandler);
   std::signal(SIGINT, on_signal);
