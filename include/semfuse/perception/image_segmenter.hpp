@@ -5,6 +5,7 @@
 
 #include <memory>
 #include <opencv2/core.hpp>
+#include <vector>
 
 #include "semfuse/core/probabilities.hpp"
 #include "semfuse/perception/inference_backend.hpp"
@@ -31,6 +32,7 @@ class ImageSegmenter {
   ImageSegmenterConfig config_;
   std::unique_ptr<InferenceBackend> backend_;
   cv::Mat blob_, matched_, softmax_scratch_, mapped_;
+  std::vector<float> resize_rows_;  // resize_bilinear's two rows
 };
 
 /// Affine per-channel colour transfer: each channel of `bgr` gets the mean / std of `target`

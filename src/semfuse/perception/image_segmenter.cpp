@@ -5,6 +5,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "semfuse/core/error.hpp"
+#include "semfuse/perception/bilinear_resize.hpp"
 #include "semfuse/perception/planar_softmax.hpp"
 
 namespace semfuse::perception {
@@ -105,13 +106,12 @@ void ImageSegmenter::segment(const cv::Mat& image, ProbabilityImage* out) {
       0, 0,
       std::clamp(static_cast<int>(std::lround(g.image_width / g.scale_x * out_per_in_x)), 1, w),
       std::clamp(static_cast<int>(std::lround(g.image_height / g.scale_y * out_per_in_y)), 1, h));
-  // Bilinear resize to the output resolution (probabilities stay normalised), written
-  // straight into the output's storage (cv::resize keeps a destination of the right size / type)
+  // Bilinear resize to the output resolution (probabilities stay normalised; cv::resize's
+  // weights, with vector code for any class count), straight into the output's storage
   const cv::Size os = output_size(bgr.cols, bgr.rows);
   out->resize(os.width, os.height, T);
   cv::Mat dst(os.height, os.width, CV_32FC(static_cast<int>(T)), out->data());
-  cv::resize(mapped_(valid), dst, os, 0, 0, cv::INTER_LINEAR);
-  ensure(dst.data == reinterpret_cast<uchar*>(out->data()), "resize reallocated the output");
+  resize_bilinear(mapped_(valid), dst, &resize_rows_);
 }
 
 }  // namespace semfuse::perception
