@@ -6,10 +6,13 @@
 #include <gtest/gtest.h>
 #include <yaml-cpp/yaml.h>
 
+#include <atomic>
+#include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <stdexcept>
+#include <thread>
 
 #include "semfuse/core/yaml_util.hpp"
 #include "semfuse/eval/gt_voxel_map.hpp"
@@ -417,6 +420,64 @@ TEST_F(PipelineOnSim, PushedMessagesReachEverySinkAndMatchTheReplay) {
     EXPECT_EQ(s->map_voxels, replayed.report.map.voxels);
   }
   EXPECT_EQ(a.ids, b.ids);
+}
+
+/// A sink that falls behind the stages (as PNG outputs of every frame do on a slow machine): it
+/// takes nothing while the source is still pushing (until it has pushed everything or pushed
+/// nothing for 300 ms), and records how far the source was ahead of what it delivered.
+class StalledSink final : public Sink {
+ public:
+  StalledSink(const std::atomic<std::size_t>& pushed, const std::atomic<bool>& source_done)
+      : pushed_(pushed), source_done_(source_done) {}
+  void on_scan(const FusedScan&) override { delivered(); }
+  void on_frame(const FusedFrame&) override { delivered(); }
+  void delivered() {
+    using Clock = std::chrono::steady_clock;
+    std::size_t seen = pushed_.load();
+    auto changed = Clock::now();
+    while (!released_ && !source_done_ && Clock::now() - changed < std::chrono::milliseconds(300)) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+      if (pushed_.load() != seen) seen = pushed_.load(), changed = Clock::now();
+    }
+    released_ = true;
+    ++count;
+    const std::size_t p = pushed_.load();
+    max_ahead = std::max(max_ahead, p - std::min(p, count));
+  }
+  std::size_t count = 0, max_ahead = 0;
+
+ private:
+  const std::atomic<std::size_t>& pushed_;
+  const std::atomic<bool>& source_done_;
+  bool released_ = false;
+};
+
+TEST_F(PipelineOnSim, OfflineTheSourceWaitsForASlowSinkInsteadOfQueueingWithoutBound) {
+  // Offline nothing is dropped, so results a slow sink has not taken yet wait in memory: without
+  // back-pressure the source pushed the whole sequence while the sink took nothing (a 15 s run
+  // with image outputs grew to 3.2 GB). The source now waits once the sinks are
+  // kOfflineSinkBacklog items behind, and every result still arrives.
+  config::PipelineConfig cfg = config(2);
+  data::PerceptionModels models = make_perception_models(cfg, *tax_, 0);
+  Runtime rt(cfg, *tax_, models);
+  std::atomic<std::size_t> pushed{0};
+  std::atomic<bool> source_done{false};
+  StalledSink sink(pushed, source_done);
+  rt.add_sink(sink);
+  rt.start(*calib_);
+  rt.push_trajectory(sim_->trajectory());
+  for (const auto& m : **messages_) {
+    rt.push(m);
+    ++pushed;
+  }
+  source_done = true;
+  const RuntimeTotals t = rt.finish();
+  ASSERT_GT(pushed.load(), 60u);
+  EXPECT_EQ(t.failed_messages, 0u);
+  EXPECT_GE(sink.count, t.scans) << "every fused scan (and frame) reached the sink";
+  // Ahead by the sink backlog plus what the stages hold (queues of 4, frames waiting for their
+  // scan); without back-pressure: every message.
+  EXPECT_LT(sink.max_ahead, 50u) << "of " << pushed.load() << " messages";
 }
 
 TEST_F(PipelineOnSim, PoseHistoryBoundsTheSnapshotsWithoutChangingLabels) {

@@ -69,7 +69,15 @@ class BoundedQueue {
     T item = std::move(*next);
     items_.erase(next);
     not_full_.notify_one();
+    shrunk_.notify_all();
     return item;
+  }
+
+  /// Waits while the queue holds more than `n` items (returns at once when closed): a producer
+  /// upstream of an unbounded queue holds back until its consumer catches up.
+  void wait_until_at_most(std::size_t n) {
+    std::unique_lock lock(mutex_);
+    shrunk_.wait(lock, [&] { return closed_ || items_.size() <= n; });
   }
 
   /// No more pushes; consumers drain what is left.
@@ -78,6 +86,7 @@ class BoundedQueue {
     closed_ = true;
     not_empty_.notify_all();
     not_full_.notify_all();
+    shrunk_.notify_all();
   }
 
   [[nodiscard]] std::size_t size() const {
@@ -105,7 +114,7 @@ class BoundedQueue {
   const std::size_t capacity_;
   const std::function<int(const T&)> priority_;
   mutable std::mutex mutex_;
-  std::condition_variable not_empty_, not_full_;
+  std::condition_variable not_empty_, not_full_, shrunk_;
   std::deque<T> items_;
   bool closed_ = false;
 };

@@ -39,6 +39,8 @@ namespace {
 constexpr Stamp kMinStamp = std::numeric_limits<Stamp>::min();
 /// Extra room of the sinks' queue in real-time mode (one scan and the frames around it).
 constexpr std::size_t kSinkBurst = 8;
+/// Offline: sink items (fused clouds, frames, map updates) the source may be ahead by.
+constexpr std::size_t kOfflineSinkBacklog = 16;
 /// Real time: how much lower the output thread's OS priority is (nice increment).
 constexpr int kSinkNiceIncrement = 10;
 
@@ -1069,6 +1071,11 @@ struct Runtime::Impl {
 
   void push_message(const data::SourceMessage& m) {
     ensure<Error>(started, "Runtime::push before start()");
+    // Offline the sinks' queue is unbounded (nothing is dropped) and the sinks may be slower than
+    // the stages (PNG overlays of every frame): the source holds back while they are more than
+    // kOfflineSinkBacklog items behind, so memory stays bounded (a 15 s simulated run with image
+    // outputs grew to 3.2 GB without it). Sinks wait on no stage, so this cannot deadlock.
+    if (threaded && !realtime && q_sink) q_sink->wait_until_at_most(kOfflineSinkBacklog);
     emit(m);
     if (!threaded) drain_serial(false);
   }
