@@ -103,6 +103,8 @@ image_fusion:           # paper eq. 4-5 (see docs/image-fusion.md)
   foreground_quantile: 0.25    #   (cloud fusion's Fig. 7 on the depth image; +0.2-0.4 mIoU above)
   depth_gap_m: 0.5
   storage: uint8               # uint8 | uint16 | float32: temporal state precision
+  output_probabilities: false  # the fused float image in FusedFrame::fused (built-in true): no
+                               #   semfuse sink reads it (they take the labels), 6 MB per frame
 
 map:                    # paper eq. 6-13 (see docs/map.md)
   voxel_size_m: 0.25

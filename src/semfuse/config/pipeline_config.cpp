@@ -255,7 +255,8 @@ void read_image_fusion(const Reader& r, const YAML::Node& n, fusion::ImageFusion
   r.keys(n,
          {"temporal_smoothing", "warp", "max_time_gap_s", "min_depth_m", "max_depth_m",
           "depth_consistency_rel", "warp_invalid_depth_at_infinity", "detection_fusion",
-          "foreground_clustering", "foreground_quantile", "depth_gap_m", "storage"},
+          "foreground_clustering", "foreground_quantile", "depth_gap_m", "storage",
+          "output_probabilities"},
          "image_fusion");
   r.flag(n, "temporal_smoothing", f.temporal_smoothing);
   r.choice<fusion::WarpMode>(
@@ -271,6 +272,7 @@ void read_image_fusion(const Reader& r, const YAML::Node& n, fusion::ImageFusion
   r.flag(n, "foreground_clustering", f.foreground_clustering);
   r.num(n, "foreground_quantile", f.foreground_quantile, 0.f, 1.f);
   r.num(n, "depth_gap_m", f.depth_gap_m, 0.01f, 100.f);
+  r.flag(n, "output_probabilities", f.output_probabilities);
   r.choice<fusion::ImageStateStorage>(n, "storage",
                                       {{"uint8", fusion::ImageStateStorage::kUint8},
                                        {"uint16", fusion::ImageStateStorage::kUint16},
