@@ -44,6 +44,9 @@ TEST(PipelineConfig, ShippedConfigsLoad) {
   const std::string e = error_of("map:\n  observation_weight:\n    full_range: 5\n");
   EXPECT_NE(e.find("full_range"), std::string::npos) << e;
   EXPECT_NE(e.find("test.yaml:3"), std::string::npos) << e;
+  // No sink reads the fused float image: the shipped file does not make it (built-in: made).
+  EXPECT_TRUE(builtin.image_fusion.output_probabilities);
+  EXPECT_FALSE(d.image_fusion.output_probabilities);
   const PipelineConfig k =
       load_pipeline_config(std::string(SEMFUSE_SOURCE_DIR) + "/configs/kitti-object.yaml");
   EXPECT_EQ(k.perception, PerceptionKind::kModels);
