@@ -45,9 +45,8 @@ TEST(BilinearResize, AgreesWithOpenCvForAnyChannelCountAndSize) {
     cv::resize(src, expected, got.size(), 0, 0, cv::INTER_LINEAR);
     std::vector<float> rows;
     resize_bilinear(src, got, &rows);
-    EXPECT_LT(max_difference(got, expected), 1e-6)
-        << c.sw << "x" << c.sh << " -> " << c.dw << "x" << c.dh << " with " << c.channels
-        << " channels";
+    EXPECT_LT(max_difference(got, expected), 1e-6) << c.sw << "x" << c.sh << " -> " << c.dw << "x"
+                                                   << c.dh << " with " << c.channels << " channels";
   }
 }
 

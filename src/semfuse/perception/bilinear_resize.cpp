@@ -60,8 +60,8 @@ void horizontal(const float* src, int n, const std::vector<Tap>& xt, float* out)
 void resize_bilinear(const cv::Mat& src, cv::Mat& dst, std::vector<float>* rows) {
   ensure(src.depth() == CV_32F && dst.type() == src.type() && !src.empty() && !dst.empty() &&
              src.dims == 2 && dst.dims == 2,
-         "resize_bilinear: float images of the same channel count expected ({} and {})",
-         src.type(), dst.type());
+         "resize_bilinear: float images of the same channel count expected ({} and {})", src.type(),
+         dst.type());
   const int n = src.channels();
   const std::vector<Tap> xt = taps(src.cols, dst.cols), yt = taps(src.rows, dst.rows);
   const std::size_t row_len = static_cast<std::size_t>(dst.cols) * static_cast<std::size_t>(n);
