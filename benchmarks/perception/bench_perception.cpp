@@ -20,6 +20,7 @@
 #include "semfuse/config/model_manifest.hpp"
 #include "semfuse/core/error.hpp"
 #include "semfuse/io/taxonomy_yaml.hpp"
+#include "semfuse/perception/bilinear_resize.hpp"
 #include "semfuse/perception/detector.hpp"
 #include "semfuse/perception/image_segmenter.hpp"
 #include "semfuse/perception/inference_backend.hpp"
@@ -192,6 +193,31 @@ int main(int argc, char** argv) {
                  "note: no timing models in %s (run /usr/bin/python3 scripts/make_timing_models.py "
                  "build/timing-models)\n",
                  t.string().c_str());
+  }
+  // The segmenter's probability resize (15 classes, network output 224x128 -> 424x240): semfuse's
+  // own against cv::resize, into a destination reused between calls as the stage's is.
+  {
+    cv::Mat src(128, 224, CV_32FC(15));
+    cv::randu(src, 0.0, 1.0);
+    benchmark::RegisterBenchmark("resize/probabilities_15c_224x128_to_424x240/semfuse",
+                                 [src](benchmark::State& state) {
+                                   cv::Mat dst(240, 424, src.type());
+                                   std::vector<float> rows;
+                                   for (auto _ : state) {
+                                     perception::resize_bilinear(src, dst, &rows);
+                                     benchmark::DoNotOptimize(dst.data);
+                                   }
+                                 })
+        ->Unit(benchmark::kMillisecond);
+    benchmark::RegisterBenchmark("resize/probabilities_15c_224x128_to_424x240/cv_resize",
+                                 [src](benchmark::State& state) {
+                                   cv::Mat dst(240, 424, src.type());
+                                   for (auto _ : state) {
+                                     cv::resize(src, dst, dst.size(), 0, 0, cv::INTER_LINEAR);
+                                     benchmark::DoNotOptimize(dst.data);
+                                   }
+                                 })
+        ->Unit(benchmark::kMillisecond);
   }
   benchmark::Initialize(&argc, argv);
   benchmark::RunSpecifiedBenchmarks();
