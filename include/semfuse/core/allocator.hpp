@@ -4,7 +4,8 @@
 /// Per scan and per camera frame the stages allocate outputs of several MB (class probabilities:
 /// 3.8 MB per OS0-128 scan, 6 MB per segmented 424x240 image). glibc serves such blocks with mmap
 /// or gives freed heap tops back to the system, so each new block starts as untouched pages:
-/// one page fault per 4 KiB, about 500 per LiDAR segmentation call (2–4 ms of its 13–18 ms here).
+/// one page fault per 4 KiB: 536 per LidarSegmenter::segment call on OS0-128 scans (46 with
+/// reuse_freed_memory(), and the call 3–4 ms faster in the same slow phase of this machine).
 
 namespace semfuse {
 

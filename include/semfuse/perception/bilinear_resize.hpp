@@ -1,8 +1,9 @@
 #pragma once
 /// Bilinear resize of interleaved multi-channel float images (class probabilities: 10–40
 /// channels), as cv::resize with INTER_LINEAR computes it. OpenCV has vector code only for up to
-/// four channels; for more it interpolates one value at a time through per-value offset tables
-/// (3.5 ms for 15 channels at 424x240 here, against the segmentation network's 10 ms).
+/// four channels; for more it interpolates one value at a time through per-value offset tables:
+/// 15 classes from 224x128 to 424x240 take 0.62 ms there, 0.37 ms here (bench_perception
+/// --benchmark_filter=resize).
 
 #include <opencv2/core.hpp>
 #include <vector>
