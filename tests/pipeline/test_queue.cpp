@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <atomic>
+#include <chrono>
 #include <thread>
 
 #include "semfuse/pipeline/bounded_queue.hpp"
@@ -74,6 +76,30 @@ TEST(BoundedQueue, BlockingPushWaitsForTheConsumerAndCloseDrains) {
   ASSERT_EQ(got.size(), 100u);  // nothing lost, in order
   for (int i = 0; i < 100; ++i) EXPECT_EQ(got[static_cast<std::size_t>(i)], i);
   EXPECT_FALSE(q.push_blocking(5));
+}
+
+TEST(BoundedQueue, WaitUntilAtMostHoldsAProducerBackUntilTheConsumerCatchesUp) {
+  // An unbounded queue (the offline sinks'): a producer upstream waits until at most 2 items
+  // are left; close() releases it as well.
+  BoundedQueue<int> q(1000);
+  for (int i = 0; i < 10; ++i) q.push_blocking(i);
+  std::atomic<bool> released{false};
+  std::thread producer([&] {
+    q.wait_until_at_most(2);
+    released = true;
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  EXPECT_FALSE(released) << "10 items queued: the producer must wait";
+  for (int i = 0; i < 7; ++i) (void)q.pop();
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  EXPECT_FALSE(released) << "3 items left";
+  (void)q.pop();
+  producer.join();  // 2 left: released
+  EXPECT_TRUE(released);
+  EXPECT_EQ(q.size(), 2u);
+  std::thread closed([&] { q.wait_until_at_most(0); });
+  q.close();
+  closed.join();  // returns although 2 items are left
 }
 
 TEST(StageStats, ThreadCpuTimeCountsWorkNotSleep) {
