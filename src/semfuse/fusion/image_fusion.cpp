@@ -66,13 +66,12 @@ struct PreparedBox {
   std::size_t wu = 0;  ///< offset of exp(−½ du²) for columns u0..u1 in the shared table
   DepthRange depths;   ///< foreground_clustering: the box's foreground
 
-  /// Whether fused row v (its centre in camera rows: `box_sy` camera rows per fused row) lies
-  /// in the box.
-  [[nodiscard]] bool covers_row(int v, float box_sy) const {
-    const float vc = (v + 0.5f) * box_sy - 0.5f;
-    return vc >= det.box.y0 && vc < det.box.y1;
-  }
+  /// Whether a fused row whose centre lies at camera row `vc` (row_centre) is in the box.
+  [[nodiscard]] bool covers_row(float vc) const { return vc >= det.box.y0 && vc < det.box.y1; }
 };
+
+/// Centre of fused row v in camera rows (`box_sy` camera rows per fused row).
+inline float row_centre(int v, float box_sy) { return (v + 0.5f) * box_sy - 0.5f; }
 
 /// What fuse() derives from one frame's input before the per-row pass.
 struct FramePlan {
@@ -566,7 +565,7 @@ void ImageFusion::Impl::select_foreground(FramePlan& f) {
   for (std::size_t b = 0; b < n_rgb; ++b) {
     const PreparedBox& pb = rgb_boxes[b];
     for (int v = 0; v < H; ++v) {
-      if (!pb.covers_row(v, f.box_sy)) continue;
+      if (!pb.covers_row(row_centre(v, f.box_sy))) continue;
       const float* z = z_all + static_cast<std::size_t>(v) * W;
       for (int u = pb.u0; u < pb.u1; ++u) {
         if (z[u] > 0.f) box_depths[b].push_back(z[u]);
@@ -744,9 +743,9 @@ void ImageFusion::Impl::compose_row_detections(RowScratch& s, const FramePlan& f
                             &s.det_scale[u], s.flags[u] == 0, stride, label, w);
     s.flags[u] |= bit;
   };
-  const float vc = (v + 0.5f) * f.box_sy - 0.5f;
+  const float vc = row_centre(v, f.box_sy);
   for (const PreparedBox& b : rgb_boxes) {
-    if (!b.covers_row(v, f.box_sy)) continue;
+    if (!b.covers_row(vc)) continue;
     const float dv = (vc - b.det.box.cy()) / (0.5f * b.det.box.height());
     const float wv = b.det.score * std::exp(-0.5f * dv * dv);
     const float* wu = wu_table.data() + b.wu - b.u0;
