@@ -202,7 +202,7 @@ int main(int argc, char** argv) {
     benchmark::RegisterBenchmark("resize/probabilities_15c_224x128_to_424x240/semfuse",
                                  [src](benchmark::State& state) {
                                    cv::Mat dst(240, 424, src.type());
-                                   std::vector<float> rows;
+                                   perception::BilinearResizeScratch rows;
                                    for (auto _ : state) {
                                      perception::resize_bilinear(src, dst, &rows);
                                      benchmark::DoNotOptimize(dst.data);

@@ -43,7 +43,7 @@ TEST(BilinearResize, AgreesWithOpenCvForAnyChannelCountAndSize) {
     const cv::Mat src = random_image(c.sw, c.sh, c.channels, seed++);
     cv::Mat expected, got(c.dh, c.dw, src.type());
     cv::resize(src, expected, got.size(), 0, 0, cv::INTER_LINEAR);
-    std::vector<float> rows;
+    BilinearResizeScratch rows;
     resize_bilinear(src, got, &rows);
     EXPECT_LT(max_difference(got, expected), 1e-6) << c.sw << "x" << c.sh << " -> " << c.dw << "x"
                                                    << c.dh << " with " << c.channels << " channels";
@@ -55,7 +55,7 @@ TEST(BilinearResize, ReadsARegionAndWritesIntoTheGivenStorage) {
   const cv::Rect valid(0, 0, 33, 21);  // as the segmenter cuts off letterbox padding
   std::vector<float> storage(static_cast<std::size_t>(60 * 38 * 15), -1.f);
   cv::Mat dst(38, 60, CV_32FC(15), storage.data());
-  std::vector<float> rows;
+  BilinearResizeScratch rows;
   resize_bilinear(big(valid), dst, &rows);
   EXPECT_EQ(dst.data, reinterpret_cast<uchar*>(storage.data()));
   cv::Mat expected;
@@ -64,14 +64,14 @@ TEST(BilinearResize, ReadsARegionAndWritesIntoTheGivenStorage) {
   // Reusing the scratch for another size gives the same as a fresh one.
   cv::Mat small(5, 9, CV_32FC(15)), small_fresh(5, 9, CV_32FC(15));
   resize_bilinear(big, small, &rows);
-  std::vector<float> fresh;
+  BilinearResizeScratch fresh;
   resize_bilinear(big, small_fresh, &fresh);
   EXPECT_EQ(max_difference(small, small_fresh), 0.0);
 }
 
 TEST(BilinearResize, RejectsMismatchedImages) {
   const cv::Mat src = random_image(8, 8, 4, 3);
-  std::vector<float> rows;
+  BilinearResizeScratch rows;
   cv::Mat other_channels(4, 4, CV_32FC(5)), empty;
   cv::Mat bytes(4, 4, CV_8UC4);
   EXPECT_THROW(resize_bilinear(src, other_channels, &rows), Error);

@@ -10,12 +10,25 @@
 
 namespace semfuse::perception {
 
+/// One output coordinate's two source samples: indices (equal at a clamped edge) and weights.
+struct BilinearTap {
+  int i0 = 0, i1 = 0;
+  float w0 = 1.f, w1 = 0.f;
+};
+
+/// What resize_bilinear keeps between calls: its two row buffers and the taps of the last sizes
+/// (recomputed only when a size changes).
+struct BilinearResizeScratch {
+  std::vector<float> rows;
+  std::vector<BilinearTap> xt, yt;
+  int src_cols = -1, src_rows = -1;
+};
+
 /// Resizes `src` (CV_32FC(n), n ≥ 1, may be a region of a larger image) into `dst`, which must
 /// already have its size and src's type (its storage is kept: it can wrap an output buffer).
 /// The same sample positions and weights as cv::resize(src, dst, dst.size(), 0, 0,
 /// INTER_LINEAR) for float images: pixel centres at half-pixel offsets, edges clamped; horizontal
-/// pass, then the vertical one. Values agree with OpenCV's to float rounding. `rows` is scratch
-/// reused between calls.
-void resize_bilinear(const cv::Mat& src, cv::Mat& dst, std::vector<float>* rows);
+/// pass, then the vertical one. Values agree with OpenCV's to float rounding.
+void resize_bilinear(const cv::Mat& src, cv::Mat& dst, BilinearResizeScratch* scratch);
 
 }  // namespace semfuse::perception

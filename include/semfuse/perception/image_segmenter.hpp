@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "semfuse/core/probabilities.hpp"
+#include "semfuse/perception/bilinear_resize.hpp"
 #include "semfuse/perception/inference_backend.hpp"
 #include "semfuse/perception/model_config.hpp"
 
@@ -32,7 +33,7 @@ class ImageSegmenter {
   ImageSegmenterConfig config_;
   std::unique_ptr<InferenceBackend> backend_;
   cv::Mat blob_, matched_, softmax_scratch_, mapped_;
-  std::vector<float> resize_rows_;  // resize_bilinear's two rows
+  BilinearResizeScratch resize_scratch_;
 };
 
 /// Affine per-channel colour transfer: each channel of `bgr` gets the mean / std of `target`

@@ -10,17 +10,11 @@ namespace semfuse::perception {
 
 namespace {
 
-/// One output coordinate's source samples: index (of the first tap) and the two weights.
-struct Tap {
-  int i0 = 0, i1 = 0;  // source pixel indices (equal at a clamped edge)
-  float w0 = 1.f, w1 = 0.f;
-};
-
 /// cv::resize's INTER_LINEAR coordinates: f = (d + 0.5) · scale − 0.5, first tap floor(f) with
 /// weight 1 − frac; outside [0, n − 1] the edge pixel alone.
-std::vector<Tap> taps(int src_n, int dst_n) {
+std::vector<BilinearTap> taps(int src_n, int dst_n) {
   const double scale = 1.0 / (static_cast<double>(dst_n) / src_n);  // as OpenCV forms it
-  std::vector<Tap> t(static_cast<std::size_t>(dst_n));
+  std::vector<BilinearTap> t(static_cast<std::size_t>(dst_n));
   for (int d = 0; d < dst_n; ++d) {
     float f = static_cast<float>((d + 0.5) * scale - 0.5);
     int s = static_cast<int>(std::floor(f));
@@ -33,10 +27,10 @@ std::vector<Tap> taps(int src_n, int dst_n) {
 }
 
 /// out[x · n + c] = a[x0 · n + c] · w0 + a[x1 · n + c] · w1 for one source row.
-void horizontal(const float* src, int n, const std::vector<Tap>& xt, float* out) {
+void horizontal(const float* src, int n, const std::vector<BilinearTap>& xt, float* out) {
   const auto un = static_cast<std::size_t>(n);
   for (std::size_t x = 0; x < xt.size(); ++x) {
-    const Tap& t = xt[x];
+    const BilinearTap& t = xt[x];
     const float* a = src + static_cast<std::size_t>(t.i0) * un;
     const float* b = src + static_cast<std::size_t>(t.i1) * un;
     float* o = out + x * un;
@@ -57,16 +51,25 @@ void horizontal(const float* src, int n, const std::vector<Tap>& xt, float* out)
 
 }  // namespace
 
-void resize_bilinear(const cv::Mat& src, cv::Mat& dst, std::vector<float>* rows) {
+void resize_bilinear(const cv::Mat& src, cv::Mat& dst, BilinearResizeScratch* scratch) {
   ensure(src.depth() == CV_32F && dst.type() == src.type() && !src.empty() && !dst.empty() &&
              src.dims == 2 && dst.dims == 2,
          "resize_bilinear: float images of the same channel count expected ({} and {})", src.type(),
          dst.type());
   const int n = src.channels();
-  const std::vector<Tap> xt = taps(src.cols, dst.cols), yt = taps(src.rows, dst.rows);
+  BilinearResizeScratch& sc = *scratch;
+  if (sc.src_cols != src.cols || sc.xt.size() != static_cast<std::size_t>(dst.cols)) {
+    sc.xt = taps(src.cols, dst.cols);
+    sc.src_cols = src.cols;
+  }
+  if (sc.src_rows != src.rows || sc.yt.size() != static_cast<std::size_t>(dst.rows)) {
+    sc.yt = taps(src.rows, dst.rows);
+    sc.src_rows = src.rows;
+  }
+  const std::vector<BilinearTap>&xt = sc.xt, &yt = sc.yt;
   const std::size_t row_len = static_cast<std::size_t>(dst.cols) * static_cast<std::size_t>(n);
-  rows->resize(2 * row_len);
-  float* buf[2] = {rows->data(), rows->data() + row_len};
+  sc.rows.resize(2 * row_len);
+  float* buf[2] = {sc.rows.data(), sc.rows.data() + row_len};
   int held[2] = {-1, -1};  // source row held in buf[k] (horizontally resized)
   // Source row s, resized; the buffer replaced is never `keep` (the other tap of the row).
   const auto row = [&](int s, const float* keep) -> const float* {
@@ -79,7 +82,7 @@ void resize_bilinear(const cv::Mat& src, cv::Mat& dst, std::vector<float>* rows)
     return buf[k];
   };
   for (int y = 0; y < dst.rows; ++y) {
-    const Tap& t = yt[static_cast<std::size_t>(y)];
+    const BilinearTap& t = yt[static_cast<std::size_t>(y)];
     const float* r0 = row(t.i0, nullptr);
     const float* r1 = row(t.i1, r0);
     float* o = dst.ptr<float>(y);

@@ -5,7 +5,6 @@
 #include <opencv2/imgproc.hpp>
 
 #include "semfuse/core/error.hpp"
-#include "semfuse/perception/bilinear_resize.hpp"
 #include "semfuse/perception/planar_softmax.hpp"
 
 namespace semfuse::perception {
@@ -111,7 +110,7 @@ void ImageSegmenter::segment(const cv::Mat& image, ProbabilityImage* out) {
   const cv::Size os = output_size(bgr.cols, bgr.rows);
   out->resize(os.width, os.height, T);
   cv::Mat dst(os.height, os.width, CV_32FC(static_cast<int>(T)), out->data());
-  resize_bilinear(mapped_(valid), dst, &resize_rows_);
+  resize_bilinear(mapped_(valid), dst, &resize_scratch_);
 }
 
 }  // namespace semfuse::perception
