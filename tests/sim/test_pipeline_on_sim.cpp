@@ -14,6 +14,7 @@
 #include <stdexcept>
 #include <thread>
 
+#include "semfuse/core/voxel_key.hpp"
 #include "semfuse/core/yaml_util.hpp"
 #include "semfuse/eval/gt_voxel_map.hpp"
 #include "semfuse/io/image_io.hpp"
@@ -420,6 +421,72 @@ TEST_F(PipelineOnSim, PushedMessagesReachEverySinkAndMatchTheReplay) {
     EXPECT_EQ(s->map_voxels, replayed.report.map.voxels);
   }
   EXPECT_EQ(a.ids, b.ids);
+}
+
+/// A slow sink that mirrors the map from its updates, as the ROS map topic and the viewer do.
+class MirroringSink final : public Sink {
+ public:
+  void on_scan(const FusedScan&) override { std::this_thread::sleep_for(kSlow); }
+  void on_frame(const FusedFrame&) override { std::this_thread::sleep_for(kSlow / 3); }
+  void on_map(const MapUpdate& u) override {
+    std::this_thread::sleep_for(kSlow);
+    ++updates;
+    if (u.changed == nullptr) return;
+    for (const map::VoxelInfo& v : *u.changed) {
+      mirror[pack_voxel_key(v.index.x(), v.index.y(), v.index.z())] = v.label;
+    }
+  }
+  void on_finish(const RunEnd& e) override {
+    // The map at the end against the mirror: voxels it lacks, voxels with another label.
+    if (e.map == nullptr) return;
+    map_voxels = e.map->size();
+    e.map->for_each(map::Horizon::infinite, [&](const map::VoxelView& v) {
+      const auto it = mirror.find(pack_voxel_key(v.index.x(), v.index.y(), v.index.z()));
+      if (it == mirror.end()) {
+        ++missing;
+      } else if (it->second != v.label) {
+        ++stale;
+      }
+    });
+  }
+  static constexpr std::chrono::milliseconds kSlow{60};
+  std::map<std::uint64_t, Label> mirror;
+  std::size_t updates = 0, map_voxels = 0, missing = 0, stale = 0;
+};
+
+TEST_F(PipelineOnSim, RealtimeAMapMirrorMissesNoVoxelWhenTheOutputsDropMapUpdates) {
+  // Real time, the outputs' queue drops map updates when the sinks fall behind. A sink that
+  // mirrors the map from them (ROS map topic, viewer) lost the voxels of a dropped update that
+  // no later scan touched; now later updates (at the end, one last one) re-send those voxels in
+  // their current state, and the mirror ends equal to the map.
+  config::PipelineConfig cfg = config(2);
+  cfg.runtime.realtime = true;
+  data::PerceptionModels models = make_perception_models(cfg, *tax_, 0);
+  RuntimeOptions opt;
+  opt.map_updates = true;
+  Runtime rt(cfg, *tax_, models, opt);
+  MirroringSink sink;
+  rt.add_sink(sink);
+  rt.start(*calib_);
+  rt.push_trajectory(sim_->trajectory());
+  // Paced at 4x the recorded rate: a scan every 25 ms, the sink takes 120 ms per scan.
+  const auto t0 = std::chrono::steady_clock::now();
+  const Stamp s0 = (*messages_)->front().stamp;
+  for (const auto& m : **messages_) {
+    std::this_thread::sleep_until(t0 + std::chrono::nanoseconds((m.stamp - s0) / 4));
+    rt.push(m);
+  }
+  const RuntimeTotals t = rt.finish();
+  bool dropped = false;
+  for (const std::string& w : t.warnings) {
+    if (w.find("map update(s)") != std::string::npos) dropped = true;
+  }
+  ASSERT_TRUE(dropped) << "the outputs must have dropped map updates for this test";
+  EXPECT_GT(sink.map_voxels, 1000u);
+  EXPECT_EQ(sink.missing, 0u) << "of " << sink.map_voxels << " map voxels, after " << sink.updates
+                              << " updates";
+  EXPECT_EQ(sink.stale, 0u) << "voxels whose mirrored label is not the map's";
+  EXPECT_EQ(sink.mirror.size(), sink.map_voxels);
 }
 
 /// A sink that falls behind the stages (as PNG outputs of every frame do on a slow machine): it

@@ -118,6 +118,9 @@ struct CloudOut {
   WorkTime world_time;  ///< of computing points_W (the map's share of eq. 1, counted as map time)
   std::shared_ptr<const std::vector<map::VoxelInfo>> changed;  ///< map voxels after integration
   fusion::CameraCoverage coverage;  ///< of the RGB cameras' field of view (cloud stage)
+  /// A map update that only re-sends voxels of dropped updates (the end-of-run flush): no
+  /// scan of its own, no latency sample.
+  bool resend = false;
 };
 using CloudPtr = std::shared_ptr<CloudOut>;
 
@@ -245,6 +248,13 @@ struct Runtime::Impl {
   std::size_t images_seen = 0;
   std::atomic<std::size_t> map_points_skipped{0};  // NaN / Inf / out of range / bad rows
   std::atomic<std::size_t> sink_scan_drops{0}, sink_map_drops{0};  // real time: the outputs' queue
+  // Real time: keys of the voxels whose map update the outputs' queue dropped. The next map
+  // update re-sends them with their current state, so that a sink mirroring the map (ROS map
+  // topic, viewer) misses no voxel: without it, a voxel no later scan touched stayed missing.
+  std::mutex map_carry_mutex;
+  std::vector<std::uint64_t> map_carry;
+  std::atomic<std::size_t> map_voxels_resent{0};
+  CloudPtr last_map_cloud;  // map thread; read after it is joined
 
   // Warnings (any thread).
   std::mutex warn_mutex;
@@ -511,7 +521,23 @@ struct Runtime::Impl {
   void on_drop(SinkItem item, StageStats& stats) {
     stats.add_drop();
     if (item.cloud) ++sink_scan_drops;
-    if (item.map) ++sink_map_drops;
+    if (item.map) {
+      ++sink_map_drops;
+      if (item.map->changed) {
+        std::lock_guard lock(map_carry_mutex);
+        for (const map::VoxelInfo& v : *item.map->changed) {
+          map_carry.push_back(pack_voxel_key(v.index.x(), v.index.y(), v.index.z()));
+        }
+      }
+    }
+  }
+
+  /// The voxel keys that dropped map updates left to re-send (and no longer holds them).
+  std::vector<std::uint64_t> take_map_carry() {
+    std::vector<std::uint64_t> keys;
+    std::lock_guard lock(map_carry_mutex);
+    keys.swap(map_carry);
+    return keys;
   }
 
   void to_sink(SinkItem item) {
@@ -703,7 +729,8 @@ struct Runtime::Impl {
                                   o->scan->scan->cloud.stamp);
       map_points_skipped += res.points_skipped();
       timer.finish();
-      if (options.map_updates) o->changed = changed_voxels(o->points_W);
+      if (options.map_updates) o->changed = changed_voxels(o->points_W, take_map_carry());
+      last_map_cloud = o;
     } catch (const std::exception& e) {
       st_map.add_failure();
       ++failures;
@@ -783,17 +810,24 @@ struct Runtime::Impl {
   }
 
   // ---------------------------------------------------------------- sinks
-  /// Voxels of the map that the scan's world points fall into, after integration.
-  std::shared_ptr<const std::vector<map::VoxelInfo>> changed_voxels(const PointCloud& points_W) {
+  /// Voxels of the map that the scan's world points fall into, after integration, and those of
+  /// `resend` (voxels of dropped map updates), each once, in their current state.
+  std::shared_ptr<const std::vector<map::VoxelInfo>> changed_voxels(
+      const PointCloud& points_W, std::vector<std::uint64_t> resend) {
     auto out = std::make_shared<std::vector<map::VoxelInfo>>();
-    std::vector<std::uint64_t> keys;
-    keys.reserve(points_W.size());
+    const auto sort_unique = [](std::vector<std::uint64_t>& k) {
+      std::sort(k.begin(), k.end());
+      k.erase(std::unique(k.begin(), k.end()), k.end());
+    };
+    std::vector<std::uint64_t> keys = std::move(resend);
+    sort_unique(keys);
+    map_voxels_resent += keys.size();
+    keys.reserve(keys.size() + points_W.size());
     const double inv = 1.0 / semantic_map->config().voxel_size_m;
     for (std::size_t i = 0; i < points_W.size(); ++i) {
       if (const auto k = voxel_key_of(points_W.point(i), inv)) keys.push_back(*k);
     }
-    std::sort(keys.begin(), keys.end());
-    keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
+    sort_unique(keys);
     const map::Horizon h = semantic_map->has_horizon(map::Horizon::infinite)
                                ? map::Horizon::infinite
                                : map::Horizon::window;
@@ -861,7 +895,7 @@ struct Runtime::Impl {
   }
 
   void deliver_map(const CloudOut& o) {
-    (void)to_map.record(std::chrono::steady_clock::now(), o.scan->pushed, run_start);
+    if (!o.resend) (void)to_map.record(std::chrono::steady_clock::now(), o.scan->pushed, run_start);
     MapUpdate u;
     u.scan_seq = o.scan->seq;
     u.stamp = o.scan->scan->cloud.stamp;
@@ -1196,10 +1230,24 @@ struct Runtime::Impl {
     if (sink_map_drops > 0) {
       warn(
           fmt::format("real time: the outputs dropped {} map update(s) (the map has those scans; "
-                      "a viewer or the ROS map topic missed their voxel changes until the voxels "
-                      "change again)",
-                      sink_map_drops.load()));
+                      "their voxels went out again with later updates, {} in all: a viewer or "
+                      "the ROS map topic showed them late)",
+                      sink_map_drops.load(), map_voxels_resent.load()));
     }
+  }
+
+  /// End of a real-time run, every stage but the sinks done: voxels of map updates dropped since
+  /// the last delivered one go out in one last update (waiting for room: nothing else is pushed
+  /// now), so that a sink's mirror of the map ends equal to the map.
+  void resend_dropped_map_voxels() {
+    if (!last_map_cloud || !options.map_updates) return;
+    std::vector<std::uint64_t> keys = take_map_carry();
+    if (keys.empty()) return;
+    auto o = std::make_shared<CloudOut>();
+    o->scan = last_map_cloud->scan;
+    o->resend = true;
+    o->changed = changed_voxels(PointCloud{}, std::move(keys));
+    q_sink->push_blocking(SinkItem::map_update(std::move(o)));
   }
 
   void shutdown(std::vector<std::thread>& threads) {
@@ -1224,6 +1272,7 @@ struct Runtime::Impl {
     join(5);
     q_map->close();
     join(6);
+    resend_dropped_map_voxels();
     q_sink->close();
     join(7);
   }
