@@ -423,13 +423,15 @@ TEST_F(PipelineOnSim, PushedMessagesReachEverySinkAndMatchTheReplay) {
   EXPECT_EQ(a.ids, b.ids);
 }
 
-/// A slow sink that mirrors the map from its updates, as the ROS map topic and the viewer do.
+/// A sink that mirrors the map from its updates, as the ROS map topic and the viewer do. It
+/// takes nothing until `release` (the outputs' queue fills and drops), then everything.
 class MirroringSink final : public Sink {
  public:
-  void on_scan(const FusedScan&) override { std::this_thread::sleep_for(kSlow); }
-  void on_frame(const FusedFrame&) override { std::this_thread::sleep_for(kSlow / 3); }
+  explicit MirroringSink(const std::atomic<bool>& release) : release_(release) {}
+  void on_scan(const FusedScan&) override { wait(); }
+  void on_frame(const FusedFrame&) override { wait(); }
   void on_map(const MapUpdate& u) override {
-    std::this_thread::sleep_for(kSlow);
+    wait();
     ++updates;
     if (u.changed == nullptr) return;
     for (const map::VoxelInfo& v : *u.changed) {
@@ -449,9 +451,14 @@ class MirroringSink final : public Sink {
       }
     });
   }
-  static constexpr std::chrono::milliseconds kSlow{60};
   std::map<std::uint64_t, Label> mirror;
   std::size_t updates = 0, map_voxels = 0, missing = 0, stale = 0;
+
+ private:
+  void wait() const {
+    while (!release_) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  const std::atomic<bool>& release_;
 };
 
 TEST_F(PipelineOnSim, RealtimeAMapMirrorMissesNoVoxelWhenTheOutputsDropMapUpdates) {
@@ -465,17 +472,21 @@ TEST_F(PipelineOnSim, RealtimeAMapMirrorMissesNoVoxelWhenTheOutputsDropMapUpdate
   RuntimeOptions opt;
   opt.map_updates = true;
   Runtime rt(cfg, *tax_, models, opt);
-  MirroringSink sink;
+  std::atomic<bool> release{false};
+  MirroringSink sink(release);
   rt.add_sink(sink);
   rt.start(*calib_);
   rt.push_trajectory(sim_->trajectory());
-  // Paced at 4x the recorded rate: a scan every 25 ms, the sink takes 120 ms per scan.
+  // Paced as recorded (the stages keep up), while the sink takes nothing: the outputs' queue
+  // (9 items) gets a scan and a map update per scan, and frames.
   const auto t0 = std::chrono::steady_clock::now();
   const Stamp s0 = (*messages_)->front().stamp;
   for (const auto& m : **messages_) {
-    std::this_thread::sleep_until(t0 + std::chrono::nanoseconds((m.stamp - s0) / 4));
+    std::this_thread::sleep_until(t0 + std::chrono::nanoseconds(m.stamp - s0));
     rt.push(m);
   }
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  release = true;
   const RuntimeTotals t = rt.finish();
   bool dropped = false;
   for (const std::string& w : t.warnings) {

@@ -121,6 +121,7 @@ struct CloudOut {
   /// A map update that only re-sends voxels of dropped updates (the end-of-run flush): no
   /// scan of its own, no latency sample.
   bool resend = false;
+  std::size_t resent_voxels = 0;  ///< of `changed`, voxels of dropped updates sent again
 };
 using CloudPtr = std::shared_ptr<CloudOut>;
 
@@ -729,7 +730,8 @@ struct Runtime::Impl {
                                   o->scan->scan->cloud.stamp);
       map_points_skipped += res.points_skipped();
       timer.finish();
-      if (options.map_updates) o->changed = changed_voxels(o->points_W, take_map_carry());
+      if (options.map_updates)
+        o->changed = changed_voxels(o->points_W, take_map_carry(), &o->resent_voxels);
       last_map_cloud = o;
     } catch (const std::exception& e) {
       st_map.add_failure();
@@ -813,7 +815,7 @@ struct Runtime::Impl {
   /// Voxels of the map that the scan's world points fall into, after integration, and those of
   /// `resend` (voxels of dropped map updates), each once, in their current state.
   std::shared_ptr<const std::vector<map::VoxelInfo>> changed_voxels(
-      const PointCloud& points_W, std::vector<std::uint64_t> resend) {
+      const PointCloud& points_W, std::vector<std::uint64_t> resend, std::size_t* resent) {
     auto out = std::make_shared<std::vector<map::VoxelInfo>>();
     const auto sort_unique = [](std::vector<std::uint64_t>& k) {
       std::sort(k.begin(), k.end());
@@ -821,7 +823,7 @@ struct Runtime::Impl {
     };
     std::vector<std::uint64_t> keys = std::move(resend);
     sort_unique(keys);
-    map_voxels_resent += keys.size();
+    *resent = keys.size();
     keys.reserve(keys.size() + points_W.size());
     const double inv = 1.0 / semantic_map->config().voxel_size_m;
     for (std::size_t i = 0; i < points_W.size(); ++i) {
@@ -896,6 +898,7 @@ struct Runtime::Impl {
 
   void deliver_map(const CloudOut& o) {
     if (!o.resend) (void)to_map.record(std::chrono::steady_clock::now(), o.scan->pushed, run_start);
+    map_voxels_resent += o.resent_voxels;
     MapUpdate u;
     u.scan_seq = o.scan->seq;
     u.stamp = o.scan->scan->cloud.stamp;
@@ -1230,8 +1233,8 @@ struct Runtime::Impl {
     if (sink_map_drops > 0) {
       warn(
           fmt::format("real time: the outputs dropped {} map update(s) (the map has those scans; "
-                      "their voxels went out again with later updates, {} in all: a viewer or "
-                      "the ROS map topic showed them late)",
+                      "later updates sent their voxels again, {} in all: a viewer or the ROS "
+                      "map topic showed them late)",
                       sink_map_drops.load(), map_voxels_resent.load()));
     }
   }
@@ -1246,7 +1249,7 @@ struct Runtime::Impl {
     auto o = std::make_shared<CloudOut>();
     o->scan = last_map_cloud->scan;
     o->resend = true;
-    o->changed = changed_voxels(PointCloud{}, std::move(keys));
+    o->changed = changed_voxels(PointCloud{}, std::move(keys), &o->resent_voxels);
     q_sink->push_blocking(SinkItem::map_update(std::move(o)));
   }
 
