@@ -234,6 +234,50 @@ void BM_semfuse_infinite_5M(benchmark::State& state) {
   run_semfuse(state, {.mode = HorizonMode::infinite}, 5'000'000);
 }
 
+/// A map update after each scan (mode both, n = 10, the pipeline's default): the touched voxels'
+/// state after integration, for sinks that mirror the map (viewer, ROS). Arg 0: voxel_at per
+/// voxel from its centre (the runtime before voxels_at), 1: voxels_at. Only the update is timed
+/// (the keys of the scan's voxels and their states).
+void BM_semfuse_map_update_both_n10(benchmark::State& state) {
+  const Workload& w = *g_workload;
+  SemanticMap map({.mode = HorizonMode::both, .window_scans = 10}, kClasses);
+  PointCloud pts;
+  std::size_t k = 0;
+  for (; k < 20; ++k) {  // a street behind the sensor, windows full
+    w.scan(k, pts);
+    (void)map.integrate(pts, w.probabilities(k), k, static_cast<Stamp>(k) * 100'000'000LL);
+  }
+  ScanTimes cpu;
+  std::size_t voxels = 0;
+  for (auto _ : state) {
+    state.PauseTiming();
+    w.scan(k, pts);
+    (void)map.integrate(pts, w.probabilities(k), k, static_cast<Stamp>(k) * 100'000'000LL);
+    ++k;
+    state.ResumeTiming();
+    const double c0 = process_cpu_ms();
+    std::vector<std::uint64_t> keys;
+    map.add_voxel_keys(pts, keys);
+    std::vector<VoxelInfo> out;
+    if (state.range(0) == 0) {
+      for (const std::uint64_t key : keys) {
+        const auto v = map.voxel_at(map.voxel_center(unpack_voxel_key(key)), Horizon::infinite);
+        if (v) out.push_back(*v);
+      }
+    } else {
+      map.voxels_at(keys, Horizon::infinite, out);
+    }
+    cpu.add(process_cpu_ms() - c0);
+    voxels += out.size();
+    benchmark::DoNotOptimize(out.data());
+  }
+  cpu.report(state);
+  state.SetItemsProcessed(static_cast<std::int64_t>(voxels));
+  state.counters["voxels_per_update"] =
+      static_cast<double>(voxels) /
+      static_cast<double>(std::max<std::int64_t>(1, state.iterations()));
+}
+
 void run_naive(benchmark::State& state, MapConfig cfg) {
   const Workload& w = *g_workload;
   naive::NaiveMap map(cfg, kClasses, cfg.mode != HorizonMode::infinite);
@@ -288,6 +332,11 @@ BENCHMARK(BM_semfuse_window_n10)
     ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_semfuse_window_both_n10)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_semfuse_infinite_5M)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_semfuse_map_update_both_n10)
+    ->Arg(0)
+    ->Arg(1)
+    ->ArgName("batched")
+    ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_naive_infinite)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_naive_window_n10)->Unit(benchmark::kMillisecond);
 

@@ -10,6 +10,7 @@
 #include <limits>
 #include <numeric>
 #include <random>
+#include <set>
 #include <string>
 
 #include "io/input_error_of.hpp"
@@ -354,6 +355,57 @@ TEST(SemanticMap, WindowOnlyMemoryStaysBoundedOnALongRun) {
     (void)map.integrate(s.points, s.probs, k, k);
   }
   EXPECT_EQ(map.memory().voxel_bytes, voxel_bytes);  // regions are recycled
+}
+
+TEST(SemanticMap, VoxelsAtGivesWhatVoxelAtGivesForTheVoxelsOfAScan) {
+  // The map update path: keys of the voxels a scan touched, then their states in one call.
+  std::mt19937 rng(5);
+  SemanticMap map({.mode = HorizonMode::both, .window_scans = 3}, kC);
+  Scan last;
+  for (int k = 0; k < 6; ++k) {
+    last = random_scan(rng, 4000, -3.f, 3.f);
+    (void)map.integrate(last.points, last.probs, k, k);
+  }
+  std::vector<std::uint64_t> keys{pack_voxel_key(1000, 1000, 1000)};  // no such voxel
+  last.points.x.push_back(std::nanf(""));                             // a point without a voxel
+  last.points.y.push_back(0.f);
+  last.points.z.push_back(0.f);
+  map.add_voxel_keys(last.points, keys);
+  ASSERT_TRUE(std::is_sorted(keys.begin(), keys.end()));
+  ASSERT_EQ(std::adjacent_find(keys.begin(), keys.end()), keys.end()) << "each key once";
+  std::set<std::uint64_t> expect{pack_voxel_key(1000, 1000, 1000)};
+  for (std::size_t i = 0; i + 1 < last.points.size(); ++i) {
+    const VoxelIndex v = map.voxel_index(last.points.point(i));
+    expect.insert(pack_voxel_key(v.x(), v.y(), v.z()));
+  }
+  EXPECT_EQ(std::set<std::uint64_t>(keys.begin(), keys.end()), expect);
+  for (const Horizon h : {Horizon::infinite, Horizon::window}) {
+    std::vector<VoxelInfo> got;
+    map.voxels_at(keys, h, got);
+    std::vector<VoxelInfo> one_by_one;  // in key order, absent / empty ones left out
+    for (const std::uint64_t k : keys) {
+      if (auto v = map.voxel_at(map.voxel_center(unpack_voxel_key(k)), h)) {
+        one_by_one.push_back(std::move(*v));
+      }
+    }
+    ASSERT_GT(one_by_one.size(), 1000u);
+    ASSERT_LT(one_by_one.size(), keys.size()) << "the absent voxel is left out";
+    ASSERT_EQ(got.size(), one_by_one.size());
+    for (std::size_t i = 0; i < got.size(); ++i) {
+      const VoxelInfo& g = got[i];
+      const VoxelInfo& one = one_by_one[i];
+      EXPECT_EQ(g.index, one.index);
+      EXPECT_EQ(g.count, one.count);
+      EXPECT_EQ(g.window_size, one.window_size);
+      EXPECT_EQ(g.label, one.label);
+      EXPECT_EQ(g.entropy, one.entropy);
+      EXPECT_EQ(g.probabilities, one.probabilities);
+      EXPECT_EQ(g.mean_W, one.mean_W);
+    }
+  }
+  SemanticMap window_only({.mode = HorizonMode::window, .window_scans = 3}, kC);
+  std::vector<VoxelInfo> none;
+  EXPECT_THROW(window_only.voxels_at(keys, Horizon::infinite, none), Error);
 }
 
 TEST(SemanticMap, ReportEmptyKeepsVoxelsButWindowQueriesSeeNothing) {

@@ -128,6 +128,14 @@ class SemanticMap {
   /// Throws Error when the map does not keep horizon h.
   [[nodiscard]] std::optional<VoxelInfo> voxel_at(const Eigen::Vector3f& p_W,
                                                   Horizon h = Horizon::infinite) const;
+  /// Adds the keys (pack_voxel_key) of the voxels that points_W fall into to `keys`, then sorts
+  /// `keys` and leaves each key once (non-finite and out-of-range points have none).
+  void add_voxel_keys(const PointCloud& points_W, std::vector<std::uint64_t>& keys) const;
+  /// The voxels of `keys` (pack_voxel_key of voxel indices), in that order, appended to `out`;
+  /// absent voxels and voxels empty for h are left out. What voxel_at gives for each, without
+  /// the position round trip and the copy (map updates: the voxels a scan touched).
+  /// Throws Error when the map does not keep horizon h.
+  void voxels_at(std::span<const std::uint64_t> keys, Horizon h, std::vector<VoxelInfo>& out) const;
   /// Writes the class probabilities of the voxel containing p_W into out (num_classes values);
   /// returns false (out untouched) when absent or empty for h.
   bool probabilities_at(const Eigen::Vector3f& p_W, Horizon h, std::span<float> out) const;

@@ -62,12 +62,15 @@ inline float decode_mean(std::uint16_t q, float voxel) {
 inline void normalise_neglog(const std::int32_t* s, std::uint32_t classes, float units_per_nat,
                              float* out) {
   const std::int32_t m = *std::min_element(s, s + classes);  // eq. 10 (min of neg-log values)
-  double sum = 0.0;
+  // Vector loops: detail::fast_exp_neg (~1e-6 relative, far below the 1/128 nat step of the
+  // stored values) and a product; a voxel's read was dominated by 15 calls of expf.
+  const float k = -1.f / units_per_nat;
   for (std::uint32_t i = 0; i < classes; ++i) {
-    out[i] = std::exp(-static_cast<float>(s[i] - m) / units_per_nat);  // eq. 13, before eq. 12
-    sum += out[i];  // eq. 11: Σ_j exp(C_j − M)
+    out[i] = detail::fast_exp_neg(static_cast<float>(s[i] - m) * k);  // eq. 13, before eq. 12
   }
-  const auto inv = static_cast<float>(1.0 / sum);
+  float sum = 0.f;  // eq. 11: Σ_j exp(C_j − M), every term in (0, 1], the largest 1
+  for (std::uint32_t i = 0; i < classes; ++i) sum += out[i];
+  const float inv = 1.f / sum;
   for (std::uint32_t i = 0; i < classes; ++i) out[i] *= inv;  // eq. 12: − N, as a division
 }
 
@@ -823,27 +826,69 @@ IntegrateResult SemanticMap::integrate(const PointCloud& points_W,
   return res;
 }
 
-std::optional<VoxelInfo> SemanticMap::voxel_at(const Eigen::Vector3f& p_W, Horizon h) const {
-  ensure(has_horizon(h), "map query: this map (mode {}) keeps no {} horizon",
-         static_cast<int>(store_->config.mode), h == Horizon::infinite ? "infinite" : "window");
-  if (!in_key_range(p_W, store_->inv_voxel)) return std::nullopt;
-  const VoxelIndex v = voxel_index(p_W);
-  const std::byte* p = store_->find(v);
-  if (p == nullptr) return std::nullopt;
-  const detail::Record r{const_cast<std::byte*>(p), &store_->layout};
-  VoxelInfo info;
-  info.probabilities.resize(store_->classes);
-  if (!store_->probabilities(r, h, info.probabilities.data())) return std::nullopt;
+namespace {
+
+/// Fills `info` from the record of voxel v; false when the voxel is empty for h.
+bool fill_voxel_info(const MapStore& store, const std::byte* p, const VoxelIndex& v, Horizon h,
+                     VoxelInfo& info) {
+  const detail::Record r{const_cast<std::byte*>(p), &store.layout};
+  info.probabilities.resize(store.classes);
+  if (!store.probabilities(r, h, info.probabilities.data())) return false;
   info.index = v;
-  const float vs = store_->config.voxel_size_m;
+  const float vs = store.config.voxel_size_m;
   for (int a = 0; a < 3; ++a) {
     info.mean_W[a] = static_cast<float>(v[a]) * vs + detail::decode_mean(r.mean(a), vs);
   }
   info.count = r.count();
-  info.window_size = store_->layout.has_window ? r.size() : 0;
-  info.label = argmax(info.probabilities.data(), store_->classes);
-  info.entropy = entropy(info.probabilities.data(), store_->classes);
+  info.window_size = store.layout.has_window ? r.size() : 0;
+  info.label = argmax(info.probabilities.data(), store.classes);
+  info.entropy = entropy(info.probabilities.data(), store.classes);
+  return true;
+}
+
+void require_horizon(const SemanticMap& map, Horizon h) {
+  ensure(map.has_horizon(h), "map query: this map (mode {}) keeps no {} horizon",
+         static_cast<int>(map.config().mode), h == Horizon::infinite ? "infinite" : "window");
+}
+
+}  // namespace
+
+std::optional<VoxelInfo> SemanticMap::voxel_at(const Eigen::Vector3f& p_W, Horizon h) const {
+  require_horizon(*this, h);
+  if (!in_key_range(p_W, store_->inv_voxel)) return std::nullopt;
+  const VoxelIndex v = voxel_index(p_W);
+  const std::byte* p = store_->find(v);
+  if (p == nullptr) return std::nullopt;
+  VoxelInfo info;
+  if (!fill_voxel_info(*store_, p, v, h, info)) return std::nullopt;
   return info;
+}
+
+void SemanticMap::add_voxel_keys(const PointCloud& points_W,
+                                 std::vector<std::uint64_t>& keys) const {
+  const double inv = 1.0 / store_->config.voxel_size_m;
+  keys.reserve(keys.size() + points_W.size());
+  std::uint64_t last = ~std::uint64_t{0};  // not a key (63 bits)
+  for (std::size_t i = 0; i < points_W.size(); ++i) {
+    const auto k = voxel_key_of(points_W.point(i), inv);
+    // Neighbouring points often share a voxel: repeats in a row are left out before the sort.
+    if (k && *k != last) keys.push_back(last = *k);
+  }
+  std::sort(keys.begin(), keys.end());
+  keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
+}
+
+void SemanticMap::voxels_at(std::span<const std::uint64_t> keys, Horizon h,
+                            std::vector<VoxelInfo>& out) const {
+  require_horizon(*this, h);
+  const std::size_t n = keys.size();
+  out.reserve(out.size() + n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const VoxelIndex v = unpack_voxel_key(keys[i]);
+    const std::byte* p = store_->find(v);
+    if (p == nullptr) continue;
+    if (!fill_voxel_info(*store_, p, v, h, out.emplace_back())) out.pop_back();
+  }
 }
 
 bool SemanticMap::probabilities_at(const Eigen::Vector3f& p_W, Horizon h,

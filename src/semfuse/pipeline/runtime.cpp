@@ -729,9 +729,10 @@ struct Runtime::Impl {
           semantic_map->integrate(o->points_W, o->fused.cloud.probabilities, weights, o->scan->seq,
                                   o->scan->scan->cloud.stamp);
       map_points_skipped += res.points_skipped();
-      timer.finish();
+      // The voxels a map update hands to the sinks (viewer, ROS) are the map stage's work too.
       if (options.map_updates)
         o->changed = changed_voxels(o->points_W, take_map_carry(), &o->resent_voxels);
+      timer.finish();
       last_map_cloud = o;
     } catch (const std::exception& e) {
       st_map.add_failure();
@@ -817,26 +818,15 @@ struct Runtime::Impl {
   std::shared_ptr<const std::vector<map::VoxelInfo>> changed_voxels(
       const PointCloud& points_W, std::vector<std::uint64_t> resend, std::size_t* resent) {
     auto out = std::make_shared<std::vector<map::VoxelInfo>>();
-    const auto sort_unique = [](std::vector<std::uint64_t>& k) {
-      std::sort(k.begin(), k.end());
-      k.erase(std::unique(k.begin(), k.end()), k.end());
-    };
     std::vector<std::uint64_t> keys = std::move(resend);
-    sort_unique(keys);
+    std::sort(keys.begin(), keys.end());
+    keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
     *resent = keys.size();
-    keys.reserve(keys.size() + points_W.size());
-    const double inv = 1.0 / semantic_map->config().voxel_size_m;
-    for (std::size_t i = 0; i < points_W.size(); ++i) {
-      if (const auto k = voxel_key_of(points_W.point(i), inv)) keys.push_back(*k);
-    }
-    sort_unique(keys);
+    semantic_map->add_voxel_keys(points_W, keys);
     const map::Horizon h = semantic_map->has_horizon(map::Horizon::infinite)
                                ? map::Horizon::infinite
                                : map::Horizon::window;
-    for (const std::uint64_t k : keys) {
-      const auto v = semantic_map->voxel_at(semantic_map->voxel_center(unpack_voxel_key(k)), h);
-      if (v) out->push_back(*v);
-    }
+    semantic_map->voxels_at(keys, h, *out);
     return out;
   }
 
