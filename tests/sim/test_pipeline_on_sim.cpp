@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <set>
 #include <stdexcept>
 #include <thread>
 
@@ -427,13 +428,29 @@ TEST_F(PipelineOnSim, PushedMessagesReachEverySinkAndMatchTheReplay) {
 /// takes nothing until `release` (the outputs' queue fills and drops), then everything.
 class MirroringSink final : public Sink {
  public:
-  explicit MirroringSink(const std::atomic<bool>& release) : release_(release) {}
+  MirroringSink(const std::atomic<bool>& release, float voxel_size_m)
+      : release_(release), inv_voxel_(1.0 / voxel_size_m) {}
   void on_scan(const FusedScan&) override { wait(); }
   void on_frame(const FusedFrame&) override { wait(); }
   void on_map(const MapUpdate& u) override {
     wait();
     ++updates;
+    if (resends > 0) ++after_resend;  // the resend update is the last one
+    if (u.resend) {
+      ++resends;
+      if (u.points_W != nullptr) ++malformed;
+    } else if (u.points_W == nullptr) {
+      ++malformed;
+    }
     if (u.changed == nullptr) return;
+    if (!u.resend) {
+      // A scan's update re-sends at most as many voxels as its own (at least 4096).
+      std::set<std::uint64_t> own;
+      for (std::size_t i = 0; i < u.points_W->size(); ++i) {
+        if (const auto k = voxel_key_of(u.points_W->point(i), inv_voxel_)) own.insert(*k);
+      }
+      if (u.changed->size() > 2 * own.size() + 4096) ++over_budget;
+    }
     for (const map::VoxelInfo& v : *u.changed) {
       mirror[pack_voxel_key(v.index.x(), v.index.y(), v.index.z())] = v.label;
     }
@@ -453,12 +470,14 @@ class MirroringSink final : public Sink {
   }
   std::map<std::uint64_t, Label> mirror;
   std::size_t updates = 0, map_voxels = 0, missing = 0, stale = 0;
+  std::size_t resends = 0, after_resend = 0, malformed = 0, over_budget = 0;
 
  private:
   void wait() const {
     while (!release_) std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
   const std::atomic<bool>& release_;
+  double inv_voxel_;
 };
 
 TEST_F(PipelineOnSim, RealtimeAMapMirrorMissesNoVoxelWhenTheOutputsDropMapUpdates) {
@@ -473,7 +492,7 @@ TEST_F(PipelineOnSim, RealtimeAMapMirrorMissesNoVoxelWhenTheOutputsDropMapUpdate
   opt.map_updates = true;
   Runtime rt(cfg, *tax_, models, opt);
   std::atomic<bool> release{false};
-  MirroringSink sink(release);
+  MirroringSink sink(release, cfg.map.voxel_size_m);
   rt.add_sink(sink);
   rt.start(*calib_);
   rt.push_trajectory(sim_->trajectory());
@@ -498,6 +517,10 @@ TEST_F(PipelineOnSim, RealtimeAMapMirrorMissesNoVoxelWhenTheOutputsDropMapUpdate
                               << " updates";
   EXPECT_EQ(sink.stale, 0u) << "voxels whose mirrored label is not the map's";
   EXPECT_EQ(sink.mirror.size(), sink.map_voxels);
+  EXPECT_LE(sink.resends, 1u);
+  EXPECT_EQ(sink.after_resend, 0u) << "the resend update comes last";
+  EXPECT_EQ(sink.malformed, 0u) << "points_W: a scan's for its update, null for the resend";
+  EXPECT_EQ(sink.over_budget, 0u) << "updates re-send at most their own voxel count (or 4096)";
 }
 
 /// A sink that falls behind the stages (as PNG outputs of every frame do on a slow machine): it

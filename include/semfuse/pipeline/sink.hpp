@@ -65,13 +65,20 @@ struct FusedFrame {
 
 /// The map after integrating one scan (delivered after that scan's on_scan, in scan order; a scan
 /// the map skipped or dropped has none). The map itself is not handed out while the run goes on
-/// (its thread may be integrating the next scan).
+/// (its thread may be integrating the next scan). Real time, when the outputs' queue dropped
+/// updates, later ones also carry the voxels of the dropped ones (current state), and a run
+/// ends with one `resend` update holding the rest: a sink that mirrors the map from `changed`
+/// ends with every voxel of the map.
 struct MapUpdate {
-  std::size_t scan_seq = 0;
+  std::size_t scan_seq = 0;  ///< the scan integrated (resend: the last one)
   Stamp stamp = 0;
-  const PointCloud* points_W = nullptr;  ///< the scan's points in W: they touched these voxels
-  /// The touched voxels after integration (RuntimeOptions::map_updates; else null).
+  /// The scan's points in W: they touched these voxels (null for a resend update).
+  const PointCloud* points_W = nullptr;
+  /// The touched voxels after integration, then re-sent ones (RuntimeOptions::map_updates; else
+  /// null).
   const std::vector<map::VoxelInfo>* changed = nullptr;
+  /// A last update that only re-sends voxels of dropped updates (no scan of its own).
+  bool resend = false;
 };
 
 /// The stage table (paper Table II) so far.

@@ -11,8 +11,10 @@
 #include <cmath>
 #include <condition_variable>
 #include <deque>
+#include <iterator>
 #include <limits>
 #include <mutex>
+#include <span>
 #include <thread>
 
 #include <sys/resource.h>
@@ -39,6 +41,9 @@ namespace {
 constexpr Stamp kMinStamp = std::numeric_limits<Stamp>::min();
 /// Extra room of the sinks' queue in real-time mode (one scan and the frames around it).
 constexpr std::size_t kSinkBurst = 8;
+/// Real time: a map update re-sends at least this many voxels of dropped updates (at most as
+/// many as the scan's own voxels when those are more).
+constexpr std::size_t kMinResend = 4096;
 /// Offline: sink items (fused clouds, frames, map updates) the source may be ahead by.
 constexpr std::size_t kOfflineSinkBacklog = 16;
 /// Real time: how much lower the output thread's OS priority is (nice increment).
@@ -255,7 +260,7 @@ struct Runtime::Impl {
   std::mutex map_carry_mutex;
   std::vector<std::uint64_t> map_carry;
   std::atomic<std::size_t> map_voxels_resent{0};
-  CloudPtr last_map_cloud;  // map thread; read after it is joined
+  ScanPtr last_map_scan;  // real time with map updates: map thread; read after it is joined
 
   // Warnings (any thread).
   std::mutex warn_mutex;
@@ -533,12 +538,23 @@ struct Runtime::Impl {
     }
   }
 
-  /// The voxel keys that dropped map updates left to re-send (and no longer holds them).
+  /// The voxel keys that dropped map updates left to re-send, sorted, each once (and no longer
+  /// held).
   std::vector<std::uint64_t> take_map_carry() {
     std::vector<std::uint64_t> keys;
-    std::lock_guard lock(map_carry_mutex);
-    keys.swap(map_carry);
+    {
+      std::lock_guard lock(map_carry_mutex);
+      keys.swap(map_carry);
+    }
+    std::sort(keys.begin(), keys.end());
+    keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
     return keys;
+  }
+  /// Keys taken but not sent (budget, or a failure) go back.
+  void return_map_carry(std::span<const std::uint64_t> keys) {
+    if (keys.empty()) return;
+    std::lock_guard lock(map_carry_mutex);
+    map_carry.insert(map_carry.end(), keys.begin(), keys.end());
   }
 
   void to_sink(SinkItem item) {
@@ -730,10 +746,8 @@ struct Runtime::Impl {
                                   o->scan->scan->cloud.stamp);
       map_points_skipped += res.points_skipped();
       // The voxels a map update hands to the sinks (viewer, ROS) are the map stage's work too.
-      if (options.map_updates)
-        o->changed = changed_voxels(o->points_W, take_map_carry(), &o->resent_voxels);
+      if (options.map_updates) build_map_update(*o);
       timer.finish();
-      last_map_cloud = o;
     } catch (const std::exception& e) {
       st_map.add_failure();
       ++failures;
@@ -813,21 +827,45 @@ struct Runtime::Impl {
   }
 
   // ---------------------------------------------------------------- sinks
-  /// Voxels of the map that the scan's world points fall into, after integration, and those of
-  /// `resend` (voxels of dropped map updates), each once, in their current state.
-  std::shared_ptr<const std::vector<map::VoxelInfo>> changed_voxels(
-      const PointCloud& points_W, std::vector<std::uint64_t> resend, std::size_t* resent) {
-    auto out = std::make_shared<std::vector<map::VoxelInfo>>();
-    std::vector<std::uint64_t> keys = std::move(resend);
-    std::sort(keys.begin(), keys.end());
-    keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
-    *resent = keys.size();
-    semantic_map->add_voxel_keys(points_W, keys);
-    const map::Horizon h = semantic_map->has_horizon(map::Horizon::infinite)
-                               ? map::Horizon::infinite
-                               : map::Horizon::window;
-    semantic_map->voxels_at(keys, h, *out);
-    return out;
+  /// `changed` of a map update: the voxels the scan's world points fall into, after integration,
+  /// then voxels of dropped updates (real time), at most as many as the scan's own (at least
+  /// kMinResend): a stalled sink must not make every update re-send the whole area it missed, on
+  /// the map thread. The rest waits for later updates. A failure leaves the update without
+  /// voxels (warned) and keeps the carried keys.
+  void build_map_update(CloudOut& o) {
+    std::vector<std::uint64_t> carried = realtime ? take_map_carry() : std::vector<std::uint64_t>{};
+    try {
+      std::vector<std::uint64_t> own;
+      semantic_map->add_voxel_keys(o.points_W, own);
+      // Carried keys the scan did not touch, up to the budget.
+      std::vector<std::uint64_t> extra;
+      std::set_difference(carried.begin(), carried.end(), own.begin(), own.end(),
+                          std::back_inserter(extra));
+      const std::size_t budget = std::max(own.size(), kMinResend);
+      if (extra.size() > budget) {
+        return_map_carry(std::span(extra).subspan(budget));
+        extra.resize(budget);
+      }
+      auto out = std::make_shared<std::vector<map::VoxelInfo>>();
+      const map::Horizon h = map_update_horizon();
+      semantic_map->voxels_at(own, h, *out);
+      const std::size_t before = out->size();
+      semantic_map->voxels_at(extra, h, *out);
+      o.resent_voxels = out->size() - before;
+      o.changed = std::move(out);
+      if (realtime) last_map_scan = o.scan;
+    } catch (const std::exception& e) {
+      return_map_carry(carried);
+      warn(
+          fmt::format("map update of scan {} failed: {} (sinks mirroring the map miss it until "
+                      "later updates)",
+                      o.scan->id, e.what()));
+    }
+  }
+
+  [[nodiscard]] map::Horizon map_update_horizon() const {
+    return semantic_map->has_horizon(map::Horizon::infinite) ? map::Horizon::infinite
+                                                             : map::Horizon::window;
   }
 
   void sink(const SinkItem& item) {
@@ -892,8 +930,9 @@ struct Runtime::Impl {
     MapUpdate u;
     u.scan_seq = o.scan->seq;
     u.stamp = o.scan->scan->cloud.stamp;
-    u.points_W = &o.points_W;
+    u.points_W = o.resend ? nullptr : &o.points_W;
     u.changed = o.changed.get();
+    u.resend = o.resend;
     for (Sink* k : sinks) k->on_map(u);
   }
 
@@ -1231,16 +1270,27 @@ struct Runtime::Impl {
 
   /// End of a real-time run, every stage but the sinks done: voxels of map updates dropped since
   /// the last delivered one go out in one last update (waiting for room: nothing else is pushed
-  /// now), so that a sink's mirror of the map ends equal to the map.
-  void resend_dropped_map_voxels() {
-    if (!last_map_cloud || !options.map_updates) return;
-    std::vector<std::uint64_t> keys = take_map_carry();
-    if (keys.empty()) return;
-    auto o = std::make_shared<CloudOut>();
-    o->scan = last_map_cloud->scan;
-    o->resend = true;
-    o->changed = changed_voxels(PointCloud{}, std::move(keys), &o->resent_voxels);
-    q_sink->push_blocking(SinkItem::map_update(std::move(o)));
+  /// now), so that a sink's mirror of the map ends equal to the map. A failure is warned; the
+  /// sinks are closed and joined either way.
+  void resend_dropped_map_voxels() noexcept {
+    if (!last_map_scan) return;
+    try {
+      std::vector<std::uint64_t> keys = take_map_carry();
+      if (keys.empty()) return;
+      auto o = std::make_shared<CloudOut>();
+      o->scan = last_map_scan;
+      o->resend = true;
+      auto out = std::make_shared<std::vector<map::VoxelInfo>>();
+      semantic_map->voxels_at(keys, map_update_horizon(), *out);
+      o->resent_voxels = out->size();
+      o->changed = std::move(out);
+      q_sink->push_blocking(SinkItem::map_update(std::move(o)));
+    } catch (const std::exception& e) {
+      try {
+        warn(fmt::format("the last map update (voxels of dropped updates) failed: {}", e.what()));
+      } catch (...) {  // nothing more to do: the sinks must still be closed and joined
+      }
+    }
   }
 
   void shutdown(std::vector<std::thread>& threads) {
