@@ -5,7 +5,6 @@
 
 #include <memory>
 #include <opencv2/core.hpp>
-#include <vector>
 
 #include "semfuse/core/probabilities.hpp"
 #include "semfuse/perception/bilinear_resize.hpp"

@@ -846,15 +846,16 @@ bool fill_voxel_info(const MapStore& store, const std::byte* p, const VoxelIndex
   return true;
 }
 
-void require_horizon(const SemanticMap& map, Horizon h) {
-  ensure(map.has_horizon(h), "map query: this map (mode {}) keeps no {} horizon",
+/// Throws Error naming `what` (map query, iteration, extract) when the map keeps no horizon h.
+void require_horizon(const SemanticMap& map, Horizon h, const char* what) {
+  ensure(map.has_horizon(h), "{}: this map (mode {}) keeps no {} horizon", what,
          static_cast<int>(map.config().mode), h == Horizon::infinite ? "infinite" : "window");
 }
 
 }  // namespace
 
 std::optional<VoxelInfo> SemanticMap::voxel_at(const Eigen::Vector3f& p_W, Horizon h) const {
-  require_horizon(*this, h);
+  require_horizon(*this, h, "map query");
   if (!in_key_range(p_W, store_->inv_voxel)) return std::nullopt;
   const VoxelIndex v = voxel_index(p_W);
   const std::byte* p = store_->find(v);
@@ -880,11 +881,10 @@ void SemanticMap::add_voxel_keys(const PointCloud& points_W,
 
 void SemanticMap::voxels_at(std::span<const std::uint64_t> keys, Horizon h,
                             std::vector<VoxelInfo>& out) const {
-  require_horizon(*this, h);
-  const std::size_t n = keys.size();
-  out.reserve(out.size() + n);
-  for (std::size_t i = 0; i < n; ++i) {
-    const VoxelIndex v = unpack_voxel_key(keys[i]);
+  require_horizon(*this, h, "map query");
+  out.reserve(out.size() + keys.size());
+  for (const std::uint64_t key : keys) {
+    const VoxelIndex v = unpack_voxel_key(key);
     const std::byte* p = store_->find(v);
     if (p == nullptr) continue;
     if (!fill_voxel_info(*store_, p, v, h, out.emplace_back())) out.pop_back();
@@ -893,8 +893,7 @@ void SemanticMap::voxels_at(std::span<const std::uint64_t> keys, Horizon h,
 
 bool SemanticMap::probabilities_at(const Eigen::Vector3f& p_W, Horizon h,
                                    std::span<float> out) const {
-  ensure(has_horizon(h), "map query: this map keeps no {} horizon",
-         h == Horizon::infinite ? "infinite" : "window");
+  require_horizon(*this, h, "map query");
   ensure(out.size() >= store_->classes, "map query: output span has {} values, need {}", out.size(),
          store_->classes);
   if (!in_key_range(p_W, store_->inv_voxel)) return false;
@@ -963,14 +962,12 @@ void visit(const MapStore& s, Horizon h, bool sorted, F&& f) {
 }  // namespace
 
 void SemanticMap::for_each(Horizon h, const std::function<void(const VoxelView&)>& f) const {
-  ensure(has_horizon(h), "map iteration: this map keeps no {} horizon",
-         h == Horizon::infinite ? "infinite" : "window");
+  require_horizon(*this, h, "map iteration");
   visit(*store_, h, false, f);
 }
 
 SemanticCloud SemanticMap::extract(Horizon h) const {
-  ensure(has_horizon(h), "map extract: this map keeps no {} horizon",
-         h == Horizon::infinite ? "infinite" : "window");
+  require_horizon(*this, h, "map extract");
   SemanticCloud cloud;
   cloud.points.frame_id = "world";
   const std::size_t cap = size();

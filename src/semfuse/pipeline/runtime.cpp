@@ -254,10 +254,12 @@ struct Runtime::Impl {
   std::size_t images_seen = 0;
   std::atomic<std::size_t> map_points_skipped{0};  // NaN / Inf / out of range / bad rows
   std::atomic<std::size_t> sink_scan_drops{0}, sink_map_drops{0};  // real time: the outputs' queue
-  // Real time: keys of the voxels whose map update the outputs' queue dropped. The next map
-  // update re-sends them with their current state, so that a sink mirroring the map (ROS map
-  // topic, viewer) misses no voxel: without it, a voxel no later scan touched stayed missing.
+  // Real time: the voxels whose map update the outputs' queue dropped (the dropped updates' lists,
+  // taken as they are by the dropping thread, and keys not sent yet). Later map updates re-send
+  // them in their current state, so that a sink mirroring the map (ROS map topic, viewer) misses
+  // no voxel: without it, a voxel no later scan touched stayed missing.
   std::mutex map_carry_mutex;
+  std::vector<std::shared_ptr<const std::vector<map::VoxelInfo>>> map_dropped;
   std::vector<std::uint64_t> map_carry;
   std::atomic<std::size_t> map_voxels_resent{0};
   ScanPtr last_map_scan;  // real time with map updates: map thread; read after it is joined
@@ -531,20 +533,25 @@ struct Runtime::Impl {
       ++sink_map_drops;
       if (item.map->changed) {
         std::lock_guard lock(map_carry_mutex);
-        for (const map::VoxelInfo& v : *item.map->changed) {
-          map_carry.push_back(pack_voxel_key(v.index.x(), v.index.y(), v.index.z()));
-        }
+        map_dropped.push_back(item.map->changed);
       }
     }
   }
 
   /// The voxel keys that dropped map updates left to re-send, sorted, each once (and no longer
-  /// held).
+  /// held). Called on the map thread, which also does the packing.
   std::vector<std::uint64_t> take_map_carry() {
     std::vector<std::uint64_t> keys;
+    std::vector<std::shared_ptr<const std::vector<map::VoxelInfo>>> dropped;
     {
       std::lock_guard lock(map_carry_mutex);
       keys.swap(map_carry);
+      dropped.swap(map_dropped);
+    }
+    for (const auto& changed : dropped) {
+      for (const map::VoxelInfo& v : *changed) {
+        keys.push_back(pack_voxel_key(v.index.x(), v.index.y(), v.index.z()));
+      }
     }
     std::sort(keys.begin(), keys.end());
     keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
@@ -833,7 +840,7 @@ struct Runtime::Impl {
   /// the map thread. The rest waits for later updates. A failure leaves the update without
   /// voxels (warned) and keeps the carried keys.
   void build_map_update(CloudOut& o) {
-    std::vector<std::uint64_t> carried = realtime ? take_map_carry() : std::vector<std::uint64_t>{};
+    std::vector<std::uint64_t> carried = take_map_carry();  // empty offline: nothing is dropped
     try {
       std::vector<std::uint64_t> own;
       semantic_map->add_voxel_keys(o.points_W, own);
@@ -846,13 +853,7 @@ struct Runtime::Impl {
         return_map_carry(std::span(extra).subspan(budget));
         extra.resize(budget);
       }
-      auto out = std::make_shared<std::vector<map::VoxelInfo>>();
-      const map::Horizon h = map_update_horizon();
-      semantic_map->voxels_at(own, h, *out);
-      const std::size_t before = out->size();
-      semantic_map->voxels_at(extra, h, *out);
-      o.resent_voxels = out->size() - before;
-      o.changed = std::move(out);
+      set_changed(o, own, extra);
       if (realtime) last_map_scan = o.scan;
     } catch (const std::exception& e) {
       return_map_carry(carried);
@@ -863,9 +864,18 @@ struct Runtime::Impl {
     }
   }
 
-  [[nodiscard]] map::Horizon map_update_horizon() const {
-    return semantic_map->has_horizon(map::Horizon::infinite) ? map::Horizon::infinite
-                                                             : map::Horizon::window;
+  /// o.changed: the voxels of `own`, then those of `resend` (counted in o.resent_voxels).
+  void set_changed(CloudOut& o, std::span<const std::uint64_t> own,
+                   std::span<const std::uint64_t> resend) const {
+    const map::Horizon h = semantic_map->has_horizon(map::Horizon::infinite)
+                               ? map::Horizon::infinite
+                               : map::Horizon::window;
+    auto out = std::make_shared<std::vector<map::VoxelInfo>>();
+    semantic_map->voxels_at(own, h, *out);
+    const std::size_t before = out->size();
+    semantic_map->voxels_at(resend, h, *out);
+    o.resent_voxels = out->size() - before;
+    o.changed = std::move(out);
   }
 
   void sink(const SinkItem& item) {
@@ -1280,10 +1290,7 @@ struct Runtime::Impl {
       auto o = std::make_shared<CloudOut>();
       o->scan = last_map_scan;
       o->resend = true;
-      auto out = std::make_shared<std::vector<map::VoxelInfo>>();
-      semantic_map->voxels_at(keys, map_update_horizon(), *out);
-      o->resent_voxels = out->size();
-      o->changed = std::move(out);
+      set_changed(*o, {}, keys);
       q_sink->push_blocking(SinkItem::map_update(std::move(o)));
     } catch (const std::exception& e) {
       try {
