@@ -1270,11 +1270,18 @@ struct Runtime::Impl {
                       st_map.drops()));
     }
     if (sink_map_drops > 0) {
+      // Without map updates for the sinks (no viewer, no ROS) an update only carries its latency.
+      const std::string what =
+          options.map_updates
+              ? fmt::format(
+                    "later updates sent their voxels again, {} in all: a viewer or the "
+                    "ROS map topic showed them late",
+                    map_voxels_resent.load())
+              : "only their scan-to-map latency samples are missing";
       warn(
           fmt::format("real time: the outputs dropped {} map update(s) (the map has those scans; "
-                      "later updates sent their voxels again, {} in all: a viewer or the ROS "
-                      "map topic showed them late)",
-                      sink_map_drops.load(), map_voxels_resent.load()));
+                      "{})",
+                      sink_map_drops.load(), what));
     }
   }
 
